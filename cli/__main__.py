@@ -1,0 +1,3 @@
+from interarea.main import main
+
+raise SystemExit(main())
