@@ -1,0 +1,38 @@
+"""``interarea powerflow``: the AC power flow with the FACTS devices."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .oparg import add_operating_point_args, operating_point_from_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "powerflow", help="solve the AC power flow with the FACTS devices",
+        description="Newton-Raphson power flow of the 68-bus case with the CSC (reduced series "
+                    "reactance), SVC (reactive injection) and CPS (phase shift); optional "
+                    "NETS->NYPS dispatch, line-flow targets and outages. Prints the ties, area "
+                    "interchanges, device operating points and the voltage range. Flows are in "
+                    "MW/MVAr measured at the named end; the interchange at the NETS ends.")
+    add_operating_point_args(p)
+    p.add_argument("--json", metavar="PATH",
+                   help="also write buses, branches, ties, areas and convergence data as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from interarea.design.pfreport import summary_text, to_json
+
+    from .fileio import write_json
+
+    def progress(it, err_mw):
+        print(f"  flow targets: iteration {it}, largest error {err_mw:.3g} MW", file=sys.stderr)
+
+    res = operating_point_from_args(args, progress=progress)
+    print(summary_text(res))
+    if args.json:
+        write_json(args.json, to_json(res))
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
