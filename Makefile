@@ -24,8 +24,9 @@ test: $(STAMP)
 	@$(BIN)/python -m pytest $(PYTEST_ARGS); s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$s
 
+# Every benchmark in bench/ runs the project and a peer on the same work and prints ratios.
 bench: $(STAMP)
-	$(BIN)/python bench/powerflow.py
+	@for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) build *.egg-info

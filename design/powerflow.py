@@ -6,7 +6,8 @@ Equations (polar form, all per unit on the system base)::
 
 solved for the angles of PV and PQ buses and the magnitudes of PQ buses by
 Newton's method on sparse matrices. The Jacobian uses the complex
-derivatives of S = diag(V) conj(Y V)::
+derivatives of S = diag(V) conj(Y V), assembled entry by entry on the
+sparsity pattern of Y::
 
     dS/dVa = j diag(V) conj(diag(I) - Y diag(V))
     dS/dVm = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|)
@@ -209,6 +210,30 @@ def newton_raphson(ybus: sp.csr_matrix, sbus: np.ndarray, v0: np.ndarray,
     vm = np.abs(v)
     pvpq = np.concatenate([pv, pq])
     npv, npq = len(pv), len(pq)
+    nb = len(v)
+    # The Jacobian is assembled entry by entry on the sparsity pattern of Y
+    # (plus the diagonal), which is much cheaper than sparse matrix products:
+    #   dS_i/dVa_k = j V_i (conj(I_i) delta_ik - conj(Y_ik V_k))
+    #   dS_i/dVm_k = V_i conj(Y_ik V_k / |V_k|) + conj(I_i) V_i/|V_i| delta_ik
+    ycoo = ybus.tocoo()
+    yr, yc, yv = ycoo.row, ycoo.col, ycoo.data
+    diag = np.arange(nb)
+    rows_all = np.concatenate([yr, diag])
+    cols_all = np.concatenate([yc, diag])
+    ang_pos = np.full(nb, -1)   # column of each bus angle in the reduced system
+    ang_pos[pvpq] = np.arange(npv + npq)
+    mag_pos = np.full(nb, -1)   # column of each PQ magnitude
+    mag_pos[pq] = npv + npq + np.arange(npq)
+    p_row = ang_pos            # P equations for PV and PQ buses, same order
+    q_row = mag_pos            # Q equations for PQ buses
+    blocks = []
+    for eq_row, var_col, part in ((p_row, ang_pos, "P_a"), (p_row, mag_pos, "P_m"),
+                                  (q_row, ang_pos, "Q_a"), (q_row, mag_pos, "Q_m")):
+        keep = (eq_row[rows_all] >= 0) & (var_col[cols_all] >= 0)
+        blocks.append((part, keep, eq_row[rows_all[keep]], var_col[cols_all[keep]]))
+    jac_rows = np.concatenate([blk[2] for blk in blocks])
+    jac_cols = np.concatenate([blk[3] for blk in blocks])
+    size = npv + 2 * npq
 
     def mismatch(v):
         mis = v * np.conj(ybus @ v) - sbus
@@ -224,22 +249,22 @@ def newton_raphson(ybus: sp.csr_matrix, sbus: np.ndarray, v0: np.ndarray,
                 f"iterations (tolerance {tol:.0e})", iterations=it, mismatch=norm)
         it += 1
         i_bus = ybus @ v
-        vnorm = v / np.abs(v)
-        dv = sp.diags(v)
-        ds_dva = 1j * dv @ np.conj(sp.diags(i_bus) - ybus @ dv)
-        ds_dvm = dv @ np.conj(ybus @ sp.diags(vnorm)) + np.conj(sp.diags(i_bus)) @ sp.diags(vnorm)
-        ds_dva = sp.csr_matrix(ds_dva)
-        ds_dvm = sp.csr_matrix(ds_dvm)
-        j11 = ds_dva[pvpq][:, pvpq].real
-        j12 = ds_dvm[pvpq][:, pq].real
-        j21 = ds_dva[pq][:, pvpq].imag
-        j22 = ds_dvm[pq][:, pq].imag
-        jac = sp.bmat([[j11, j12], [j21, j22]], format="csc")
+        vn = v / np.abs(v)
+        d_va = np.concatenate([-1j * v[yr] * np.conj(yv * v[yc]), 1j * v * np.conj(i_bus)])
+        d_vm = np.concatenate([v[yr] * np.conj(yv * vn[yc]), np.conj(i_bus) * vn])
+        vals = []
+        for part, keep, _, _ in blocks:
+            src = d_va if part.endswith("a") else d_vm
+            vals.append(src[keep].real if part.startswith("P") else src[keep].imag)
+        jac = sp.csc_matrix((np.concatenate(vals), (jac_rows, jac_cols)), shape=(size, size))
         try:
             dx = spla.spsolve(jac, -f)
         except RuntimeError as exc:  # singular Jacobian
             raise ConvergenceError(f"power flow: singular Jacobian at iteration {it} ({exc})",
                                    iterations=it, mismatch=norm) from None
+        if not np.all(np.isfinite(dx)):
+            raise ConvergenceError(f"power flow: singular Jacobian at iteration {it}",
+                                   iterations=it, mismatch=norm)
         va[pvpq] += dx[: npv + npq]
         vm[pq] += dx[npv + npq:]
         v = vm * np.exp(1j * va)
