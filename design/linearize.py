@@ -1,0 +1,311 @@
+"""Linearization of the plant FMU through its Model Exchange interface.
+
+The design package never keeps a second copy of the plant's equations: A, B,
+C, D come from the FMU itself, by central differences around the operating
+point the FMU initializes to::
+
+    A[:, j] = (f(x + h_j e_j, u) - f(x - h_j e_j, u)) / (2 h_j)
+    C[:, j] = (g(x + h_j e_j, u) - g(x - h_j e_j, u)) / (2 h_j)
+
+and likewise B, D for the inputs. Steps are scaled per state,
+``h_j = rel_step * max(|x_j|, nominal_j)``. The FMU state is saved once with
+``fmi2GetFMUstate`` and restored with ``fmi2SetFMUstate`` after every
+perturbation, so no re-instantiation is needed. The derivative is checked by
+step halving: the Jacobians at h and h/2 must agree to ``STEP_CHECK_TOL``
+relative to the largest entry of each block, or the linearization says so.
+
+Angle reference: the machine rotor angles enter the equations only as
+differences, so the absolute-angle direction is an exact zero eigenvalue.
+:func:`relative_angle_model` removes it explicitly: the reference machine's
+angle state is dropped and the other angles become angles relative to it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from interarea.errors import UserError
+
+#: Central-difference step, relative to max(|x|, nominal).
+REL_STEP = 1e-5
+#: Relative agreement required between the Jacobians at h and h/2.
+STEP_CHECK_TOL = 1e-5
+
+DEVICE_INPUTS = ("csc.u_ss", "svc.u_ss", "cps.u_ss")
+
+
+@dataclass
+class LinearModel:
+    """dx/dt = A x + B u, y = C x + D u around an operating point (deviations).
+
+    Attributes
+    ----------
+    a, b, c, d : ndarray
+    state_names, input_names, output_names : list of str
+    x0, u0, y0 : ndarray
+        The operating point.
+    step_check : dict
+        Largest relative difference between the Jacobians at h and h/2, per block.
+    notes : list of str
+        How the model was made (reference machine, steps, ...).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    state_names: list[str]
+    input_names: list[str]
+    output_names: list[str]
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    step_check: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_states(self) -> int:
+        return self.a.shape[0]
+
+    def state_space(self, inputs: list[str] | None = None, outputs: list[str] | None = None):
+        """python-control StateSpace for chosen inputs and outputs (all by default)."""
+        import control
+
+        ii = [self.input_names.index(n) for n in (inputs or self.input_names)]
+        oo = [self.output_names.index(n) for n in (outputs or self.output_names)]
+        return control.ss(self.a, self.b[:, ii], self.c[oo, :], self.d[np.ix_(oo, ii)])
+
+    def speed_states(self) -> dict[str, int]:
+        """Machine name -> index of its rotor-speed state (states named ``G<k>.omega``)."""
+        out = {}
+        for k, n in enumerate(self.state_names):
+            m = re.fullmatch(r"(G\d+)\.omega", n)
+            if m:
+                out[m.group(1)] = k
+        return out
+
+
+class _MEInstance:
+    """A Model Exchange instance in continuous-time mode at t = 0 (fmpy)."""
+
+    def __init__(self, fmu_path: Path, start_values: dict | None = None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Model
+
+        self.md = read_model_description(str(fmu_path))
+        if self.md.modelExchange is None:
+            raise UserError(f"{fmu_path}: the FMU has no Model Exchange interface")
+        self.tmp = tempfile.mkdtemp(prefix="interarea-lin-")
+        unzipdir = extract(str(fmu_path), unzipdir=self.tmp)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.var = {v.name: v for v in self.md.modelVariables}
+        self.fmu = FMU2Model(guid=self.md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=self.md.modelExchange.modelIdentifier,
+                             instanceName="linearize")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for name, value in (start_values or {}).items():
+            self.set(name, value)
+        self.fmu.exitInitializationMode()
+        # Settle discrete states at t = 0, then continuous-time mode.
+        while self.fmu.newDiscreteStates()[0]:
+            pass
+        self.fmu.enterContinuousTimeMode()
+        self.fmu.setTime(0.0)
+        self.nx = self.md.numberOfContinuousStates
+        self.state_names = [d.derivative.name for d in self.md.derivatives]
+        self._x = np.zeros(self.nx)
+        self._dx = np.zeros(self.nx)
+        self._p = ctypes.POINTER(ctypes.c_double)
+
+    def set(self, name: str, value) -> None:
+        if name not in self.vr:
+            raise UserError(f"the FMU has no variable '{name}'")
+        v = self.var[name]
+        if v.type == "Boolean":
+            self.fmu.setBoolean([self.vr[name]], [bool(value)])
+        elif v.type == "Integer":
+            self.fmu.setInteger([self.vr[name]], [int(value)])
+        else:
+            self.fmu.setReal([self.vr[name]], [float(value)])
+
+    def states(self) -> np.ndarray:
+        self.fmu.getContinuousStates(self._x.ctypes.data_as(self._p), self.nx)
+        return self._x.copy()
+
+    def nominals(self) -> np.ndarray:
+        nom = np.ones(self.nx)
+        self.fmu.getNominalsOfContinuousStates(nom.ctypes.data_as(self._p), self.nx)
+        return nom
+
+    def set_states(self, x: np.ndarray) -> None:
+        x = np.ascontiguousarray(x, dtype=float)
+        self.fmu.setContinuousStates(x.ctypes.data_as(self._p), self.nx)
+
+    def derivatives(self) -> np.ndarray:
+        self.fmu.getDerivatives(self._dx.ctypes.data_as(self._p), self.nx)
+        return self._dx.copy()
+
+    def reals(self, vrs: list[int]) -> np.ndarray:
+        return np.array(self.fmu.getReal(vrs)) if vrs else np.zeros(0)
+
+    def close(self) -> None:
+        try:
+            self.fmu.terminate()
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = DEVICE_INPUTS, *,
+                  start_values: dict | None = None, rel_step: float = REL_STEP,
+                  check: bool = True) -> LinearModel:
+    """Linearize an FMU (Model Exchange) at its initial operating point.
+
+    Parameters
+    ----------
+    fmu_path : path
+        The plant FMU (its resources hold the operating point).
+    outputs : list of str
+        Output variable names (e.g. ``line_50_51.P``).
+    inputs : list of str
+        Real input variable names; default the three supplementary inputs.
+    start_values : dict, optional
+        Parameters or inputs to set during initialization.
+    rel_step : float
+        Central-difference step relative to max(|x_j|, nominal_j).
+    check : bool
+        Step-halving check: repeat at h/2 and require agreement to
+        ``STEP_CHECK_TOL``; raises if the derivatives are not converged.
+
+    Returns
+    -------
+    LinearModel
+        In the FMU's own (absolute-angle) states; see :func:`relative_angle_model`.
+
+    Raises
+    ------
+    UserError
+        Unknown variable names, or Jacobians that do not converge under step halving.
+    """
+    inst = _MEInstance(Path(fmu_path), start_values)
+    try:
+        for name in list(outputs) + list(inputs):
+            if name not in inst.vr:
+                raise UserError(f"the FMU has no variable '{name}'")
+        out_vr = [inst.vr[n] for n in outputs]
+        in_vr = [inst.vr[n] for n in inputs]
+        x0 = inst.states()
+        u0 = inst.reals(in_vr)
+        f0 = inst.derivatives()
+        y0 = inst.reals(out_vr)
+        saved = inst.fmu.getFMUstate()
+        scale = np.maximum(np.abs(x0), np.abs(inst.nominals()))
+        scale_u = np.maximum(np.abs(u0), 1.0)
+
+        def jacobians(step):
+            a = np.empty((inst.nx, inst.nx))
+            c = np.empty((len(outputs), inst.nx))
+            for j in range(inst.nx):
+                h = step * scale[j]
+                cols = []
+                for sign in (+1.0, -1.0):
+                    inst.fmu.setFMUstate(saved)
+                    xp = x0.copy()
+                    xp[j] += sign * h
+                    inst.set_states(xp)
+                    cols.append((inst.derivatives(), inst.reals(out_vr)))
+                a[:, j] = (cols[0][0] - cols[1][0]) / (2 * h)
+                c[:, j] = (cols[0][1] - cols[1][1]) / (2 * h)
+            b = np.empty((inst.nx, len(inputs)))
+            d = np.empty((len(outputs), len(inputs)))
+            for j, vr in enumerate(in_vr):
+                h = step * scale_u[j]
+                cols = []
+                for sign in (+1.0, -1.0):
+                    inst.fmu.setFMUstate(saved)
+                    inst.fmu.setReal([vr], [u0[j] + sign * h])
+                    cols.append((inst.derivatives(), inst.reals(out_vr)))
+                b[:, j] = (cols[0][0] - cols[1][0]) / (2 * h)
+                d[:, j] = (cols[0][1] - cols[1][1]) / (2 * h)
+            inst.fmu.setFMUstate(saved)
+            return a, b, c, d
+
+        a, b, c, d = jacobians(rel_step)
+        step_check = {}
+        if check:
+            halves = jacobians(rel_step / 2)
+            for name, full, half in zip("ABCD", (a, b, c, d), halves):
+                top = np.max(np.abs(half)) if half.size else 0.0
+                step_check[name] = float(np.max(np.abs(full - half)) / top) if top > 0 else 0.0
+            a, b, c, d = halves
+            bad = {k: v for k, v in step_check.items() if v > STEP_CHECK_TOL}
+            if bad:
+                raise UserError(f"linearization did not converge under step halving: relative "
+                                f"change {bad} above {STEP_CHECK_TOL:g} (step {rel_step:g})")
+        inst.fmu.freeFMUstate(saved)
+        notes = [f"central differences, h = {rel_step / (2 if check else 1):g} * max(|x|, nominal)",
+                 f"largest derivative at the operating point {np.max(np.abs(f0)):.1e}"]
+        return LinearModel(a=a, b=b, c=c, d=d, state_names=inst.state_names,
+                           input_names=list(inputs), output_names=list(outputs),
+                           x0=x0, u0=u0, y0=y0, step_check=step_check, notes=notes)
+    finally:
+        inst.close()
+
+
+def relative_angle_model(lin: LinearModel, reference: str = "G13",
+                         angle_pattern: str = r"(G\d+)\.delta") -> LinearModel:
+    """Remove the absolute-angle zero mode: angles relative to one machine.
+
+    New states: for every machine k other than the reference,
+    ``z_k = delta_k - delta_ref``; the reference angle is dropped. With the
+    full state ``x = T z`` (reference angle set to 0) and ``dz/dt = S dx/dt``
+    (``S`` subtracts the reference angle's derivative from the other angle
+    rows and drops the reference row), ``A_r = S A T``, ``B_r = S B``,
+    ``C_r = C T``. This is exact because a common shift of all angles changes
+    neither the derivatives nor the outputs; the function checks that
+    property (``A`` and ``C`` times the common-shift vector vanish) and says
+    so if it does not hold.
+
+    Parameters
+    ----------
+    lin : LinearModel
+    reference : str
+        Reference machine name (G13, the NYPS swing machine, by default).
+    angle_pattern : str
+        Regular expression matching angle states, group 1 = machine name.
+    """
+    angles = {m.group(1): k for k, n in enumerate(lin.state_names)
+              if (m := re.fullmatch(angle_pattern, n))}
+    if reference not in angles:
+        raise UserError(f"no angle state for reference machine {reference} (pattern {angle_pattern})")
+    n = lin.n_states
+    shift = np.zeros(n)
+    shift[list(angles.values())] = 1.0
+    scale = max(np.max(np.abs(lin.a)), 1.0)
+    leak = max(np.max(np.abs(lin.a @ shift)) / scale,
+               np.max(np.abs(lin.c @ shift)) / max(np.max(np.abs(lin.c)), 1.0) if lin.c.size else 0.0)
+    if leak > 1e-6:
+        raise UserError(f"the model depends on the absolute rotor angle (relative residue {leak:.1e}); "
+                        f"cannot remove the angle reference")
+    r = angles[reference]
+    keep = [k for k in range(n) if k != r]
+    t = np.eye(n)[:, keep]                        # x = T z, reference angle = 0
+    s = np.eye(n)
+    for k in angles.values():
+        s[k, r] -= 1.0                            # d(delta_k - delta_ref)/dt
+    s = s[keep, :]
+    names = [(re.sub(r"\.delta$", f".delta_rel_{reference}", lin.state_names[k])
+              if k in angles.values() else lin.state_names[k]) for k in keep]
+    x0 = s @ lin.x0
+    return replace(lin, a=s @ lin.a @ t, b=s @ lin.b, c=lin.c @ t, state_names=names, x0=x0,
+                   notes=lin.notes + [f"angles relative to {reference}: its angle state removed "
+                                      f"(absolute-angle zero mode; common-shift residue {leak:.1e})"])
