@@ -1,0 +1,191 @@
+"""Build the plant FMU: compile the C model (cached by source hash) and pack the .fmu.
+
+The binary depends only on the C sources, the compiler and the flags, not on
+the operating point (the case data travels in ``resources/``), so one
+compiled library serves every operating point. It is cached under
+``$INTERAREA_CACHE`` (default ``~/.cache/interarea``) in ``plant_fmu/<hash>/``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from interarea.errors import UserError
+
+from .layout import MODEL_IDENTIFIER, SRC, model_description, state_layout
+from .opfile import write_operating_point
+
+#: Default co-simulation step (s): from the step-halving study in the README
+#: ("The plant FMU"): at 5 ms the fault scenario's angles are within 1e-4 deg
+#: of the 2.5 ms run and of CVode at rtol 1e-8.
+DEFAULT_STEP_SIZE = 0.005
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall"]
+
+
+def fmi2_headers() -> Path:
+    """Folder of the FMI 2.0 headers shipped with the installed fmpy (``fmpy/c-code``)."""
+    import fmpy
+
+    path = Path(fmpy.__file__).with_name("c-code")
+    if not (path / "fmi2Functions.h").is_file():
+        raise UserError(f"fmpy at {path.parent} has no c-code/fmi2Functions.h: reinstall fmpy")
+    return path
+
+
+def source_files() -> list[Path]:
+    """The C sources and headers of the model, sorted by name."""
+    return sorted(p for p in SRC.iterdir() if p.suffix in (".c", ".h"))
+
+
+def _compiler() -> str:
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if not cc:
+        raise UserError("no C compiler found (set CC or install gcc)")
+    return cc
+
+
+def _platform_dir() -> str:
+    system = platform.system()
+    bits = "64" if platform.architecture()[0] == "64bit" else "32"
+    if system == "Linux":
+        return f"linux{bits}"
+    if system == "Darwin":
+        return "darwin64"
+    if system == "Windows":
+        return f"win{bits}"
+    raise UserError(f"unsupported platform {system}")
+
+
+def _suffix() -> str:
+    return {"Linux": ".so", "Darwin": ".dylib", "Windows": ".dll"}[platform.system()]
+
+
+def source_hash(cc: str | None = None) -> str:
+    """SHA-256 over the sources, the compiler's version line and the flags."""
+    cc = cc or _compiler()
+    h = hashlib.sha256()
+    for p in source_files():
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    try:
+        ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout.splitlines()[:1]
+    except (OSError, subprocess.SubprocessError):
+        ver = []
+    h.update(("|".join(ver) + "|" + " ".join(CFLAGS)).encode())
+    h.update((fmi2_headers() / "fmi2FunctionTypes.h").read_bytes())
+    return h.hexdigest()
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("INTERAREA_CACHE", Path.home() / ".cache" / "interarea"))
+
+
+def compile_model(progress=None) -> Path:
+    """Compile the shared library, or reuse the cached one for the same sources.
+
+    Returns
+    -------
+    Path
+        The shared library.
+
+    Raises
+    ------
+    UserError
+        If the compiler fails (its messages are included).
+    """
+    cc = _compiler()
+    digest = source_hash(cc)
+    out_dir = cache_dir() / "plant_fmu" / digest[:16]
+    lib = out_dir / (MODEL_IDENTIFIER + _suffix())
+    if lib.is_file():
+        return lib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if progress:
+        progress(f"compiling the plant model ({cc}, -O2)")
+    fd, tmp = tempfile.mkstemp(prefix=".build.", suffix=_suffix(), dir=out_dir)
+    os.close(fd)
+    cmd = [cc, *CFLAGS, "-I", str(fmi2_headers()), "-o", tmp,
+           *(str(p) for p in source_files() if p.suffix == ".c"), "-lm"]
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        if res.returncode != 0:
+            raise UserError("compiling the plant FMU failed:\n" + res.stderr.strip())
+        os.replace(tmp, lib)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return lib
+
+
+def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) -> Path:
+    """Build ``NetsNyps68.fmu`` (FMI 2.0, Model Exchange and Co-Simulation) for an operating point.
+
+    Parameters
+    ----------
+    op : interarea.design.powerflow.PowerFlowResult
+        Solved operating point; the FMU initializes its states from it (all
+        derivatives at t = 0 vanish to the power flow's mismatch).
+    out_path : str or Path
+        The ``.fmu`` to write (atomically).
+    step_size : float, optional
+        Default of the co-simulation step parameter ``solver.step_size``, s
+        (default :data:`DEFAULT_STEP_SIZE`).
+    progress : callable, optional
+        Called with one-line messages.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    UserError
+        For a bad step size, a missing compiler or a failed compilation.
+    """
+    import math
+
+    from interarea import __version__
+
+    h = DEFAULT_STEP_SIZE if step_size is None else float(step_size)
+    if not (math.isfinite(h) and 0.0 < h <= 1.0):
+        raise UserError(f"step size {step_size} s is invalid: it must lie in (0, 1] s")
+    out_path = Path(out_path)
+    if not out_path.parent.is_dir():
+        raise UserError(f"cannot write {out_path}: folder {out_path.parent} does not exist")
+    lib = compile_model(progress)
+    nstates = len(state_layout(op.case))
+    # The GUID names this exact model: sources + operating point + step.
+    probe = write_operating_point(op, "{}", h, nstates)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "interarea:" + source_hash() + probe)) + "}"
+    op_text = write_operating_point(op, guid, h, nstates)
+    srcs = source_files()
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    case = op.case
+    desc = (f"{case.name}: nonlinear plant at the operating point {', '.join(case.notes) or 'as scheduled'}, "
+            f"NETS->NYPS {op.nets_to_nyps_mw:.1f} MW; {nstates} states")
+    xml, _ = model_description(case, guid, h, [p.name for p in srcs], desc, f"interarea {__version__}", stamp)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.name}.", dir=out_path.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", xml)
+            z.write(lib, f"binaries/{_platform_dir()}/{MODEL_IDENTIFIER}{_suffix()}")
+            for p in srcs:
+                z.write(p, f"sources/{p.name}")
+            z.writestr("resources/operating_point.txt", op_text)
+        os.replace(tmp, out_path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    if progress:
+        progress(f"wrote {out_path} ({nstates} states)")
+    return out_path

@@ -1,0 +1,252 @@
+"""Variables of the plant FMU: state layout, value references, modelDescription.xml.
+
+The value references come from ``src/vrefs.h`` (parsed here, so the C code
+and the XML share one definition); the state order mirrors ``layout()`` in
+``src/model.c`` and the C model checks the count at instantiation.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from .opfile import reference_machine
+
+SRC = Path(__file__).with_name("src")
+MODEL_IDENTIFIER = "NetsNyps68"
+
+
+def value_references() -> dict[str, int]:
+    """The ``VR_*`` constants of ``src/vrefs.h``."""
+    text = (SRC / "vrefs.h").read_text()
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"#define\s+(VR_\w+)\s+(\d+)", text)}
+
+
+@dataclass
+class Var:
+    """One ScalarVariable of modelDescription.xml."""
+
+    name: str
+    vr: int
+    type: str                 # Real, Integer, Boolean, String
+    causality: str            # parameter, input, output, local
+    variability: str          # fixed, tunable, discrete, continuous
+    description: str
+    unit: str | None = None
+    start: object = None
+    initial: str | None = None
+    derivative_of: str | None = None   # name of the state
+    attrs: dict = field(default_factory=dict)
+
+
+def state_layout(case) -> list[tuple[str, str, str]]:
+    """(name, description, unit) of every continuous state, in the C model's order.
+
+    Parameters
+    ----------
+    case : interarea.design.case.Case
+        The case of the operating point (exciters, PSS, motor switch).
+    """
+    st: list[tuple[str, str, str]] = []
+    for m in case.machines:
+        g = f"G{m['machine']}"
+        st += [(f"{g}.delta_abs", f"{g} rotor (q-axis) angle in the synchronous frame, absolute", "rad"),
+               (f"{g}.omega", f"{g} rotor speed", "pu"),
+               (f"{g}.E_q_t", f"{g} transient q-axis voltage E'q (field winding)", "pu"),
+               (f"{g}.psi_kd", f"{g} d-axis damper flux psi_kd", "pu"),
+               (f"{g}.E_d_t", f"{g} transient d-axis voltage E'd", "pu"),
+               (f"{g}.psi_kq", f"{g} q-axis damper flux psi_kq (PST sign)", "pu")]
+    for e in case.exciters:
+        g = f"G{e['machine']}"
+        if e.get("T_R", 0.0) > 0.0:
+            st.append((f"{g}.exc.V_TR", f"{g} exciter voltage transducer output", "pu"))
+        if e["type"] == "dc1":
+            st += [(f"{g}.exc.V_R", f"{g} DC1 regulator output V_R (non-windup limits)", "pu"),
+                   (f"{g}.exc.E_fd", f"{g} DC1 field voltage E_fd", "pu"),
+                   (f"{g}.exc.R_f", f"{g} DC1 rate-feedback state", "pu")]
+    for p in case.pss:
+        g = f"G{p['machine']}"
+        st += [(f"{g}.pss.x_w", f"{g} PSS washout state", "pu"),
+               (f"{g}.pss.x_1", f"{g} PSS first lead-lag state", "pu"),
+               (f"{g}.pss.x_2", f"{g} PSS second lead-lag state", "pu")]
+    st += [("csc.kc_state", "CSC compensation lag state (kc before the output clamp)", "pu"),
+           ("svc.V_m", "SVC measured voltage", "pu"),
+           ("svc.x_reg", "SVC voltage-regulator lead-lag state", "pu"),
+           ("svc.B_state", "SVC susceptance lag state (before the output clamp)", "pu"),
+           ("cps.phi_state", "CPS angle lag state (before the output clamp)", "rad")]
+    if case.motor.enabled:
+        st += [("motor.E_re", f"induction motor (bus {case.motor.bus}) transient voltage, real part", "pu"),
+               ("motor.E_im", f"induction motor (bus {case.motor.bus}) transient voltage, imaginary part", "pu"),
+               ("motor.slip", f"induction motor (bus {case.motor.bus}) slip", "pu")]
+    return st
+
+
+def variables(case, step_size: float) -> list[Var]:
+    """Every variable of the FMU, in modelDescription order."""
+    R = value_references()
+    mva = case.base_mva
+    v: list[Var] = [
+        Var("solver.step_size", R["VR_STEP_SIZE"], "Real", "parameter", "fixed",
+            "co-simulation fixed step of the RK4 integrator (communication steps may be any length)",
+            "s", step_size),
+        Var("fault.R", R["VR_FAULT_R"], "Real", "parameter", "fixed",
+            f"fault resistance, pu on {mva:g} MVA (R = X = 0: bolted fault, the bus grounded)", "pu", 0.0),
+        Var("fault.X", R["VR_FAULT_X"], "Real", "parameter", "fixed", "fault reactance, pu", "pu", 0.0),
+        Var("sched.fault_bus", R["VR_SF_BUS"], "Integer", "parameter", "fixed",
+            "bus of the fault scheduled inside the FMU (0 = none)", None, 0),
+        Var("sched.fault_start", R["VR_SF_START"], "Real", "parameter", "fixed",
+            "start of the scheduled fault", "s", 1.0),
+        Var("sched.fault_duration", R["VR_SF_DUR"], "Real", "parameter", "fixed",
+            "duration of the scheduled fault", "s", 0.08),
+        Var("sched.trip_line", R["VR_ST_LINE"], "String", "parameter", "fixed",
+            "branch opened inside the FMU at sched.trip_time, e.g. line_1_2_1 ('' = none)", None, ""),
+        Var("sched.trip_time", R["VR_ST_TIME"], "Real", "parameter", "fixed",
+            "time of the scheduled opening", "s", 1.08),
+        Var("csc.u_ss", R["VR_U_CSC"], "Real", "input", "continuous",
+            "CSC supplementary signal, added to the compensation reference (pu of kc)", "pu", 0.0),
+        Var("svc.u_ss", R["VR_U_SVC"], "Real", "input", "continuous",
+            "SVC supplementary signal, added to its voltage reference (pu voltage)", "pu", 0.0),
+        Var("cps.u_ss", R["VR_U_CPS"], "Real", "input", "continuous",
+            "CPS supplementary signal, added to its angle reference", "rad", 0.0),
+        Var("fault.active", R["VR_FAULT_ACTIVE"], "Boolean", "input", "discrete",
+            "three-phase fault at bus fault.bus while true (impedance fault.R + j fault.X)", None, False),
+        Var("fault.bus", R["VR_FAULT_BUS"], "Integer", "input", "discrete",
+            "bus of the input-driven fault (a bus number of the case)", None, case.buses[0].number),
+    ]
+    for k, br in enumerate(case.branches):
+        v.append(Var(f"{br.name}.in_service", R["VR_INSERVICE0"] + k, "Boolean", "input", "discrete",
+                     f"branch {br.label} in service (false = opened at both ends); an opening that "
+                     f"islands the network is refused with fmi2Error", None, bool(br.in_service)))
+    states = state_layout(case)
+    for i, (name, desc, unit) in enumerate(states):
+        if name.endswith(".omega"):
+            v.append(Var(name, R["VR_STATE0"] + i, "Real", "output", "continuous", desc + " (a state)", unit,
+                         initial="calculated"))
+        else:
+            v.append(Var(name, R["VR_STATE0"] + i, "Real", "local", "continuous", desc + " (a state)", unit,
+                         initial="calculated"))
+    for i, (name, desc, unit) in enumerate(states):
+        dunit = {"rad": "rad/s", "pu": "pu/s"}[unit]
+        v.append(Var(f"der({name})", R["VR_DER0"] + i, "Real", "local", "continuous",
+                     f"time derivative of {name}", dunit, initial="calculated", derivative_of=name))
+    ref = case.machines[reference_machine(case)]["machine"]
+    for g, m in enumerate(case.machines):
+        n = f"G{m['machine']}"
+        base = R["VR_MACH0"] + 10 * g
+        v += [Var(f"{n}.delta", base, "Real", "output", "continuous",
+                  f"{n} rotor angle relative to G{ref}", "rad", initial="calculated"),
+              Var(f"{n}.Pe", base + 1, "Real", "output", "continuous",
+                  f"{n} electrical (air-gap) power, pu on {mva:g} MVA", "pu", initial="calculated"),
+              Var(f"{n}.Qe", base + 2, "Real", "output", "continuous",
+                  f"{n} reactive power at its terminal, pu on {mva:g} MVA", "pu", initial="calculated"),
+              Var(f"{n}.Efd", base + 3, "Real", "output", "continuous", f"{n} field voltage", "pu",
+                  initial="calculated")]
+    for i, b in enumerate(case.buses):
+        v.append(Var(f"bus_{b.number}.V", R["VR_BUSV0"] + i, "Real", "output", "continuous",
+                     f"bus {b.number} voltage magnitude", "pu", initial="calculated"))
+        v.append(Var(f"bus_{b.number}.angle", R["VR_BUSA0"] + i, "Real", "output", "continuous",
+                     f"bus {b.number} voltage angle in the synchronous frame", "rad", initial="calculated"))
+    for k, br in enumerate(case.branches):
+        v.append(Var(f"{br.name}.P", R["VR_LINE0"] + 2 * k, "Real", "output", "continuous",
+                     f"active power into branch {br.label} at bus {br.from_bus}, pu on {mva:g} MVA "
+                     f"(0 when out of service)", "pu", initial="calculated"))
+        v.append(Var(f"{br.name}.Q", R["VR_LINE0"] + 2 * k + 1, "Real", "output", "continuous",
+                     f"reactive power into branch {br.label} at bus {br.from_bus}, pu on {mva:g} MVA",
+                     "pu", initial="calculated"))
+    v += [Var("csc.kc", R["VR_CSC_KC"], "Real", "output", "continuous",
+              f"CSC degree of compensation (series reactance x(1-kc)), within [{case.csc.kc_min:g}, "
+              f"{case.csc.kc_max:g}]", "pu", initial="calculated"),
+          Var("svc.B", R["VR_SVC_B"], "Real", "output", "continuous",
+              f"SVC susceptance (capacitive > 0), pu on {mva:g} MVA, within [{case.svc.B_min:g}, "
+              f"{case.svc.B_max:g}]", "pu", initial="calculated"),
+          Var("cps.phi", R["VR_CPS_PHI"], "Real", "output", "continuous",
+              f"CPS phase-shift angle, within [{case.cps.phi_min_deg:g}, {case.cps.phi_max_deg:g}] deg",
+              "rad", initial="calculated")]
+    return v
+
+
+def _fmt(val, typ: str) -> str:
+    if typ == "Real":
+        return repr(float(val))
+    if typ == "Boolean":
+        return "true" if val else "false"
+    return str(val)
+
+
+def model_description(case, guid: str, step_size: float, sources: list[str], description: str,
+                      generation_tool: str, timestamp: str) -> tuple[str, list[Var]]:
+    """The modelDescription.xml text and the variable list.
+
+    Parameters
+    ----------
+    case : Case
+    guid : str
+    step_size : float
+        Default co-simulation step (s), also the DefaultExperiment step.
+    sources : list of str
+        C file names under ``sources/``.
+    description, generation_tool, timestamp : str
+
+    Returns
+    -------
+    xml : str
+    variables : list of Var
+    """
+    vs = variables(case, step_size)
+    index = {v.name: i + 1 for i, v in enumerate(vs)}
+    files = "".join(f'      <File name="{s}"/>\n' for s in sources if s.endswith(".c"))
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{guid}"',
+             f'  description={quoteattr(description)}',
+             f'  generationTool={quoteattr(generation_tool)} generationDateAndTime="{timestamp}"',
+             '  variableNamingConvention="structured" numberOfEventIndicators="0">',
+             f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" canGetAndSetFMUstate="true" '
+             'canSerializeFMUstate="true" providesDirectionalDerivative="false" '
+             'completedIntegratorStepNotNeeded="true">',
+             f'    <SourceFiles>\n{files}    </SourceFiles>', '  </ModelExchange>',
+             f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" '
+             'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canGetAndSetFMUstate="true" '
+             'canSerializeFMUstate="true" providesDirectionalDerivative="false">',
+             f'    <SourceFiles>\n{files}    </SourceFiles>', '  </CoSimulation>',
+             '  <UnitDefinitions>',
+             '    <Unit name="s"><BaseUnit s="1"/></Unit>',
+             '    <Unit name="rad"><BaseUnit rad="1"/></Unit>',
+             '    <Unit name="rad/s"><BaseUnit s="-1" rad="1"/></Unit>',
+             '    <Unit name="pu"/>',
+             '    <Unit name="pu/s"><BaseUnit s="-1"/></Unit>',
+             '  </UnitDefinitions>',
+             '  <LogCategories>',
+             '    <Category name="logEvents" description="instantiation and events"/>',
+             '    <Category name="logStatusError" description="errors (always logged)"/>',
+             '  </LogCategories>',
+             f'  <DefaultExperiment startTime="0" stopTime="10" stepSize="{step_size!r}"/>',
+             '  <ModelVariables>']
+    for i, v in enumerate(vs):
+        attrs = [f'name={quoteattr(v.name)}', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
+                 f'variability="{v.variability}"']
+        if v.initial:
+            attrs.append(f'initial="{v.initial}"')
+        attrs.append(f'description={quoteattr(v.description)}')
+        inner = []
+        if v.unit and v.type == "Real":
+            inner.append(f'unit="{v.unit}"')
+        if v.derivative_of:
+            inner.append(f'derivative="{index[v.derivative_of]}"')
+        if v.start is not None:
+            inner.append(f'start={quoteattr(_fmt(v.start, v.type))}')
+        lines.append(f'    <!-- {i + 1} --><ScalarVariable {" ".join(attrs)}>'
+                     f'<{v.type} {" ".join(inner)}/></ScalarVariable>')
+    lines.append('  </ModelVariables>')
+    outputs = [index[v.name] for v in vs if v.causality == "output"]
+    ders = [index[v.name] for v in vs if v.derivative_of]
+    initial = sorted(set(outputs + ders + [index[v.name] for v in vs if v.initial == "calculated"]))
+    lines.append('  <ModelStructure>')
+    lines.append('    <Outputs>' + "".join(f'<Unknown index="{i}"/>' for i in outputs) + '</Outputs>')
+    lines.append('    <Derivatives>' + "".join(f'<Unknown index="{i}"/>' for i in ders) + '</Derivatives>')
+    lines.append('    <InitialUnknowns>' + "".join(f'<Unknown index="{i}"/>' for i in initial)
+                 + '</InitialUnknowns>')
+    lines.append('  </ModelStructure>')
+    lines.append('</fmiModelDescription>')
+    return "\n".join(lines) + "\n", vs

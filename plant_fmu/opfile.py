@@ -1,0 +1,120 @@
+"""The operating point the builder writes into the FMU (``resources/operating_point.txt``).
+
+One record a line, fields separated by blanks, every real printed with 17
+significant digits (``repr``) so that the C reader (``src/opdata.c``) gets
+the same doubles back. Indices are 0-based rows of the case's tables. All
+impedances are per unit on the system base; machine data is converted here
+from each machine's own base (x * S_sys/S_mach, H * S_mach/S_sys).
+
+Records::
+
+    interarea-operating-point 1
+    guid {...}                       the FMU's GUID (checked at instantiation)
+    base_mva B / frequency_hz F / step_size H / nstates N
+    counts nbus nbranch nmachine nexciter npss
+    ref_machine g                    machine whose angle is the reference (at the slack bus)
+    bus i number area Vre Vim gsh bsh P_load Q_load pz pi pp qz qi qp
+    branch k f t circuit r x b tap shift_rad in_service name
+    machine g number bus xl ra xd x'd x''d T'd0 T''d0 xq x'q x''q T'q0 T''q0 H D
+    exciter e machine dc1|static T_R K_A T_A V_Rmax V_Rmin K_E T_E E1 S_E(E1) E2 S_E(E2) K_F T_F
+    pss p machine K T_w T_n1 T_d1 T_n2 T_d2 v_max v_min
+    csc branch kc0 T kc_min kc_max
+    svc bus Q_pf_pu T_m K_r T_v1 T_v2 T_svc B_min B_max
+    cps branch phi0_rad T phi_min_rad phi_max_rad sign
+    motor enabled bus p_fraction loading r_s x_s x_m r_r x_r H     (motor base)
+    end
+"""
+
+from __future__ import annotations
+
+import math
+
+from interarea.design.powerflow import PowerFlowResult
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def machine_index(case, machine_number: int) -> int:
+    """Row of a machine (by its number) in ``case.machines``."""
+    for g, m in enumerate(case.machines):
+        if m["machine"] == machine_number:
+            return g
+    raise KeyError(machine_number)
+
+
+def reference_machine(case) -> int:
+    """Row of the machine at the slack bus (G13 here): the angle reference."""
+    slack = case.slack_bus().number
+    return next(g for g, m in enumerate(case.machines) if m["bus"] == slack)
+
+
+def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, nstates: int) -> str:
+    """Text of the operating-point resource for a solved power flow.
+
+    Parameters
+    ----------
+    op : PowerFlowResult
+        Solved operating point; its ``case`` carries outages, load model and motor.
+    guid : str
+        GUID of the FMU (also in modelDescription.xml).
+    step_size : float
+        Default co-simulation step (s).
+    nstates : int
+        Number of continuous states the modelDescription declares; the C
+        model checks its own layout against it.
+
+    Returns
+    -------
+    str
+    """
+    case = op.case
+    idx = case.bus_index()
+    sb = case.base_mva
+    out = ["# interarea operating point: see plant_fmu/opfile.py for the format",
+           "interarea-operating-point 1", f"guid {guid}", f"base_mva {_f(sb)}",
+           f"frequency_hz {_f(case.frequency_hz)}", f"step_size {_f(step_size)}", f"nstates {nstates}",
+           f"counts {len(case.buses)} {len(case.branches)} {len(case.machines)} {len(case.exciters)} {len(case.pss)}",
+           f"ref_machine {reference_machine(case)}"]
+    for i, b in enumerate(case.buses):
+        v = complex(op.v[i])
+        out.append(" ".join(["bus", str(i), str(b.number), str(b.area), _f(v.real), _f(v.imag),
+                             _f(b.g_shunt_pu), _f(b.b_shunt_pu), _f(b.p_load_pu), _f(b.q_load_pu),
+                             *map(_f, b.load_p_mix), *map(_f, b.load_q_mix)]))
+    for k, br in enumerate(case.branches):
+        out.append(" ".join(["branch", str(k), str(idx[br.from_bus]), str(idx[br.to_bus]), str(br.circuit),
+                             _f(br.r_pu), _f(br.x_pu), _f(br.b_pu), _f(br.tap), _f(math.radians(br.shift_deg)),
+                             "1" if br.in_service else "0", br.name]))
+    for g, m in enumerate(case.machines):
+        zf = sb / m["base_mva"]
+        out.append(" ".join(["machine", str(g), str(m["machine"]), str(idx[m["bus"]]),
+                             *(_f(m[k] * zf) for k in ("x_l", "r_a", "x_d", "x_d_t", "x_d_st")),
+                             _f(m["T_d0_t"]), _f(m["T_d0_st"]),
+                             *(_f(m[k] * zf) for k in ("x_q", "x_q_t", "x_q_st")),
+                             _f(m["T_q0_t"]), _f(m["T_q0_st"]), _f(m["H"] / zf),
+                             _f((m["d_0"] + m["d_1"]) / zf)]))
+    for e_i, e in enumerate(case.exciters):
+        g = machine_index(case, e["machine"])
+        keys = ("T_R", "K_A", "T_A", "V_Rmax", "V_Rmin", "K_E", "T_E", "E_1", "S_E_E1", "E_2", "S_E_E2", "K_F", "T_F")
+        out.append(" ".join(["exciter", str(e_i), str(g), e["type"], *(_f(e.get(k, 0.0)) for k in keys)]))
+    for p_i, p in enumerate(case.pss):
+        g = machine_index(case, p["machine"])
+        out.append(" ".join(["pss", str(p_i), str(g), *(_f(p[k]) for k in
+                                                       ("gain", "T_w", "T_n1", "T_d1", "T_n2", "T_d2", "v_max", "v_min"))]))
+    c = case.csc
+    out.append(" ".join(["csc", str(case.branch_index(c.from_bus, c.to_bus, c.circuit)), _f(op.devices.kc),
+                         _f(c.T_csc), _f(c.kc_min), _f(c.kc_max)]))
+    s = case.svc
+    out.append(" ".join(["svc", str(idx[s.bus]), _f(op.devices.svc_q_mvar / sb), _f(s.T_m), _f(s.K_r),
+                         _f(s.T_v1), _f(s.T_v2), _f(s.T_svc), _f(s.B_min), _f(s.B_max)]))
+    p = case.cps
+    cps_k = case.branch_index(p.from_bus, p.to_bus, p.circuit)
+    sign = 1.0 if case.branches[cps_k].from_bus == p.from_bus else -1.0
+    out.append(" ".join(["cps", str(cps_k), _f(math.radians(op.devices.phi_deg)), _f(p.T_cps),
+                         _f(math.radians(p.phi_min_deg)), _f(math.radians(p.phi_max_deg)), _f(sign)]))
+    mo = case.motor
+    out.append(" ".join(["motor", "1" if mo.enabled else "0", str(idx[mo.bus]), _f(mo.p_fraction), _f(mo.loading),
+                         _f(mo.r_s), _f(mo.x_s), _f(mo.x_m), _f(mo.r_r), _f(mo.x_r), _f(mo.H)]))
+    out.append("end")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,109 @@
+/*
+ * Synchronous machine: the subtransient model of PST's mac_sub (Sauer and
+ * Pai, "Power System Dynamics and Stability", sec. 3.6 / 6.6), six states
+ *
+ *   x[0] delta  rotor angle (q axis) in the network frame, rad
+ *   x[1] omega  speed, pu
+ *   x[2] E'q    x[3] psi_kd    (d axis: field and damper winding)
+ *   x[4] E'd    x[5] psi_kq    (q axis: two damper windings)
+ *
+ * Convention: a network phasor X relates to its d,q components by
+ * X = (Xd + j Xq) e^{j(delta - pi/2)}; currents leave the machine.  psi_kq
+ * has PST's sign (Sauer-Pai's psi_2q = -psi_kq), so in steady state
+ * psi_kq = E'd + (x'q - xl) Iq and E'd = (xq - x'q) Iq.
+ *
+ * Subtransient fluxes (voltages behind x''):
+ *   E''q = a_d E'q + b_d psi_kd,  a_d = (x''d-xl)/(x'd-xl), b_d = (x'd-x''d)/(x'd-xl)
+ *   E''d = a_q E'd + b_q psi_kq,  likewise on the q axis
+ * Stator (speed taken as 1 pu in the stator, as PST does; x''d = x''q):
+ *   V = E'' - (ra + j x'') I       =>  a constant Norton admittance
+ *   1/(ra + j x'') and a current source E''/(ra + j x'') at the terminal.
+ * Rotor:
+ *   d delta/dt = wb (omega - 1)
+ *   2H d omega/dt = Pm - Pe - D (omega - 1),   Pe = Re(E'' conj(I)) (air gap)
+ *   T'd0 dE'q/dt  = Efd - E'q - (xd-x'd) [Id - (x'd-x''d)/(x'd-xl)^2 (psi_kd + (x'd-xl) Id - E'q)]
+ *   T''d0 dpsi_kd/dt = -psi_kd + E'q - (x'd-xl) Id
+ *   T'q0 dE'd/dt  = -E'd + (xq-x'q) [Iq - (x'q-x''q)/(x'q-xl)^2 (-psi_kq + (x'q-xl) Iq + E'd)]
+ *   T''q0 dpsi_kq/dt = -psi_kq + E'd + (x'q-xl) Iq
+ * Saturation is not modelled: the data's saturation factors are zero.
+ */
+#include <math.h>
+#include <stdio.h>
+#include "model.h"
+
+void machine_dq(const Machine *g, const double *x, double *Edpp, double *Eqpp)
+{
+    double ad = (g->xdpp - g->xl) / (g->xdp - g->xl), bd = (g->xdp - g->xdpp) / (g->xdp - g->xl);
+    double aq = (g->xqpp - g->xl) / (g->xqp - g->xl), bq = (g->xqp - g->xqpp) / (g->xqp - g->xl);
+    *Eqpp = ad * x[2] + bd * x[3];
+    *Edpp = aq * x[4] + bq * x[5];
+}
+
+/* dq -> network frame rotation e^{j(delta - pi/2)} = sin(delta) - j cos(delta) */
+static cplx rot(double delta) { return sin(delta) - I * cos(delta); }
+
+/* Norton current source E''/(ra + j x'') in the network frame; *Epp gets E''. */
+cplx machine_source(const Machine *g, const double *x, cplx *Epp)
+{
+    double Ed, Eq;
+    machine_dq(g, x, &Ed, &Eq);
+    cplx E = (Ed + I * Eq) * rot(x[0]);
+    *Epp = E;
+    return E / (g->ra + I * g->xdpp);
+}
+
+void machine_deriv(const Machine *g, const double *x, cplx Inet, double efd, double wb,
+                   double *dx, double *pe)
+{
+    cplx Idq = Inet * conj(rot(x[0]));
+    double Id = creal(Idq), Iq = cimag(Idq);
+    double Ed, Eq;
+    machine_dq(g, x, &Ed, &Eq);
+    double P = Ed * Id + Eq * Iq;              /* Re(E'' conj(I)) in dq */
+    *pe = P;
+    double kd = (g->xdp - g->xdpp) / ((g->xdp - g->xl) * (g->xdp - g->xl));
+    double kq = (g->xqp - g->xqpp) / ((g->xqp - g->xl) * (g->xqp - g->xl));
+    dx[0] = wb * (x[1] - 1.0);
+    dx[1] = (g->Pm - P - g->D * (x[1] - 1.0)) / (2.0 * g->H);
+    dx[2] = (efd - x[2] - (g->xd - g->xdp) * (Id - kd * (x[3] + (g->xdp - g->xl) * Id - x[2]))) / g->Td0p;
+    dx[3] = (-x[3] + x[2] - (g->xdp - g->xl) * Id) / g->Td0pp;
+    dx[4] = (-x[4] + (g->xq - g->xqp) * (Iq - kq * (-x[5] + (g->xqp - g->xl) * Iq + x[4]))) / g->Tq0p;
+    dx[5] = (-x[5] + x[4] + (g->xqp - g->xl) * Iq) / g->Tq0pp;
+}
+
+/* Steady state from the terminal voltage V and the current I leaving the
+ * machine: closed form (no saturation).  Sets Pm and Efd0. */
+int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg)
+{
+    if (!(g->xdp > g->xl && g->xqp > g->xl && g->xdpp < g->xdp && g->xqpp < g->xqp)) {
+        snprintf(msg, MSG_LEN, "machine G%d: reactances must satisfy xl < x''d < x'd and xl < x''q < x'q", g->number);
+        return -1;
+    }
+    if (fabs(g->xdpp - g->xqpp) > 1e-12 * g->xdpp) {
+        snprintf(msg, MSG_LEN, "machine G%d: x''d = %g differs from x''q = %g; this model needs them equal",
+                 g->number, g->xdpp, g->xqpp);
+        return -1;
+    }
+    cplx EQ = V + (g->ra + I * g->xq) * Inet;
+    double delta = carg(EQ);
+    cplx r = conj(rot(delta));
+    cplx Vdq = V * r, Idq = Inet * r;
+    double Vq = cimag(Vdq), Id = creal(Idq), Iq = cimag(Idq);
+    (void)Vq;
+    /* With ra: Vq = E'q - x'd Id - ra Iq on the d axis, Vd = E'd + x'q Iq - ra Id. */
+    double Vd = creal(Vdq);
+    double Edp = (g->xq - g->xqp) * Iq;
+    double Eqp = cimag(Vdq) + g->xdp * Id + g->ra * Iq;
+    x[0] = delta;
+    x[1] = 1.0;
+    x[2] = Eqp;
+    x[3] = Eqp - (g->xdp - g->xl) * Id;
+    x[4] = Edp;
+    x[5] = Edp + (g->xqp - g->xl) * Iq;
+    (void)Vd;
+    g->Efd0 = Eqp + (g->xd - g->xdp) * Id;
+    double Ed, Eq;
+    machine_dq(g, x, &Ed, &Eq);
+    g->Pm = Ed * Id + Eq * Iq;
+    return 0;
+}

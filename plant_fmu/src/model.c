@@ -1,0 +1,320 @@
+/*
+ * The plant as a whole: state layout, initialization from the operating
+ * point, one derivative evaluation (network, then every device), outputs,
+ * scheduled events and the fixed-step integrator of the co-simulation.
+ *
+ * State vector (the order modelDescription.xml lists, see
+ * plant_fmu/layout.py):
+ *   for each machine G1..Gn:  delta, omega, E'q, psi_kd, E'd, psi_kq
+ *   for each exciter (case order): DC1 [V_TR if T_R>0], V_R, E_fd, R_f;
+ *                                  static [V_TR if T_R>0]
+ *   for each PSS: x_w, x_1, x_2
+ *   CSC kc; SVC V_m, x_reg, B; CPS phi
+ *   induction motor (when enabled): Re E', Im E', slip
+ * delta is the absolute rotor angle in the synchronous frame: with zero
+ * damping and constant mechanical power the linearization has a zero
+ * eigenvalue for the common angle (outputs G<k>.delta are relative to the
+ * reference machine, G13).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "model.h"
+
+static int layout(Case *c)
+{
+    int nx = 0;
+    for (int g = 0; g < c->nmach; g++) { c->mach[g].ix = nx; nx += 6; }
+    for (int k = 0; k < c->nexc; k++) {
+        Exciter *e = &c->exc[k];
+        e->has_tr = e->TR > 0.0;
+        e->ix = nx;
+        nx += e->has_tr + (e->type == EXC_DC1 ? 3 : 0);
+        c->mach[e->mach].exc = k;
+    }
+    for (int k = 0; k < c->npss; k++) { c->pss[k].ix = nx; nx += 3; c->mach[c->pss[k].mach].pss = k; }
+    c->csc.ix = nx++;
+    c->svc.ix = nx; nx += 3;
+    c->cps.ix = nx++;
+    if (c->motor.enabled) { c->motor.ix = nx; nx += 3; }
+    c->nx = nx;
+    return nx;
+}
+
+/* Current that the rest of the network draws from bus i at the voltages V
+ * (branches, shunts, loads, motor, SVC): at a machine bus it is the
+ * machine's current, elsewhere it must vanish. */
+static void injections(const Model *m, const cplx *V, cplx *Iinj)
+{
+    const Case *c = &m->c;
+    for (int i = 0; i < c->nbus; i++) {
+        const Bus *b = &c->bus[i];
+        Iinj[i] = (b->gsh + I * b->bsh + b->yz) * V[i] + load_current(b, V[i], NULL);
+    }
+    for (int k = 0; k < c->nbr; k++) {
+        if (!m->d.in_service[k]) continue;
+        const Branch *br = &c->br[k];
+        double xs = br->x, sh = br->shift;
+        if (k == c->csc.br) xs = br->x * (1.0 - c->csc.kc0);
+        if (k == c->cps.br) sh = br->shift + c->cps.sign * c->cps.phi0;
+        cplx y, t;
+        branch_stamp(br, xs, sh, &y, &t);
+        cplx bc = I * 0.5 * br->b;
+        cplx Vf = V[br->f], Vt = V[br->t];
+        Iinj[br->f] += (y + bc) / (br->tap * br->tap) * Vf - y / conj(t) * Vt;
+        Iinj[br->t] += -y / t * Vf + (y + bc) * Vt;
+    }
+    Iinj[c->svc.bus] += I * c->svc.B0 * V[c->svc.bus];
+}
+
+int model_setup(Model *m)
+{
+    Case *c = &m->c;
+    char *msg = m->msg;
+    if (layout(c) != c->nx_expected) {
+        snprintf(msg, MSG_LEN, "state layout mismatch: the model has %d states, modelDescription %d "
+                 "(builder and C sources out of step)", c->nx, c->nx_expected);
+        return -1;
+    }
+    if (c->ref_mach < 0 || c->ref_mach >= c->nmach) { snprintf(msg, MSG_LEN, "bad reference machine"); return -1; }
+    for (int g = 0; g < c->nmach; g++)
+        for (int h = 0; h < g; h++)
+            if (c->mach[g].bus == c->mach[h].bus) {
+                snprintf(msg, MSG_LEN, "machines G%d and G%d share bus %d; one machine per bus is supported",
+                         c->mach[h].number, c->mach[g].number, c->bus[c->mach[g].bus].number);
+                return -1;
+            }
+    Dyn *d = &m->d;
+    for (int k = 0; k < c->nbr; k++) d->in_service[k] = (unsigned char)(c->br[k].in_service0 != 0);
+    double *x = d->x;
+
+    /* motor first: it takes its share of its bus's load */
+    double qmot = 0.0, pmot = 0.0;
+    if (c->motor.enabled) {
+        Motor *mo = &c->motor;
+        pmot = mo->pfrac * c->bus[mo->bus].pl;
+        if (!(pmot > 0.0 && mo->loading > 0.0)) {
+            snprintf(msg, MSG_LEN, "induction motor at bus %d: the bus has no active load to serve", c->bus[mo->bus].number);
+            return -1;
+        }
+        mo->S = pmot / mo->loading;
+        if (motor_init(mo, c->bus[mo->bus].v0, c->wb, x + mo->ix, &qmot, msg)) return -1;
+    }
+    for (int i = 0; i < c->nbus; i++) {
+        Bus *b = &c->bus[i];
+        double pl = b->pl, ql = b->ql;
+        if (c->motor.enabled && i == c->motor.bus) { pl -= pmot; ql -= qmot; }
+        double v = cabs(b->v0);
+        b->yz = (b->mixp[0] * pl - I * b->mixq[0] * ql) / (v * v);
+        b->ci = (b->mixp[1] * pl - I * b->mixq[1] * ql) / v;
+        b->cp = (b->mixp[2] * pl - I * b->mixq[2] * ql);
+        b->nonlin = (b->ci != 0.0 || b->cp != 0.0);
+        if (v < LOAD_VLOW && b->nonlin) {
+            snprintf(msg, MSG_LEN, "bus %d: solved voltage %.3f pu is below %.1f pu where non-impedance loads "
+                     "turn into impedance; the conversion at V0 would not hold", b->number, v, LOAD_VLOW);
+            return -1;
+        }
+    }
+    Svc *sv = &c->svc;
+    double vs = cabs(c->bus[sv->bus].v0);
+    sv->B0 = sv->B0 / (vs * vs);     /* the reader stored Q (pu): B0 = Q / V0^2 */
+    csc_init(&c->csc, x);
+    cps_init(&c->cps, x);
+    if (svc_init(sv, vs, x, msg)) return -1;
+
+    cplx V0[MAX_BUS], Iinj[MAX_BUS];
+    for (int i = 0; i < c->nbus; i++) V0[i] = c->bus[i].v0;
+    injections(m, V0, Iinj);
+    int is_gen[MAX_BUS] = {0};
+    for (int g = 0; g < c->nmach; g++) is_gen[c->mach[g].bus] = 1;
+    if (c->motor.enabled) Iinj[c->motor.bus] += V0[c->motor.bus] / c->motor.Zp - motor_source(&c->motor, x + c->motor.ix);
+    double worst = 0.0; int wbus = 0;
+    for (int i = 0; i < c->nbus; i++)
+        if (!is_gen[i] && cabs(Iinj[i]) > worst) { worst = cabs(Iinj[i]); wbus = i; }
+    if (worst > 1e-6) {
+        snprintf(msg, MSG_LEN, "the operating point does not satisfy the network equations: current mismatch "
+                 "%.3g pu at bus %d (is it a converged power flow of this case?)", worst, c->bus[wbus].number);
+        return -1;
+    }
+    for (int g = 0; g < c->nmach; g++) {
+        Machine *mg = &c->mach[g];
+        if (machine_init(mg, V0[mg->bus], Iinj[mg->bus], x + mg->ix, msg)) return -1;
+    }
+    for (int k = 0; k < c->nexc; k++) {
+        Exciter *e = &c->exc[k];
+        const Machine *mg = &c->mach[e->mach];
+        if (exc_init(e, mg->Efd0, cabs(V0[mg->bus]), x + e->ix, msg)) return -1;
+    }
+    for (int k = 0; k < c->npss; k++) pss_init(&c->pss[k], x + c->pss[k].ix);
+    m->eval_valid = m->out_valid = 0;
+    m->net.valid = 0;
+    return 0;
+}
+
+static double clip_input(double u) { return clampd(u, -INPUT_CLIP, INPUT_CLIP); }
+
+int model_eval(Model *m)
+{
+    Case *c = &m->c;
+    Net *n = &m->net;
+    const double *x = m->d.x;
+    double *dx = m->dx;
+    if (net_prepare(m)) return -1;
+    cplx Isrc[MAX_BUS], Epp[MAX_MACH];
+    for (int k = 0; k < n->nK; k++) Isrc[k] = 0.0;
+    for (int g = 0; g < c->nmach; g++)
+        Isrc[n->kpos[c->mach[g].bus]] += machine_source(&c->mach[g], x + c->mach[g].ix, &Epp[g]);
+    if (c->motor.enabled) Isrc[n->kpos[c->motor.bus]] += motor_source(&c->motor, x + c->motor.ix);
+    m->kc = csc_kc(&c->csc, x);
+    m->phi = cps_phi(&c->cps, x);
+    m->B = svc_B(&c->svc, x);
+    if (net_solve(m, Isrc, m->kc, m->phi, m->B)) return -1;
+    for (int g = 0; g < c->nmach; g++) {
+        const Machine *mg = &c->mach[g];
+        const double *xg = x + mg->ix;
+        cplx V = m->Vk[n->kpos[mg->bus]];
+        cplx Ig = (Epp[g] - V) / (mg->ra + I * mg->xdpp);
+        double vt = cabs(V), vs = 0.0, efd = mg->Efd0;
+        if (mg->pss >= 0) {
+            const Pss *p = &c->pss[mg->pss];
+            vs = pss_out(p, x + p->ix, xg[1]);
+            pss_deriv(p, x + p->ix, xg[1], dx + p->ix);
+        }
+        if (mg->exc >= 0) {
+            const Exciter *e = &c->exc[mg->exc];
+            efd = exc_efd(e, x + e->ix, vt, vs);
+            exc_deriv(e, x + e->ix, vt, vs, dx + e->ix);
+        }
+        machine_deriv(mg, xg, Ig, efd, c->wb, dx + mg->ix, &m->Pe[g]);
+        m->Ig[g] = Ig;
+        m->Qe[g] = cimag(V * conj(Ig));
+        m->Efd[g] = efd;
+    }
+    csc_deriv(&c->csc, x, clip_input(m->d.u_csc), dx);
+    cps_deriv(&c->cps, x, clip_input(m->d.u_cps), dx);
+    svc_deriv(&c->svc, x, clip_input(m->d.u_svc), cabs(m->Vk[n->kpos[c->svc.bus]]), dx);
+    if (c->motor.enabled)
+        motor_deriv(&c->motor, x + c->motor.ix, m->Vk[n->kpos[c->motor.bus]], c->wb, dx + c->motor.ix);
+    for (int i = 0; i < c->nx; i++)
+        if (!isfinite(dx[i]) || !isfinite(x[i])) {
+            snprintf(m->msg, MSG_LEN, "non-finite state or derivative (state %d) at t = %g", i, m->d.t);
+            return -1;
+        }
+    m->eval_valid = 1;
+    m->out_valid = 0;
+    return 0;
+}
+
+int model_outputs(Model *m)
+{
+    if (!m->eval_valid && model_eval(m)) return -1;
+    if (m->out_valid) return 0;
+    net_all_voltages(m);
+    net_branch_flows(m);
+    m->out_valid = 1;
+    return 0;
+}
+
+#define EV_EPS 1e-9
+
+int model_check_topology(Model *m, char *msg) { return net_islands(&m->c, m->d.in_service, msg); }
+
+int model_apply_schedule(Model *m, double t)
+{
+    Dyn *d = &m->d;
+    int changed = 0;
+    if (d->sf_bus > 0 && d->sf_start >= 0.0 && !d->sf_done) {
+        if (!d->sf_on && t >= d->sf_start - EV_EPS) { d->sf_on = 1; changed = 1; }
+        if (d->sf_on && t >= d->sf_start + d->sf_dur - EV_EPS) { d->sf_on = 0; d->sf_done = 1; changed = 1; }
+    }
+    if (d->st_br >= 0 && d->st_time >= 0.0 && !d->st_done && t >= d->st_time - EV_EPS) {
+        unsigned char trial[MAX_BR];
+        memcpy(trial, d->in_service, (size_t)m->c.nbr);
+        trial[d->st_br] = 0;
+        char why[MSG_LEN];
+        if (net_islands(&m->c, trial, why)) {
+            snprintf(m->msg, MSG_LEN, "scheduled opening of %s at t = %g s: %s", m->c.br[d->st_br].name, t, why);
+            return -1;
+        }
+        d->in_service[d->st_br] = 0;
+        d->st_done = 1;
+        changed = 1;
+    }
+    if (changed) m->eval_valid = m->out_valid = 0;
+    return 0;
+}
+
+double model_next_event(const Model *m, double t)
+{
+    const Dyn *d = &m->d;
+    double next = INFINITY;
+    if (d->sf_bus > 0 && d->sf_start >= 0.0 && !d->sf_done) {
+        double te = d->sf_on ? d->sf_start + d->sf_dur : d->sf_start;
+        if (te > t + EV_EPS && te < next) next = te;
+    }
+    if (d->st_br >= 0 && d->st_time >= 0.0 && !d->st_done && d->st_time > t + EV_EPS && d->st_time < next)
+        next = d->st_time;
+    return next;
+}
+
+/* Hold the limited states inside their limits after an integrator step
+ * (the non-windup derivatives keep them there in exact arithmetic; a finite
+ * step can overshoot). */
+void model_project_limits(Model *m)
+{
+    Case *c = &m->c;
+    double *x = m->d.x;
+    x[c->csc.ix] = clampd(x[c->csc.ix], c->csc.kmin, c->csc.kmax);
+    x[c->cps.ix] = clampd(x[c->cps.ix], c->cps.pmin, c->cps.pmax);
+    x[c->svc.ix + 2] = clampd(x[c->svc.ix + 2], c->svc.Bmin, c->svc.Bmax);
+    for (int k = 0; k < c->nexc; k++)
+        if (c->exc[k].type == EXC_DC1) {
+            int i = c->exc[k].ix + c->exc[k].has_tr;
+            x[i] = clampd(x[i], c->exc[k].VRmin, c->exc[k].VRmax);
+        }
+}
+
+/* One classical Runge-Kutta step of length h. */
+static int rk4(Model *m, double h)
+{
+    int nx = m->c.nx;
+    double *x = m->d.x, *x0 = m->rk[0];
+    memcpy(x0, x, sizeof(double) * nx);
+    static const double a[3] = {0.5, 0.5, 1.0};
+    for (int s = 0; s < 4; s++) {
+        if (model_eval(m)) { memcpy(x, x0, sizeof(double) * nx); return -1; }
+        memcpy(m->rk[s + 1], m->dx, sizeof(double) * nx);
+        if (s < 3)
+            for (int i = 0; i < nx; i++) x[i] = x0[i] + a[s] * h * m->rk[s + 1][i];
+    }
+    for (int i = 0; i < nx; i++)
+        x[i] = x0[i] + h / 6.0 * (m->rk[1][i] + 2.0 * m->rk[2][i] + 2.0 * m->rk[3][i] + m->rk[4][i]);
+    model_project_limits(m);
+    m->eval_valid = m->out_valid = 0;
+    return 0;
+}
+
+/* Co-simulation step from t0 over H: internal steps of at most d.h, equal
+ * within the communication step, split at scheduled event times. */
+int model_do_step(Model *m, double t0, double H)
+{
+    Dyn *d = &m->d;
+    int nsub = (int)ceil(H / d->h - 1e-9);
+    if (nsub < 1) nsub = 1;
+    double hs = H / nsub, t = t0;
+    if (model_apply_schedule(m, t)) return -1;
+    for (int i = 1; i <= nsub; i++) {
+        double tg = (i == nsub) ? t0 + H : t0 + i * hs;
+        while (t < tg - EV_EPS) {
+            double te = model_next_event(m, t), tn = tg;
+            if (te < tg - EV_EPS) tn = te;
+            d->t = t;
+            if (rk4(m, tn - t)) return -1;
+            t = tn;
+            d->t = t;
+            if (model_apply_schedule(m, t)) return -1;
+        }
+    }
+    d->t = t0 + H;
+    return 0;
+}

@@ -1,0 +1,224 @@
+/*
+ * interarea plant model: data structures and the interface between the FMI
+ * glue (fmi2_glue.c) and the equations (machine.c, exciter.c, load.c,
+ * facts.c, network.c, model.c).
+ *
+ * Units: per unit on the system base (100 MVA) and 60 Hz; machine and motor
+ * data are converted to the system base when the operating point is read.
+ * Angles in rad, time in s.  Complex phasors in the network frame, which
+ * rotates at synchronous speed.
+ */
+#ifndef INTERAREA_MODEL_H
+#define INTERAREA_MODEL_H
+
+#include <complex.h>
+
+typedef double complex cplx;
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define MAX_BUS 256
+#define MAX_BR 512
+#define MAX_MACH 64
+#define MAX_X 1024
+#define MSG_LEN 600
+#define NAME_LEN 48
+
+/* Network iteration (only when constant-current / constant-power loads are
+ * present): Newton stops when the largest voltage update is below this (pu). */
+#define NET_TOL 1e-12
+#define NET_MAX_IT 30
+/* Below this voltage (pu) constant-current and constant-power loads become
+ * constant impedance (continuously: same current at the switch voltage). */
+#define LOAD_VLOW 0.7
+/* Inputs are clipped to this magnitude before use: far beyond any device
+ * limit, it only keeps intermediate products finite. */
+#define INPUT_CLIP 1e9
+
+typedef struct {
+    int number, area;
+    cplx v0;                 /* solved voltage */
+    double gsh, bsh;         /* bus shunt */
+    double pl, ql;           /* load (pu) */
+    double mixp[3], mixq[3]; /* Z, I, P fractions */
+    /* derived at setup: */
+    cplx yz;                 /* constant-impedance part, admittance */
+    cplx ci;                 /* constant current: I = ci * V/|V| (|V| >= VLOW) */
+    cplx cp;                 /* constant power:   I = cp * V/|V|^2 */
+    int nonlin;              /* has a constant-current or constant-power part */
+} Bus;
+
+typedef struct {
+    int f, t, circuit;       /* bus indices */
+    double r, x, b, tap, shift;  /* shift in rad */
+    int in_service0;
+    char name[NAME_LEN];     /* FMU name, e.g. line_1_2_1 */
+} Branch;
+
+typedef struct {
+    int number, bus;
+    double xl, ra, xd, xdp, xdpp, Td0p, Td0pp, xq, xqp, xqpp, Tq0p, Tq0pp, H, D;
+    int exc, pss;            /* index into exciters / pss, or -1 */
+    int ix;                  /* first of its six states */
+    double Pm, Efd0;         /* set at initialization */
+} Machine;
+
+enum { EXC_DC1 = 1, EXC_STATIC = 2 };
+
+typedef struct {
+    int mach, type;
+    double TR, KA, TA, VRmax, VRmin, KE, TE, E1, SE1, E2, SE2, KF, TF;
+    double satA, satB, Vref; /* derived */
+    int ix, has_tr;          /* first state; transducer state present */
+} Exciter;
+
+typedef struct {
+    int mach;
+    double K, Tw, Tn1, Td1, Tn2, Td2, vmax, vmin;
+    int ix;
+} Pss;
+
+typedef struct { int br; double kc0, T, kmin, kmax, ref; int ix; } Csc;
+typedef struct { int bus; double B0, Tm, Kr, Tv1, Tv2, Tsvc, Bmin, Bmax, Vref; int ix; } Svc;
+typedef struct { int br; double phi0, T, pmin, pmax, ref, sign; int ix; } Cps;
+
+typedef struct {
+    int enabled, bus;
+    double pfrac, loading, rs, xs, xm, rr, xr, H;   /* motor base */
+    double S, Rs, Xp, X0, T0p, Hs, TL0, s0;         /* system base / init */
+    cplx Zp;                                         /* rs + j X' */
+    int ix;
+} Motor;
+
+typedef struct {
+    int nbus, nbr, nmach, nexc, npss;
+    double base_mva, fb, wb;
+    Bus bus[MAX_BUS];
+    Branch br[MAX_BR];
+    Machine mach[MAX_MACH];
+    Exciter exc[MAX_MACH];
+    Pss pss[MAX_MACH];
+    Csc csc; Svc svc; Cps cps; Motor motor;
+    int ref_mach;
+    int nx;
+    int nx_expected;         /* from the resource file: must equal nx */
+    char guid[64];
+    double h_default;        /* default co-simulation step (s) */
+} Case;
+
+/* Everything that defines the instance's evolution: copied whole by
+ * fmi2GetFMUstate / fmi2SetFMUstate. */
+typedef struct {
+    double t;
+    double x[MAX_X];
+    double u_csc, u_svc, u_cps;
+    int fault_active, fault_bus;           /* inputs (fault_bus = bus number) */
+    unsigned char in_service[MAX_BR];      /* inputs */
+    /* parameters */
+    double h, fault_R, fault_X;
+    double sf_start, sf_dur;  int sf_bus;  /* scheduled fault */
+    double st_time;           int st_br;   /* scheduled opening (branch index or -1) */
+    /* schedule progress */
+    int sf_on, sf_done, st_done;
+} Dyn;
+
+/* Reduced network, valid for one topology (in-service set and fault). */
+typedef struct {
+    int valid;
+    unsigned char key_in[MAX_BR];
+    int key_fbus; double key_fR, key_fX;
+    int nK, nE, nL;
+    int kpos[MAX_BUS];       /* kept position, or -1 eliminated, -2 grounded */
+    int K[MAX_BUS], E[MAX_BUS], L[MAX_BUS];
+    int kgnd[MAX_BUS];       /* kept position is grounded (bolted fault) */
+    cplx *Z0;                /* nK x nK: inverse of the reduced matrix without devices */
+    cplx *M;                 /* nE x nK: V_E = M V_K */
+    cplx *Yfull, *work, *work2; int *piv;
+    double *J; int *rpiv;    /* load Newton */
+    cplx VL[MAX_BUS];        /* warm start of the load iteration */
+    int have_VL;
+} Net;
+
+typedef struct {
+    Case c;
+    Dyn d;
+    Net net;
+    /* results of the last evaluation */
+    double dx[MAX_X];
+    cplx V[MAX_BUS];         /* all bus voltages (valid when outputs computed) */
+    cplx Vk[MAX_BUS];        /* kept-node voltages */
+    cplx Ig[MAX_MACH];
+    double Pe[MAX_MACH], Qe[MAX_MACH], Efd[MAX_MACH];
+    double kc, phi, B;
+    int eval_valid, out_valid;
+    double Pf[MAX_BR], Qf[MAX_BR];
+    double rk[5][MAX_X];     /* integrator work */
+    char msg[MSG_LEN];
+} Model;
+
+/* opdata.c */
+int op_read(Case *c, const char *path, char *msg);
+
+/* model.c */
+int model_setup(Model *m);              /* layout + initial states from the operating point */
+int model_eval(Model *m);               /* derivatives and algebraic variables at m->d */
+int model_outputs(Model *m);            /* all bus voltages and line flows */
+int model_apply_schedule(Model *m, double t);
+double model_next_event(const Model *m, double t);
+int model_do_step(Model *m, double t0, double H);
+int model_check_topology(Model *m, char *msg);
+void model_project_limits(Model *m);
+
+/* machine.c */
+void machine_dq(const Machine *g, const double *x, double *Edpp, double *Eqpp);
+cplx machine_source(const Machine *g, const double *x, cplx *Epp);
+void machine_deriv(const Machine *g, const double *x, cplx Inet, double efd, double wb,
+                   double *dx, double *pe);
+int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg);
+
+/* exciter.c */
+double exc_efd(const Exciter *e, const double *x, double vt, double vs);
+void exc_deriv(const Exciter *e, const double *x, double vt, double vs, double *dx);
+int exc_init(Exciter *e, double efd, double vt, double *x, char *msg);
+double pss_out(const Pss *p, const double *x, double omega);
+void pss_deriv(const Pss *p, const double *x, double omega, double *dx);
+void pss_init(const Pss *p, double *x);
+double clampd(double v, double lo, double hi);
+double nonwindup(double dxdt, double x, double lo, double hi);
+
+/* load.c */
+cplx load_current(const Bus *b, cplx V, double D[4]);
+int motor_init(Motor *mo, cplx V, double wb, double *x, double *q_motor, char *msg);
+cplx motor_source(const Motor *mo, const double *x);
+void motor_deriv(const Motor *mo, const double *x, cplx V, double wb, double *dx);
+
+/* facts.c */
+double csc_kc(const Csc *d, const double *x);
+double cps_phi(const Cps *d, const double *x);
+double svc_B(const Svc *d, const double *x);
+void csc_deriv(const Csc *d, const double *x, double u, double *dx);
+void cps_deriv(const Cps *d, const double *x, double u, double *dx);
+void svc_deriv(const Svc *d, const double *x, double u, double vmag, double *dx);
+void csc_init(Csc *d, double *x);
+void cps_init(Cps *d, double *x);
+int svc_init(Svc *d, double vmag, double *x, char *msg);
+void branch_stamp(const Branch *br, double x_series, double shift, cplx *y, cplx *tt);
+
+/* network.c */
+int net_alloc(Net *n, int nbus);
+void net_free(Net *n);
+int net_prepare(Model *m);              /* re-reduce if the topology changed */
+int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B);
+void net_all_voltages(Model *m);
+int net_islands(const Case *c, const unsigned char *in_service, char *msg);
+void net_branch_flows(Model *m);
+
+/* la.c */
+int clu_factor(int n, cplx *A, int *piv);
+void clu_solve(int n, const cplx *LU, const int *piv, cplx *b);
+int rlu_factor(int n, double *A, int *piv);
+void rlu_solve(int n, const double *LU, const int *piv, double *b);
+
+#endif

@@ -1,0 +1,380 @@
+/*
+ * The network: Kron reduction at topology changes, a rank-3 (Woodbury)
+ * update for the FACTS devices at every evaluation, and a Newton iteration
+ * only where loads are not constant impedance.
+ *
+ * Why this scheme.  At every derivative evaluation the network must give
+ * the terminal voltages for the machines' current sources.  Everything that
+ * is constant between events (branches, shunts, constant-impedance loads,
+ * the machines' and the motor's Norton admittances, a fault) is put in one
+ * matrix and Kron-reduced, once per topology, onto the "kept" buses: the
+ * machine terminals, the device terminals (CSC branch ends, CPS branch
+ * ends, SVC bus), the motor bus and the buses with constant-current or
+ * constant-power load (none in the base case): 19 of 68 buses here.  Its
+ * inverse Z0 is stored.  The three devices sit between kept buses, and each
+ * is a rank-1 admittance term y a b^T (series branch with complex ratio t:
+ * a = (1/conj(t), -1), b = (1/t, -1) on its two ends; SVC: a = b = e_k,
+ * y = jB), so with the devices
+ *   V = Z0 I - P (I + C Q)^{-1} C B^T Z0 I,   P = Z0 A, Q = B^T Z0 A,
+ * a 3x3 solve after one mat-vec: about 1 us per evaluation, and exact (no
+ * iteration, no tolerance) when all loads are constant impedance.  The
+ * eliminated buses' voltages V_E = M V_K (M stored at the reduction) are
+ * only computed when outputs are read.  A bolted fault grounds its bus
+ * exactly (V = 0) instead of using a large admittance.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "model.h"
+
+int net_alloc(Net *n, int nb)
+{
+    memset(n, 0, sizeof *n);
+    size_t nn = (size_t)nb * nb;
+    n->Z0 = calloc(nn, sizeof(cplx));
+    n->M = calloc(nn, sizeof(cplx));
+    n->Yfull = calloc(nn, sizeof(cplx));
+    n->work = calloc(nn, sizeof(cplx));
+    n->work2 = calloc(nn, sizeof(cplx));
+    n->piv = calloc((size_t)2 * nb + 2, sizeof(int));
+    n->J = calloc(4 * nn, sizeof(double));
+    n->rpiv = calloc((size_t)2 * nb + 2, sizeof(int));
+    if (!n->Z0 || !n->M || !n->Yfull || !n->work || !n->work2 || !n->piv || !n->J || !n->rpiv) return -1;
+    return 0;
+}
+
+void net_free(Net *n)
+{
+    free(n->Z0); free(n->M); free(n->Yfull); free(n->work); free(n->work2);
+    free(n->piv); free(n->J); free(n->rpiv);
+}
+
+static int find_root(int *p, int i) { while (p[i] != i) { p[i] = p[p[i]]; i = p[i]; } return i; }
+
+/* Returns 0 if the in-service branches join all buses into one island;
+ * otherwise -1 and a message naming the buses (and machines) cut off from
+ * the reference machine's bus. */
+int net_islands(const Case *c, const unsigned char *in_service, char *msg)
+{
+    int p[MAX_BUS];
+    for (int i = 0; i < c->nbus; i++) p[i] = i;
+    for (int k = 0; k < c->nbr; k++) {
+        if (!in_service[k]) continue;
+        int a = find_root(p, c->br[k].f), b = find_root(p, c->br[k].t);
+        if (a != b) p[a] = b;
+    }
+    int ref = find_root(p, c->mach[c->ref_mach].bus);
+    int ncut = 0, len = 0;
+    char buses[300] = "", gens[200] = "";
+    for (int i = 0; i < c->nbus; i++) {
+        if (find_root(p, i) == ref) continue;
+        if (ncut < 12) len += snprintf(buses + len, sizeof buses - len > 0 ? sizeof buses - len : 0,
+                                       "%s%d", ncut ? ", " : "", c->bus[i].number);
+        ncut++;
+    }
+    if (!ncut) return 0;
+    int gl = 0, ng = 0;
+    for (int g = 0; g < c->nmach; g++)
+        if (find_root(p, c->mach[g].bus) != ref)
+            gl += snprintf(gens + gl, sizeof gens - gl > 0 ? sizeof gens - gl : 0, "%sG%d", ng++ ? ", " : "", c->mach[g].number);
+    snprintf(msg, MSG_LEN, "the network would split into islands: bus(es) %s%s lose every path to the "
+             "reference machine's bus %d%s%s%s", buses, ncut > 12 ? " ..." : "",
+             c->bus[c->mach[c->ref_mach].bus].number, ng ? " (isolating " : "", gens, ng ? ")" : "");
+    return -1;
+}
+
+static int bus_index(const Case *c, int number)
+{
+    for (int i = 0; i < c->nbus; i++) if (c->bus[i].number == number) return i;
+    return -1;
+}
+
+/* Effective fault bus (index) or -1: the input fault wins over the scheduled one. */
+static int fault_bus(const Model *m)
+{
+    if (m->d.fault_active) return bus_index(&m->c, m->d.fault_bus);
+    if (m->d.sf_on) return bus_index(&m->c, m->d.sf_bus);
+    return -1;
+}
+
+int net_prepare(Model *m)
+{
+    Case *c = &m->c;
+    Net *n = &m->net;
+    int fb = fault_bus(m);
+    int nb = c->nbus;
+    if (n->valid && fb == n->key_fbus && n->key_fR == m->d.fault_R && n->key_fX == m->d.fault_X &&
+        memcmp(n->key_in, m->d.in_service, (size_t)c->nbr) == 0)
+        return 0;
+    n->valid = 0;
+    if (net_islands(c, m->d.in_service, m->msg)) return -1;
+    int bolted = (fb >= 0 && m->d.fault_R == 0.0 && m->d.fault_X == 0.0);
+
+    cplx *Y = n->Yfull;
+    memset(Y, 0, sizeof(cplx) * (size_t)nb * nb);
+    for (int k = 0; k < c->nbr; k++) {
+        if (!m->d.in_service[k]) continue;
+        const Branch *br = &c->br[k];
+        cplx y, t;
+        branch_stamp(br, br->x, br->shift, &y, &t);
+        cplx bc = I * 0.5 * br->b;
+        double t2 = br->tap * br->tap;
+        int f = br->f, to = br->t;
+        if (k == c->csc.br || k == c->cps.br) {   /* series part is a device term */
+            Y[f * nb + f] += bc / t2;
+            Y[to * nb + to] += bc;
+            continue;
+        }
+        Y[f * nb + f] += (y + bc) / t2;
+        Y[f * nb + to] += -y / conj(t);
+        Y[to * nb + f] += -y / t;
+        Y[to * nb + to] += y + bc;
+    }
+    for (int i = 0; i < nb; i++) Y[i * nb + i] += c->bus[i].gsh + I * c->bus[i].bsh + c->bus[i].yz;
+    for (int g = 0; g < c->nmach; g++) {
+        int b = c->mach[g].bus;
+        Y[b * nb + b] += 1.0 / (c->mach[g].ra + I * c->mach[g].xdpp);
+    }
+    if (c->motor.enabled) Y[c->motor.bus * nb + c->motor.bus] += 1.0 / c->motor.Zp;
+    if (fb >= 0 && !bolted) Y[fb * nb + fb] += 1.0 / (m->d.fault_R + I * m->d.fault_X);
+
+    /* kept buses */
+    for (int i = 0; i < nb; i++) n->kpos[i] = -1;
+    int nK = 0;
+#define KEEP(b) do { if (n->kpos[(b)] < 0) { n->kpos[(b)] = nK; n->K[nK++] = (b); } } while (0)
+    for (int g = 0; g < c->nmach; g++) KEEP(c->mach[g].bus);
+    KEEP(c->br[c->csc.br].f); KEEP(c->br[c->csc.br].t);
+    KEEP(c->br[c->cps.br].f); KEEP(c->br[c->cps.br].t);
+    KEEP(c->svc.bus);
+    if (c->motor.enabled) KEEP(c->motor.bus);
+    for (int i = 0; i < nb; i++) if (c->bus[i].nonlin) KEEP(i);
+#undef KEEP
+    for (int k = 0; k < nK; k++) n->kgnd[k] = 0;
+    if (bolted) {
+        if (n->kpos[fb] >= 0) n->kgnd[n->kpos[fb]] = 1;
+        else n->kpos[fb] = -2;
+    }
+    int nE = 0;
+    for (int i = 0; i < nb; i++) if (n->kpos[i] == -1) n->E[nE++] = i;
+    n->nK = nK; n->nE = nE;
+
+    /* Y_EE factor, M = -Y_EE^{-1} Y_EK */
+    cplx *A = n->work;
+    for (int i = 0; i < nE; i++)
+        for (int j = 0; j < nE; j++) A[i * nE + j] = Y[n->E[i] * nb + n->E[j]];
+    if (nE > 0 && clu_factor(nE, A, n->piv)) {
+        snprintf(m->msg, MSG_LEN, "singular network matrix (eliminated part): check the fault and the open circuits");
+        return -1;
+    }
+    cplx col[MAX_BUS];
+    for (int k = 0; k < nK; k++) {
+        for (int e = 0; e < nE; e++) col[e] = Y[n->E[e] * nb + n->K[k]];
+        if (nE > 0) clu_solve(nE, A, n->piv, col);
+        for (int e = 0; e < nE; e++) n->M[e * nK + k] = -col[e];
+    }
+    /* reduced matrix */
+    cplx *R = n->work2;
+    for (int i = 0; i < nK; i++)
+        for (int k = 0; k < nK; k++) {
+            cplx s = Y[n->K[i] * nb + n->K[k]];
+            for (int e = 0; e < nE; e++) s += Y[n->K[i] * nb + n->E[e]] * n->M[e * nK + k];
+            R[i * nK + k] = s;
+        }
+    for (int g = 0; g < nK; g++)
+        if (n->kgnd[g]) {
+            for (int j = 0; j < nK; j++) { R[g * nK + j] = 0.0; R[j * nK + g] = 0.0; }
+            R[g * nK + g] = 1.0;
+        }
+    if (clu_factor(nK, R, n->piv)) {
+        snprintf(m->msg, MSG_LEN, "singular reduced network matrix: check the fault and the open circuits");
+        return -1;
+    }
+    for (int k = 0; k < nK; k++) {
+        for (int i = 0; i < nK; i++) col[i] = (i == k) ? 1.0 : 0.0;
+        clu_solve(nK, R, n->piv, col);
+        for (int i = 0; i < nK; i++) n->Z0[i * nK + k] = col[i];
+    }
+    n->nL = 0;
+    for (int k = 0; k < nK; k++) if (c->bus[n->K[k]].nonlin && !n->kgnd[k]) n->L[n->nL++] = k;
+    memcpy(n->key_in, m->d.in_service, (size_t)c->nbr);
+    n->key_fbus = fb; n->key_fR = m->d.fault_R; n->key_fX = m->d.fault_X;
+    n->have_VL = 0;
+    n->valid = 1;
+    return 0;
+}
+
+typedef struct { int n; int pos[2]; cplx a[2], b[2]; cplx y; } Rank1;
+
+static void series_term(const Model *m, int k, double x_series, double shift, Rank1 *r)
+{
+    const Net *n = &m->net;
+    const Branch *br = &m->c.br[k];
+    r->n = 0; r->y = 0.0;
+    if (!m->d.in_service[k]) return;
+    cplx y, t;
+    branch_stamp(br, x_series, shift, &y, &t);
+    int pf = n->kpos[br->f], pt = n->kpos[br->t];
+    r->y = y;
+    if (!n->kgnd[pf]) { r->pos[r->n] = pf; r->a[r->n] = 1.0 / conj(t); r->b[r->n] = 1.0 / t; r->n++; }
+    if (!n->kgnd[pt]) { r->pos[r->n] = pt; r->a[r->n] = -1.0; r->b[r->n] = -1.0; r->n++; }
+}
+
+int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
+{
+    Case *c = &m->c;
+    Net *n = &m->net;
+    int nK = n->nK;
+    const cplx *Z = n->Z0;
+    cplx w[MAX_BUS];
+    for (int i = 0; i < nK; i++) {
+        cplx s = 0.0;
+        const cplx *zi = Z + (size_t)i * nK;
+        for (int j = 0; j < nK; j++) s += zi[j] * Isrc[j];
+        w[i] = s;
+    }
+    Rank1 d[3];
+    const Branch *bc = &c->br[c->csc.br], *bp = &c->br[c->cps.br];
+    series_term(m, c->csc.br, bc->x * (1.0 - kc), bc->shift, &d[0]);
+    series_term(m, c->cps.br, bp->x, bp->shift + c->cps.sign * phi, &d[1]);
+    int ps = n->kpos[c->svc.bus];
+    d[2].n = 0; d[2].y = I * B;
+    if (!n->kgnd[ps]) { d[2].n = 1; d[2].pos[0] = ps; d[2].a[0] = 1.0; d[2].b[0] = 1.0; }
+    cplx P[3][MAX_BUS];
+    for (int k = 0; k < 3; k++)
+        for (int i = 0; i < nK; i++) {
+            cplx s = 0.0;
+            for (int e = 0; e < d[k].n; e++) s += Z[(size_t)i * nK + d[k].pos[e]] * d[k].a[e];
+            P[k][i] = s;
+        }
+    /* (I + C Q) x = C s */
+    cplx S[9], rhs[3];
+    for (int k = 0; k < 3; k++) {
+        cplx sk = 0.0;
+        for (int e = 0; e < d[k].n; e++) sk += d[k].b[e] * w[d[k].pos[e]];
+        rhs[k] = d[k].y * sk;
+        for (int l = 0; l < 3; l++) {
+            cplx q = 0.0;
+            for (int e = 0; e < d[k].n; e++) q += d[k].b[e] * P[l][d[k].pos[e]];
+            S[k * 3 + l] = (k == l ? 1.0 : 0.0) + d[k].y * q;
+        }
+    }
+    int piv3[3];
+    cplx S0[9];
+    memcpy(S0, S, sizeof S);
+    if (clu_factor(3, S, piv3)) {
+        snprintf(m->msg, MSG_LEN, "singular network with the FACTS devices (kc = %g, phi = %g rad, B = %g pu)", kc, phi, B);
+        return -1;
+    }
+    clu_solve(3, S, piv3, rhs);
+    for (int i = 0; i < nK; i++) m->Vk[i] = w[i] - P[0][i] * rhs[0] - P[1][i] * rhs[1] - P[2][i] * rhs[2];
+    for (int i = 0; i < nK; i++) if (n->kgnd[i]) m->Vk[i] = 0.0;
+    if (n->nL == 0) return 0;
+
+    /* Loads that are not constant impedance: Newton on their bus voltages,
+     * V = Vsrc - Zfull[:, L] I_L(V_L), Zfull = Z0 - P G R, G = (I + CQ)^{-1} C. */
+    int nL = n->nL;
+    cplx G[9];
+    for (int l = 0; l < 3; l++) {
+        cplx e[3] = {0, 0, 0};
+        e[l] = d[l].y;
+        clu_solve(3, S, piv3, e);
+        for (int k = 0; k < 3; k++) G[k * 3 + l] = e[k];
+    }
+    cplx *ZL = n->work;   /* nK x nL, free after the reduction */
+    for (int j = 0; j < nL; j++) {
+        int q = n->L[j];
+        cplx Rq[3];
+        for (int l = 0; l < 3; l++) {
+            cplx s = 0.0;
+            for (int e = 0; e < d[l].n; e++) s += d[l].b[e] * Z[(size_t)d[l].pos[e] * nK + q];
+            Rq[l] = s;
+        }
+        for (int i = 0; i < nK; i++) {
+            cplx s = Z[(size_t)i * nK + q];
+            for (int k = 0; k < 3; k++)
+                for (int l = 0; l < 3; l++) s -= P[k][i] * G[k * 3 + l] * Rq[l];
+            ZL[i * nL + j] = s;
+        }
+    }
+    cplx Vsrc[MAX_BUS], VL[MAX_BUS], IL[MAX_BUS];
+    memcpy(Vsrc, m->Vk, sizeof(cplx) * nK);
+    for (int j = 0; j < nL; j++) VL[j] = n->have_VL ? n->VL[j] : Vsrc[n->L[j]];
+    double Dj[MAX_BUS][4];
+    int N2 = 2 * nL, it;
+    double *Jm = n->J, dv[2 * MAX_BUS];
+    for (it = 0; it < NET_MAX_IT; it++) {
+        for (int j = 0; j < nL; j++) IL[j] = load_current(&c->bus[n->K[n->L[j]]], VL[j], Dj[j]);
+        for (int i = 0; i < nL; i++) {
+            cplx F = VL[i] - Vsrc[n->L[i]];
+            for (int j = 0; j < nL; j++) F += ZL[n->L[i] * nL + j] * IL[j];
+            dv[2 * i] = -creal(F); dv[2 * i + 1] = -cimag(F);
+            for (int j = 0; j < nL; j++) {
+                cplx z = ZL[n->L[i] * nL + j];
+                double zr = creal(z), zi = cimag(z), *D = Dj[j];
+                double *r0 = Jm + (size_t)(2 * i) * N2 + 2 * j, *r1 = r0 + N2;
+                r0[0] = zr * D[0] - zi * D[2] + (i == j);
+                r0[1] = zr * D[1] - zi * D[3];
+                r1[0] = zi * D[0] + zr * D[2];
+                r1[1] = zi * D[1] + zr * D[3] + (i == j);
+            }
+        }
+        if (rlu_factor(N2, Jm, n->rpiv)) {
+            snprintf(m->msg, MSG_LEN, "load-flow iteration of the network: singular Jacobian (voltage collapse?)");
+            return -1;
+        }
+        rlu_solve(N2, Jm, n->rpiv, dv);
+        double big = 0.0;
+        for (int j = 0; j < nL; j++) {
+            VL[j] += dv[2 * j] + I * dv[2 * j + 1];
+            double a = fabs(dv[2 * j]) + fabs(dv[2 * j + 1]);
+            if (!(a <= big)) big = a;   /* also catches NaN */
+        }
+        if (!(big == big) || big > 1e6) break;
+        if (big < NET_TOL) break;
+    }
+    if (it >= NET_MAX_IT || !isfinite(creal(VL[0]))) {
+        snprintf(m->msg, MSG_LEN, "network iteration (non-impedance loads) did not converge to %g pu in %d iterations",
+                 NET_TOL, NET_MAX_IT);
+        return -1;
+    }
+    for (int j = 0; j < nL; j++) IL[j] = load_current(&c->bus[n->K[n->L[j]]], VL[j], NULL);
+    for (int i = 0; i < nK; i++) {
+        cplx s = Vsrc[i];
+        for (int j = 0; j < nL; j++) s -= ZL[i * nL + j] * IL[j];
+        m->Vk[i] = n->kgnd[i] ? 0.0 : s;
+    }
+    for (int j = 0; j < nL; j++) n->VL[j] = VL[j];
+    n->have_VL = 1;
+    return 0;
+}
+
+void net_all_voltages(Model *m)
+{
+    Net *n = &m->net;
+    for (int i = 0; i < m->c.nbus; i++) m->V[i] = 0.0;
+    for (int k = 0; k < n->nK; k++) m->V[n->K[k]] = m->Vk[k];
+    for (int e = 0; e < n->nE; e++) {
+        cplx s = 0.0;
+        for (int k = 0; k < n->nK; k++) s += n->M[(size_t)e * n->nK + k] * m->Vk[k];
+        m->V[n->E[e]] = s;
+    }
+}
+
+void net_branch_flows(Model *m)
+{
+    Case *c = &m->c;
+    for (int k = 0; k < c->nbr; k++) {
+        const Branch *br = &c->br[k];
+        if (!m->d.in_service[k]) { m->Pf[k] = m->Qf[k] = 0.0; continue; }
+        double xs = br->x, sh = br->shift;
+        if (k == c->csc.br) xs = br->x * (1.0 - m->kc);
+        if (k == c->cps.br) sh = br->shift + c->cps.sign * m->phi;
+        cplx y, t;
+        branch_stamp(br, xs, sh, &y, &t);
+        cplx Vf = m->V[br->f], Vt = m->V[br->t];
+        cplx If = (y + I * 0.5 * br->b) / (br->tap * br->tap) * Vf - y / conj(t) * Vt;
+        cplx S = Vf * conj(If);
+        m->Pf[k] = creal(S); m->Qf[k] = cimag(S);
+    }
+}
