@@ -91,13 +91,24 @@ int exc_init(Exciter *e, double efd, double vt, double *x, char *msg)
 
 static double leadlag(double u, double x, double tn, double td) { return x + tn / td * (u - x); }
 
-double pss_out(const Pss *p, const double *x, double omega)
+/* PSS output before its limits */
+double pss_raw(const Pss *p, const double *x, double omega)
 {
     double u = p->K * (omega - 1.0);
     double yw = u - x[0];
     double y1 = leadlag(yw, x[1], p->Tn1, p->Td1);
-    double y2 = leadlag(y1, x[2], p->Tn2, p->Td2);
-    return clampd(y2, p->vmin, p->vmax);
+    return leadlag(y1, x[2], p->Tn2, p->Td2);
+}
+
+double pss_out(const Pss *p, const double *x, double omega)
+{
+    return clampd(pss_raw(p, x, omega), p->vmin, p->vmax);
+}
+
+/* Static exciter's regulator output before its limits (needs T_R > 0) */
+double exc_static_raw(const Exciter *e, const double *x, double vs)
+{
+    return e->KA * (e->Vref - x[0] + vs);
 }
 
 void pss_deriv(const Pss *p, const double *x, double omega, double *dx)

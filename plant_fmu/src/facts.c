@@ -65,6 +65,7 @@ int svc_init(Svc *d, double vmag, double *x, char *msg)
  *   [I_f; I_t] = [y/|t|^2, -y/conj(t); -y/t, y] [V_f; V_t]  (+ charging). */
 void branch_stamp(const Branch *br, double x_series, double shift, cplx *y, cplx *tt)
 {
-    *y = 1.0 / (br->r + I * x_series);
-    *tt = br->tap * cexp(I * shift);
+    double d = br->r * br->r + x_series * x_series;
+    *y = (br->r - I * x_series) / d;
+    *tt = shift == 0.0 ? br->tap : br->tap * (cos(shift) + I * sin(shift));
 }

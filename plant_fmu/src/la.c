@@ -9,19 +9,22 @@
 
 #define PIVOT_TOL 1e-13
 
+/* |re| + |im|: a norm as good as the modulus for pivoting, without hypot */
+static double cabs1(cplx z) { return fabs(creal(z)) + fabs(cimag(z)); }
+
 int clu_factor(int n, cplx *A, int *piv)
 {
     double amax = 0.0;
     for (int i = 0; i < n * n; i++) {
-        double a = cabs(A[i]);
+        double a = cabs1(A[i]);
         if (!(a == a)) return -1;          /* NaN */
         if (a > amax) amax = a;
     }
     if (amax == 0.0) return -1;
     for (int k = 0; k < n; k++) {
-        int p = k; double best = cabs(A[k * n + k]);
+        int p = k; double best = cabs1(A[k * n + k]);
         for (int i = k + 1; i < n; i++) {
-            double a = cabs(A[i * n + k]);
+            double a = cabs1(A[i * n + k]);
             if (a > best) { best = a; p = i; }
         }
         if (best < PIVOT_TOL * amax) return -1;

@@ -43,20 +43,25 @@ void machine_dq(const Machine *g, const double *x, double *Edpp, double *Eqpp)
 static cplx rot(double delta) { return sin(delta) - I * cos(delta); }
 
 /* Norton current source E''/(ra + j x'') in the network frame; *Epp gets E''. */
-cplx machine_source(const Machine *g, const double *x, cplx *Epp)
+cplx machine_source(const Machine *g, const double *x, cplx *Epp, cplx *r)
 {
     double Ed, Eq;
     machine_dq(g, x, &Ed, &Eq);
-    cplx E = (Ed + I * Eq) * rot(x[0]);
-    *Epp = E;
-    return E / (g->ra + I * g->xdpp);
+    double sn = sin(x[0]), cs = cos(x[0]);
+    /* (Ed + j Eq)(sin - j cos), written out: one sincos per machine per evaluation */
+    double er = Ed * sn + Eq * cs, ei = Eq * sn - Ed * cs;
+    *r = sn - I * cs;
+    *Epp = er + I * ei;
+    double yr = creal(g->ypp), yi = cimag(g->ypp);
+    return (er * yr - ei * yi) + I * (er * yi + ei * yr);
 }
 
-void machine_deriv(const Machine *g, const double *x, cplx Inet, double efd, double wb,
+void machine_deriv(const Machine *g, const double *x, cplx Inet, cplx r, double efd, double wb,
                    double *dx, double *pe)
 {
-    cplx Idq = Inet * conj(rot(x[0]));
-    double Id = creal(Idq), Iq = cimag(Idq);
+    /* Idq = Inet conj(r), r = e^{j(delta - pi/2)} */
+    double ir = creal(Inet), ii = cimag(Inet), rr = creal(r), ri = cimag(r);
+    double Id = ir * rr + ii * ri, Iq = ii * rr - ir * ri;
     double Ed, Eq;
     machine_dq(g, x, &Ed, &Eq);
     double P = Ed * Id + Eq * Iq;              /* Re(E'' conj(I)) in dq */
@@ -102,6 +107,7 @@ int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg)
     x[5] = Edp + (g->xqp - g->xl) * Iq;
     (void)Vd;
     g->Efd0 = Eqp + (g->xd - g->xdp) * Id;
+    g->ypp = 1.0 / (g->ra + I * g->xdpp);
     double Ed, Eq;
     machine_dq(g, x, &Ed, &Eq);
     g->Pm = Ed * Id + Eq * Iq;

@@ -38,6 +38,16 @@ static int layout(Case *c)
     c->cps.ix = nx++;
     if (c->motor.enabled) { c->motor.ix = nx; nx += 3; }
     c->nx = nx;
+    /* states with non-windup limits, for the integrator's limit-hit location */
+    int nl = 0;
+#define LIM(i, lo, hi) do { c->lim_ix[nl] = (i); c->lim_lo[nl] = (lo); c->lim_hi[nl] = (hi); nl++; } while (0)
+    LIM(c->csc.ix, c->csc.kmin, c->csc.kmax);
+    LIM(c->cps.ix, c->cps.pmin, c->cps.pmax);
+    LIM(c->svc.ix + 2, c->svc.Bmin, c->svc.Bmax);
+    for (int k = 0; k < c->nexc; k++)
+        if (c->exc[k].type == EXC_DC1) LIM(c->exc[k].ix + c->exc[k].has_tr, c->exc[k].VRmin, c->exc[k].VRmax);
+#undef LIM
+    c->nlim = nl;
     return nx;
 }
 
@@ -159,11 +169,12 @@ int model_eval(Model *m)
     Net *n = &m->net;
     const double *x = m->d.x;
     double *dx = m->dx;
+    m->n_eval++;
     if (net_prepare(m)) return -1;
-    cplx Isrc[MAX_BUS], Epp[MAX_MACH];
+    cplx Isrc[MAX_BUS], Epp[MAX_MACH], rot[MAX_MACH];
     for (int k = 0; k < n->nK; k++) Isrc[k] = 0.0;
     for (int g = 0; g < c->nmach; g++)
-        Isrc[n->kpos[c->mach[g].bus]] += machine_source(&c->mach[g], x + c->mach[g].ix, &Epp[g]);
+        Isrc[n->kpos[c->mach[g].bus]] += machine_source(&c->mach[g], x + c->mach[g].ix, &Epp[g], &rot[g]);
     if (c->motor.enabled) Isrc[n->kpos[c->motor.bus]] += motor_source(&c->motor, x + c->motor.ix);
     m->kc = csc_kc(&c->csc, x);
     m->phi = cps_phi(&c->cps, x);
@@ -173,8 +184,10 @@ int model_eval(Model *m)
         const Machine *mg = &c->mach[g];
         const double *xg = x + mg->ix;
         cplx V = m->Vk[n->kpos[mg->bus]];
-        cplx Ig = (Epp[g] - V) / (mg->ra + I * mg->xdpp);
-        double vt = cabs(V), vs = 0.0, efd = mg->Efd0;
+        cplx dE = Epp[g] - V;
+        double yr = creal(mg->ypp), yi = cimag(mg->ypp);
+        cplx Ig = (creal(dE) * yr - cimag(dE) * yi) + I * (creal(dE) * yi + cimag(dE) * yr);
+        double vt = sqrt(creal(V) * creal(V) + cimag(V) * cimag(V)), vs = 0.0, efd = mg->Efd0;
         if (mg->pss >= 0) {
             const Pss *p = &c->pss[mg->pss];
             vs = pss_out(p, x + p->ix, xg[1]);
@@ -185,14 +198,15 @@ int model_eval(Model *m)
             efd = exc_efd(e, x + e->ix, vt, vs);
             exc_deriv(e, x + e->ix, vt, vs, dx + e->ix);
         }
-        machine_deriv(mg, xg, Ig, efd, c->wb, dx + mg->ix, &m->Pe[g]);
+        machine_deriv(mg, xg, Ig, rot[g], efd, c->wb, dx + mg->ix, &m->Pe[g]);
         m->Ig[g] = Ig;
         m->Qe[g] = cimag(V * conj(Ig));
         m->Efd[g] = efd;
     }
     csc_deriv(&c->csc, x, clip_input(m->d.u_csc), dx);
     cps_deriv(&c->cps, x, clip_input(m->d.u_cps), dx);
-    svc_deriv(&c->svc, x, clip_input(m->d.u_svc), cabs(m->Vk[n->kpos[c->svc.bus]]), dx);
+    cplx Vs = m->Vk[n->kpos[c->svc.bus]];
+    svc_deriv(&c->svc, x, clip_input(m->d.u_svc), sqrt(creal(Vs) * creal(Vs) + cimag(Vs) * cimag(Vs)), dx);
     if (c->motor.enabled)
         motor_deriv(&c->motor, x + c->motor.ix, m->Vk[n->kpos[c->motor.bus]], c->wb, dx + c->motor.ix);
     for (int i = 0; i < c->nx; i++)
@@ -263,24 +277,20 @@ double model_next_event(const Model *m, double t)
 void model_project_limits(Model *m)
 {
     Case *c = &m->c;
-    double *x = m->d.x;
-    x[c->csc.ix] = clampd(x[c->csc.ix], c->csc.kmin, c->csc.kmax);
-    x[c->cps.ix] = clampd(x[c->cps.ix], c->cps.pmin, c->cps.pmax);
-    x[c->svc.ix + 2] = clampd(x[c->svc.ix + 2], c->svc.Bmin, c->svc.Bmax);
-    for (int k = 0; k < c->nexc; k++)
-        if (c->exc[k].type == EXC_DC1) {
-            int i = c->exc[k].ix + c->exc[k].has_tr;
-            x[i] = clampd(x[i], c->exc[k].VRmin, c->exc[k].VRmax);
-        }
+    for (int j = 0; j < c->nlim; j++) {
+        int i = c->lim_ix[j];
+        m->d.x[i] = clampd(m->d.x[i], c->lim_lo[j], c->lim_hi[j]);
+    }
 }
 
-/* One classical Runge-Kutta step of length h. */
-static int rk4(Model *m, double h)
+/* One classical Runge-Kutta step of length h from the current state (no projection). */
+static int rk4_raw(Model *m, const double *x0, double h)
 {
     int nx = m->c.nx;
-    double *x = m->d.x, *x0 = m->rk[0];
-    memcpy(x0, x, sizeof(double) * nx);
+    double *x = m->d.x;
     static const double a[3] = {0.5, 0.5, 1.0};
+    memcpy(x, x0, sizeof(double) * nx);
+    m->eval_valid = 0;
     for (int s = 0; s < 4; s++) {
         if (model_eval(m)) { memcpy(x, x0, sizeof(double) * nx); return -1; }
         memcpy(m->rk[s + 1], m->dx, sizeof(double) * nx);
@@ -289,8 +299,98 @@ static int rk4(Model *m, double h)
     }
     for (int i = 0; i < nx; i++)
         x[i] = x0[i] + h / 6.0 * (m->rk[1][i] + 2.0 * m->rk[2][i] + 2.0 * m->rk[3][i] + m->rk[4][i]);
-    model_project_limits(m);
     m->eval_valid = m->out_valid = 0;
+    return 0;
+}
+
+/* Switching functions of the integrator: g > 0 beyond a limit.  Where one
+ * changes sign the right-hand side is not smooth: a non-windup state hitting
+ * its limit makes its derivative jump to zero (kind SW_HIT); the algebraic
+ * clamps of the static exciter (K_A = 200: practically bang-bang after a
+ * fault) and of the PSS output put a kink in it (SW_KINK, either direction).
+ * A fixed step across such a point is only first-order accurate, so the
+ * step is shortened to end on it.  All are functions of the states alone. */
+enum { SW_HIT = 1, SW_KINK = 2 };
+
+static int switches(const Model *m, const double *x, double *g, int *kind, int *state, double *lim)
+{
+    const Case *c = &m->c;
+    int n = 0;
+    for (int j = 0; j < c->nlim; j++) {
+        int i = c->lim_ix[j];
+        g[n] = x[i] - c->lim_hi[j]; kind[n] = SW_HIT; state[n] = i; lim[n] = c->lim_hi[j]; n++;
+        g[n] = c->lim_lo[j] - x[i]; kind[n] = SW_HIT; state[n] = i; lim[n] = c->lim_lo[j]; n++;
+    }
+    for (int k = 0; k < c->npss && n + 2 <= MAX_SW; k++) {
+        const Pss *p = &c->pss[k];
+        double y = pss_raw(p, x + p->ix, x[c->mach[p->mach].ix + 1]);
+        g[n] = y - p->vmax; kind[n] = SW_KINK; state[n] = -1; n++;
+        g[n] = p->vmin - y; kind[n] = SW_KINK; state[n] = -1; n++;
+    }
+    for (int k = 0; k < c->nexc && n + 2 <= MAX_SW; k++) {
+        const Exciter *e = &c->exc[k];
+        if (e->type != EXC_STATIC || !e->has_tr) continue;
+        const Machine *mg = &c->mach[e->mach];
+        double vs = 0.0;
+        if (mg->pss >= 0) vs = pss_out(&c->pss[mg->pss], x + c->pss[mg->pss].ix, x[mg->ix + 1]);
+        double u = exc_static_raw(e, x + e->ix, vs);
+        g[n] = u - e->VRmax; kind[n] = SW_KINK; state[n] = -1; n++;
+        g[n] = e->VRmin - u; kind[n] = SW_KINK; state[n] = -1; n++;
+    }
+    return n;
+}
+
+#define SW_TOL 1e-10     /* a switching point is located to |g| below this */
+#define SW_MAX_SPLITS 16 /* per integrator step */
+
+static int crossed(int kind, double g0, double g1)
+{
+    if (kind == SW_HIT) return g0 < -SW_TOL && g1 > 0.0;
+    return (g0 < -SW_TOL && g1 > 0.0) || (g0 > SW_TOL && g1 < 0.0);
+}
+
+/* RK4 over h with switching-point location: when a switching function
+ * changes sign within the step, the step is shortened (secant iteration on
+ * its length, bracketed) to end on the switching point; a limited state is
+ * set exactly on its limit; the rest of the step follows.  Deterministic:
+ * the same inputs give the same sub-steps. */
+static int rk4(Model *m, double h)
+{
+    Case *c = &m->c;
+    int nx = c->nx;
+    double *x0 = m->rk[0];
+    double g0[MAX_SW], g1[MAX_SW], lim[MAX_SW];
+    int kind[MAX_SW], st[MAX_SW];
+    double rest = h;
+    for (int split = 0; rest > 0.0; split++) {
+        memcpy(x0, m->d.x, sizeof(double) * nx);
+        int ns = switches(m, x0, g0, kind, st, lim);
+        if (rk4_raw(m, x0, rest)) return -1;
+        switches(m, m->d.x, g1, kind, st, lim);
+        int jhit = -1; double th = 1.0;
+        if (split < SW_MAX_SPLITS)
+            for (int j = 0; j < ns; j++)
+                if (crossed(kind[j], g0[j], g1[j])) {
+                    double t = g0[j] / (g0[j] - g1[j]);
+                    if (t < th) { th = t; jhit = j; }
+                }
+        if (jhit < 0 || th * rest < 1e-9 * h) { model_project_limits(m); return 0; }
+        double sa = 0.0, ga = g0[jhit], sb = rest, gb = g1[jhit], s = th * rest;
+        double gs[MAX_SW];
+        for (int it = 0; it < 10; it++) {
+            if (rk4_raw(m, x0, s)) return -1;
+            switches(m, m->d.x, gs, kind, st, lim);
+            double v = gs[jhit];
+            if (fabs(v) < SW_TOL) break;
+            if ((v > 0) == (gb > 0)) { sb = s; gb = v; } else { sa = s; ga = v; }
+            s = sa - ga * (sb - sa) / (gb - ga);
+        }
+        m->n_split++;
+        if (kind[jhit] == SW_HIT) m->d.x[st[jhit]] = lim[jhit];
+        model_project_limits(m);
+        rest -= s;
+        if (rest < 1e-12 * h) break;
+    }
     return 0;
 }
 

@@ -23,6 +23,7 @@ typedef double complex cplx;
 #define MAX_BR 512
 #define MAX_MACH 64
 #define MAX_X 1024
+#define MAX_SW 256
 #define MSG_LEN 600
 #define NAME_LEN 48
 
@@ -61,6 +62,7 @@ typedef struct {
     int number, bus;
     double xl, ra, xd, xdp, xdpp, Td0p, Td0pp, xq, xqp, xqpp, Tq0p, Tq0pp, H, D;
     int exc, pss;            /* index into exciters / pss, or -1 */
+    cplx ypp;                /* 1/(ra + j x'') */
     int ix;                  /* first of its six states */
     double Pm, Efd0;         /* set at initialization */
 } Machine;
@@ -105,6 +107,9 @@ typedef struct {
     int nx;
     int nx_expected;         /* from the resource file: must equal nx */
     char guid[64];
+    int nlim;                /* states with non-windup limits */
+    int lim_ix[MAX_MACH + 8];
+    double lim_lo[MAX_MACH + 8], lim_hi[MAX_MACH + 8];
     double h_default;        /* default co-simulation step (s) */
 } Case;
 
@@ -129,7 +134,9 @@ typedef struct {
     int valid;
     unsigned char key_in[MAX_BR];
     int key_fbus; double key_fR, key_fX;
-    int nK, nE, nL;
+    int nK, nE, nL, nS;
+    int S[MAX_BUS];          /* kept positions that carry source currents */
+    double *Zr, *Zi;         /* Z0 split in real and imaginary parts (fast mat-vec) */
     int kpos[MAX_BUS];       /* kept position, or -1 eliminated, -2 grounded */
     int K[MAX_BUS], E[MAX_BUS], L[MAX_BUS];
     int kgnd[MAX_BUS];       /* kept position is grounded (bolted fault) */
@@ -155,6 +162,7 @@ typedef struct {
     int eval_valid, out_valid;
     double Pf[MAX_BR], Qf[MAX_BR];
     double rk[5][MAX_X];     /* integrator work */
+    long n_eval, n_split;    /* statistics: evaluations, located switching points */
     char msg[MSG_LEN];
 } Model;
 
@@ -173,8 +181,8 @@ void model_project_limits(Model *m);
 
 /* machine.c */
 void machine_dq(const Machine *g, const double *x, double *Edpp, double *Eqpp);
-cplx machine_source(const Machine *g, const double *x, cplx *Epp);
-void machine_deriv(const Machine *g, const double *x, cplx Inet, double efd, double wb,
+cplx machine_source(const Machine *g, const double *x, cplx *Epp, cplx *rot);
+void machine_deriv(const Machine *g, const double *x, cplx Inet, cplx rot, double efd, double wb,
                    double *dx, double *pe);
 int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg);
 
@@ -183,6 +191,8 @@ double exc_efd(const Exciter *e, const double *x, double vt, double vs);
 void exc_deriv(const Exciter *e, const double *x, double vt, double vs, double *dx);
 int exc_init(Exciter *e, double efd, double vt, double *x, char *msg);
 double pss_out(const Pss *p, const double *x, double omega);
+double pss_raw(const Pss *p, const double *x, double omega);
+double exc_static_raw(const Exciter *e, const double *x, double vs);
 void pss_deriv(const Pss *p, const double *x, double omega, double *dx);
 void pss_init(const Pss *p, double *x);
 double clampd(double v, double lo, double hi);

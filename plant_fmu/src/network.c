@@ -33,6 +33,8 @@ int net_alloc(Net *n, int nb)
     memset(n, 0, sizeof *n);
     size_t nn = (size_t)nb * nb;
     n->Z0 = calloc(nn, sizeof(cplx));
+    n->Zr = calloc(nn, sizeof(double));
+    n->Zi = calloc(nn, sizeof(double));
     n->M = calloc(nn, sizeof(cplx));
     n->Yfull = calloc(nn, sizeof(cplx));
     n->work = calloc(nn, sizeof(cplx));
@@ -40,13 +42,13 @@ int net_alloc(Net *n, int nb)
     n->piv = calloc((size_t)2 * nb + 2, sizeof(int));
     n->J = calloc(4 * nn, sizeof(double));
     n->rpiv = calloc((size_t)2 * nb + 2, sizeof(int));
-    if (!n->Z0 || !n->M || !n->Yfull || !n->work || !n->work2 || !n->piv || !n->J || !n->rpiv) return -1;
+    if (!n->Z0 || !n->Zr || !n->Zi || !n->M || !n->Yfull || !n->work || !n->work2 || !n->piv || !n->J || !n->rpiv) return -1;
     return 0;
 }
 
 void net_free(Net *n)
 {
-    free(n->Z0); free(n->M); free(n->Yfull); free(n->work); free(n->work2);
+    free(n->Z0); free(n->Zr); free(n->Zi); free(n->M); free(n->Yfull); free(n->work); free(n->work2);
     free(n->piv); free(n->J); free(n->rpiv);
 }
 
@@ -193,7 +195,18 @@ int net_prepare(Model *m)
     for (int k = 0; k < nK; k++) {
         for (int i = 0; i < nK; i++) col[i] = (i == k) ? 1.0 : 0.0;
         clu_solve(nK, R, n->piv, col);
-        for (int i = 0; i < nK; i++) n->Z0[i * nK + k] = col[i];
+        for (int i = 0; i < nK; i++) {
+            n->Z0[i * nK + k] = col[i];
+            n->Zr[k * nK + i] = creal(col[i]);   /* column k stored contiguously */
+            n->Zi[k * nK + i] = cimag(col[i]);
+        }
+    }
+    n->nS = 0;
+    for (int k = 0; k < nK; k++) {
+        int b = n->K[k], src = 0;
+        for (int g = 0; g < c->nmach; g++) if (c->mach[g].bus == b) src = 1;
+        if (c->motor.enabled && c->motor.bus == b) src = 1;
+        if (src && !n->kgnd[k]) n->S[n->nS++] = k;
     }
     n->nL = 0;
     for (int k = 0; k < nK; k++) if (c->bus[n->K[k]].nonlin && !n->kgnd[k]) n->L[n->nL++] = k;
@@ -216,7 +229,9 @@ static void series_term(const Model *m, int k, double x_series, double shift, Ra
     branch_stamp(br, x_series, shift, &y, &t);
     int pf = n->kpos[br->f], pt = n->kpos[br->t];
     r->y = y;
-    if (!n->kgnd[pf]) { r->pos[r->n] = pf; r->a[r->n] = 1.0 / conj(t); r->b[r->n] = 1.0 / t; r->n++; }
+    /* 1/conj(t) = t/|t|^2 and 1/t = conj(t)/|t|^2 */
+    double t2 = creal(t) * creal(t) + cimag(t) * cimag(t);
+    if (!n->kgnd[pf]) { r->pos[r->n] = pf; r->a[r->n] = t / t2; r->b[r->n] = conj(t) / t2; r->n++; }
     if (!n->kgnd[pt]) { r->pos[r->n] = pt; r->a[r->n] = -1.0; r->b[r->n] = -1.0; r->n++; }
 }
 
@@ -226,13 +241,21 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
     Net *n = &m->net;
     int nK = n->nK;
     const cplx *Z = n->Z0;
+    /* w = Z0 Isrc over the source positions only, in real arithmetic (the
+     * hot loop of the model: C99 complex products carry NaN checks) */
     cplx w[MAX_BUS];
-    for (int i = 0; i < nK; i++) {
-        cplx s = 0.0;
-        const cplx *zi = Z + (size_t)i * nK;
-        for (int j = 0; j < nK; j++) s += zi[j] * Isrc[j];
-        w[i] = s;
+    double sr[MAX_BUS], si[MAX_BUS];
+    for (int i = 0; i < nK; i++) sr[i] = si[i] = 0.0;
+    for (int j = 0; j < n->nS; j++) {
+        int q = n->S[j];
+        double ir = creal(Isrc[q]), ii = cimag(Isrc[q]);
+        const double *zr = n->Zr + (size_t)q * nK, *zi = n->Zi + (size_t)q * nK;
+        for (int i = 0; i < nK; i++) {
+            sr[i] += zr[i] * ir - zi[i] * ii;
+            si[i] += zr[i] * ii + zi[i] * ir;
+        }
     }
+    for (int i = 0; i < nK; i++) w[i] = sr[i] + I * si[i];
     Rank1 d[3];
     const Branch *bc = &c->br[c->csc.br], *bp = &c->br[c->cps.br];
     series_term(m, c->csc.br, bc->x * (1.0 - kc), bc->shift, &d[0]);
@@ -240,13 +263,21 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
     int ps = n->kpos[c->svc.bus];
     d[2].n = 0; d[2].y = I * B;
     if (!n->kgnd[ps]) { d[2].n = 1; d[2].pos[0] = ps; d[2].a[0] = 1.0; d[2].b[0] = 1.0; }
+    /* P_k = Z0 a_k: combinations of at most two columns of Z0 */
     cplx P[3][MAX_BUS];
-    for (int k = 0; k < 3; k++)
-        for (int i = 0; i < nK; i++) {
-            cplx s = 0.0;
-            for (int e = 0; e < d[k].n; e++) s += Z[(size_t)i * nK + d[k].pos[e]] * d[k].a[e];
-            P[k][i] = s;
+    for (int k = 0; k < 3; k++) {
+        double pr[MAX_BUS], pi[MAX_BUS];
+        for (int i = 0; i < nK; i++) pr[i] = pi[i] = 0.0;
+        for (int e = 0; e < d[k].n; e++) {
+            const double *zr = n->Zr + (size_t)d[k].pos[e] * nK, *zi = n->Zi + (size_t)d[k].pos[e] * nK;
+            double ar = creal(d[k].a[e]), ai = cimag(d[k].a[e]);
+            for (int i = 0; i < nK; i++) {
+                pr[i] += zr[i] * ar - zi[i] * ai;
+                pi[i] += zr[i] * ai + zi[i] * ar;
+            }
         }
+        for (int i = 0; i < nK; i++) P[k][i] = pr[i] + I * pi[i];
+    }
     /* (I + C Q) x = C s */
     cplx S[9], rhs[3];
     for (int k = 0; k < 3; k++) {
@@ -267,7 +298,18 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
         return -1;
     }
     clu_solve(3, S, piv3, rhs);
-    for (int i = 0; i < nK; i++) m->Vk[i] = w[i] - P[0][i] * rhs[0] - P[1][i] * rhs[1] - P[2][i] * rhs[2];
+    {
+        double x0r = creal(rhs[0]), x0i = cimag(rhs[0]), x1r = creal(rhs[1]), x1i = cimag(rhs[1]);
+        double x2r = creal(rhs[2]), x2i = cimag(rhs[2]);
+        for (int i = 0; i < nK; i++) {
+            double vr = creal(w[i]), vi = cimag(w[i]);
+            double ar = creal(P[0][i]), ai = cimag(P[0][i]), br = creal(P[1][i]), bi = cimag(P[1][i]);
+            double cr = creal(P[2][i]), ci = cimag(P[2][i]);
+            vr -= ar * x0r - ai * x0i + br * x1r - bi * x1i + cr * x2r - ci * x2i;
+            vi -= ar * x0i + ai * x0r + br * x1i + bi * x1r + cr * x2i + ci * x2r;
+            m->Vk[i] = vr + I * vi;
+        }
+    }
     for (int i = 0; i < nK; i++) if (n->kgnd[i]) m->Vk[i] = 0.0;
     if (n->nL == 0) return 0;
 
