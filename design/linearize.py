@@ -82,6 +82,11 @@ class LinearModel:
         oo = [self.output_names.index(n) for n in (outputs or self.output_names)]
         return control.ss(self.a, self.b[:, ii], self.c[oo, :], self.d[np.ix_(oo, ii)])
 
+    def mechanical_states(self) -> list[int]:
+        """Indices of the rotor angle and speed states (``G<k>.delta*``, ``G<k>.omega``)."""
+        return [k for k, n in enumerate(self.state_names)
+                if re.fullmatch(r"G\d+\.(delta\w*|omega)", n)]
+
     def speed_states(self) -> dict[str, int]:
         """Machine name -> index of its rotor-speed state (states named ``G<k>.omega``)."""
         out = {}
@@ -121,7 +126,7 @@ class _MEInstance:
         self.fmu.enterContinuousTimeMode()
         self.fmu.setTime(0.0)
         self.nx = self.md.numberOfContinuousStates
-        self.state_names = [d.derivative.name for d in self.md.derivatives]
+        self.state_names = [d.variable.derivative.name for d in self.md.derivatives]
         self._x = np.zeros(self.nx)
         self._dx = np.zeros(self.nx)
         self._p = ctypes.POINTER(ctypes.c_double)
@@ -262,7 +267,7 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
 
 
 def relative_angle_model(lin: LinearModel, reference: str = "G13",
-                         angle_pattern: str = r"(G\d+)\.delta") -> LinearModel:
+                         angle_pattern: str = r"(G\d+)\.delta_abs") -> LinearModel:
     """Remove the absolute-angle zero mode: angles relative to one machine.
 
     New states: for every machine k other than the reference,
@@ -303,7 +308,7 @@ def relative_angle_model(lin: LinearModel, reference: str = "G13",
     for k in angles.values():
         s[k, r] -= 1.0                            # d(delta_k - delta_ref)/dt
     s = s[keep, :]
-    names = [(re.sub(r"\.delta$", f".delta_rel_{reference}", lin.state_names[k])
+    names = [(re.sub(r"\.delta_abs$", f".delta_rel_{reference}", lin.state_names[k])
               if k in angles.values() else lin.state_names[k]) for k in keep]
     x0 = s @ lin.x0
     return replace(lin, a=s @ lin.a @ t, b=s @ lin.b, c=lin.c @ t, state_names=names, x0=x0,

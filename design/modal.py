@@ -11,9 +11,14 @@ and left eigenvectors ``w_i`` (``w_i^H A = lambda_i w_i^H``) scaled so that
   and Schweppe, 1982);
 * speed mode shape: the components of ``v_i`` on the rotor-speed states.
 
-Inter-area modes are found automatically: an oscillatory mode between
-``INTER_AREA_BAND_HZ`` whose speed mode shape splits the machines that take
-a significant part in it into two coherent groups lying in different areas.
+Inter-area modes are found automatically: an oscillatory, electromechanical
+mode between ``INTER_AREA_BAND_HZ`` whose speed mode shape splits the
+machines that take a significant part in it into two coherent groups lying in
+different areas. Electromechanical means that the rotor angle and speed
+states hold at least ``MECH_SHARE_MIN`` of the mode's participation (the sum
+of ``|v_ki w_ki|`` over those states over the sum over all states): exciter
+modes of the DC1 exciters fall in the same band and their speed shapes can
+look like swings, but they live in the field and exciter states.
 The grouping rotates the mode shape so that its largest component is real
 and positive and puts every machine whose component has a magnitude of at
 least ``SHAPE_THRESHOLD`` of the largest into the group of the sign of its
@@ -33,6 +38,9 @@ INTER_AREA_BAND_HZ = (0.1, 1.0)
 #: A machine takes part in a mode's swing if its speed component is at least
 #: this fraction of the largest one.
 SHAPE_THRESHOLD = 0.1
+#: Least share of a mode's participation in angle and speed states for it to
+#: count as electromechanical.
+MECH_SHARE_MIN = 0.5
 
 
 @dataclass
@@ -47,13 +55,15 @@ class Mode:
     description: str = ""
     groups: tuple[list[str], list[str]] = field(default_factory=lambda: ([], []))
     dominant_states: list[str] = field(default_factory=list)
+    mech_share: float | None = None
 
     def to_json(self) -> dict:
         return {"real": float(self.eigenvalue.real), "imag": float(self.eigenvalue.imag),
                 "freq_hz": float(self.freq_hz), "damping_ratio": float(self.damping_ratio),
                 "inter_area": bool(self.inter_area), "description": self.description,
                 "groups": [list(self.groups[0]), list(self.groups[1])],
-                "dominant_states": list(self.dominant_states)}
+                "dominant_states": list(self.dominant_states),
+                "mech_share": None if self.mech_share is None else float(self.mech_share)}
 
 
 @dataclass
@@ -124,8 +134,10 @@ def participation_factors(v: np.ndarray, w: np.ndarray) -> np.ndarray:
 def modal_analysis(a: np.ndarray, state_names: list[str], *,
                    speed_states: dict[str, int] | None = None,
                    machine_area: dict[str, str] | None = None,
+                   mechanical_states: list[int] | None = None,
                    band_hz: tuple[float, float] = INTER_AREA_BAND_HZ,
-                   threshold: float = SHAPE_THRESHOLD) -> ModalAnalysis:
+                   threshold: float = SHAPE_THRESHOLD,
+                   mech_share_min: float = MECH_SHARE_MIN) -> ModalAnalysis:
     """Eigen-analysis of A with participation factors and inter-area classification.
 
     Parameters
@@ -139,10 +151,16 @@ def modal_analysis(a: np.ndarray, state_names: list[str], *,
         inter-area modes.
     machine_area : dict, optional
         Machine name -> area name.
+    mechanical_states : list of int, optional
+        Indices of the rotor angle and speed states; if given, a mode must
+        have at least ``mech_share_min`` of its participation there to be
+        classified as inter-area.
     band_hz : (float, float)
         Frequency band of inter-area candidates.
     threshold : float
         Relative speed-shape magnitude for a machine to count in a group.
+    mech_share_min : float
+        See ``mechanical_states``.
 
     Returns
     -------
@@ -163,8 +181,15 @@ def modal_analysis(a: np.ndarray, state_names: list[str], *,
                  freq_hz=float(lam[i].imag / (2 * np.pi)))
         top = np.argsort(part[:, i])[::-1][:4]
         m.dominant_states = [state_names[k] for k in top if part[k, i] > 0.2]
+        if mechanical_states is not None:
+            raw = np.abs(v[:, i] * np.conj(w[:, i]))
+            m.mech_share = float(raw[list(mechanical_states)].sum() / max(raw.sum(), 1e-300))
         if speed_states and machine_area and band_hz[0] <= m.freq_hz <= band_hz[1]:
             _classify(m, v[:, i], speed_states, machine_area, threshold)
+            if m.inter_area and m.mech_share is not None and m.mech_share < mech_share_min:
+                m.inter_area = False
+                m.description = (f"non-electromechanical ({m.mech_share:.0%} in angles and speeds), "
+                                 f"speed shape {m.description}")
         modes.append(m)
     modes.sort(key=lambda m: (m.freq_hz, m.eigenvalue.real))
     return ModalAnalysis(eigenvalues=lam, right=v, left=w, participation=part, modes=modes,
