@@ -1,0 +1,149 @@
+"""Shared fixtures of the plant-FMU tests (imported by tests/test_fmu_*.py).
+
+The FMU of the paper's 700 MW base case is built once per session; the fault
+scenario is simulated once per interface and step size and shared by the
+tests that compare them.
+"""
+
+from __future__ import annotations
+
+import math
+from ctypes import byref
+
+import numpy as np
+import pytest
+
+#: The paper's contingency: 80 ms bolted fault at bus 1, then circuit 1 of 1-2 opens.
+FAULT = {"sched.fault_bus": 1, "sched.fault_start": 1.0, "sched.fault_duration": 0.08,
+         "sched.trip_line": "line_1_2_1", "sched.trip_time": 1.08}
+TIES = ["line_1_2_2.P", "line_1_27.P", "line_8_9.P"]
+
+
+@pytest.fixture(scope="session")
+def op700():
+    from interarea.design.case import load_case
+    from interarea.design.powerflow import FlowTargets, solve_operating_point
+
+    return solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700))
+
+
+@pytest.fixture(scope="session")
+def fmu700(op700, tmp_path_factory):
+    from interarea.plant_fmu.builder import build_fmu
+
+    return str(build_fmu(op700, tmp_path_factory.mktemp("fmu") / "NetsNyps68.fmu"))
+
+
+@pytest.fixture(scope="session")
+def md700(fmu700):
+    from fmpy import read_model_description
+
+    return read_model_description(fmu700)
+
+
+def angle_outputs(md) -> list[str]:
+    return [v.name for v in md.modelVariables if v.name.endswith(".delta") and v.name.startswith("G")]
+
+
+def post_event(res):
+    """Drop the pre-event rows fmpy records at event instants (keep the last row per time)."""
+    t = np.round(res["time"], 9)
+    keep = np.r_[t[1:] != t[:-1], True]
+    return res[keep]
+
+
+@pytest.fixture(scope="session")
+def fault_cs(fmu700, md700):
+    """The fault scenario in co-simulation, 30 s, for steps 10, 5 and 2.5 ms (10 ms output grid)."""
+    from fmpy import simulate_fmu
+
+    outs = angle_outputs(md700) + TIES + ["csc.kc", "svc.B", "cps.phi", "bus_1.V"]
+    runs = {}
+    for h in (0.01, 0.005, 0.0025):
+        r = simulate_fmu(fmu700, fmi_type="CoSimulation", stop_time=30.0, output_interval=0.01,
+                         start_values=dict(FAULT, **{"solver.step_size": h}), output=outs)
+        runs[h] = post_event(r)
+    return runs
+
+
+@pytest.fixture(scope="session")
+def fault_me(fmu700, md700):
+    """The fault scenario through Model Exchange integrated by fmpy's CVode (BDF) at rtol 1e-8, 20 s."""
+    from fmpy import simulate_fmu
+
+    outs = angle_outputs(md700) + TIES
+    r = simulate_fmu(fmu700, fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
+                     stop_time=20.0, output_interval=0.01, start_values=FAULT, output=outs)
+    return post_event(r)
+
+
+class Instance:
+    """An FMU instance driven directly through fmpy's low-level API, collecting log messages."""
+
+    def __init__(self, path: str, kind: str = "cs", start_values: dict | None = None, init: bool = True):
+        from fmpy import calloc, extract, free, read_model_description
+        from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        self.md = read_model_description(path)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+
+        def logger(env, name, status, category, message):
+            self.messages.append((status, message.decode("utf-8", "replace")))
+
+        self._cb = fmi2CallbackFunctions()
+        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
+        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._cb))
+        cls = FMU2Slave if kind == "cs" else FMU2Model
+        self.fmu = cls(guid=self.md.guid, unzipDirectory=extract(path), modelIdentifier="NetsNyps68",
+                       instanceName="test")
+        self.fmu.instantiate(callbacks=self._cb)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for k, val in (start_values or {}).items():
+            self.set(k, val)
+        self.t = 0.0
+        if init:
+            self.fmu.exitInitializationMode()
+
+    def vr(self, name: str) -> int:
+        return self.vars[name].valueReference
+
+    def set(self, name: str, value) -> None:
+        v = self.vars[name]
+        if v.type == "Real":
+            self.fmu.setReal([v.valueReference], [float(value)])
+        elif v.type == "Integer":
+            self.fmu.setInteger([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.fmu.setBoolean([v.valueReference], [bool(value)])
+        else:
+            self.fmu.setString([v.valueReference], [str(value)])
+
+    def get(self, names: list[str]) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr(n) for n in names]))
+
+    def step(self, duration: float, h: float = 0.01) -> None:
+        n = int(round(duration / h))
+        for _ in range(n):
+            self.fmu.doStep(self.t, h)
+            self.t += h
+
+    def last_error(self) -> str:
+        errs = [m for s, m in self.messages if s >= 3]
+        return errs[-1] if errs else ""
+
+    def close(self) -> None:
+        try:
+            self.fmu.terminate()
+        except Exception:
+            pass
+        self.fmu.freeInstance()
+
+
+def deg(x: float) -> float:
+    return math.degrees(x)
