@@ -1,0 +1,260 @@
+"""Running a continuous controller at the co-simulation step: Tustin, limits, anti-windup.
+
+Discretization
+--------------
+The trapezoidal rule (Tustin / bilinear transform) integrates the controller
+state in its original coordinates:
+
+    (I - A h/2) x_k = (I + A h/2) x_{k-1} + (h/2) B (e_{k-1} + e_k),
+    u_k = C x_k + D e_k,           e_k = y_k - bias,
+
+with h = t_k - t_{k-1} (the step length the bridge announced with the
+previous measurement). For a constant h this is exactly the bilinear
+transform ``s = (2/h)(z-1)/(z+1)``, the usual emulation of an analogue
+controller: it maps the stable half plane onto the unit disc (a stable design
+stays stable at any step), keeps the DC gain, and has no extra delay (u_k
+uses y_k, which the lockstep protocol provides). Because the update is
+written per step, a step of a different length (the bridge shortens a step to
+land on an event time) is handled exactly, with the matrices for that h.
+
+What a step can represent: the bilinear map sends a real pole -a to
+z = (1 - a h/2)/(1 + a h/2), negative once a h > 2 -- a sign-alternating mode
+at the Nyquist rate that the continuous controller does not have -- and warps
+frequencies by tan(w h/2)/(w h/2) (2 % at |p| h = 0.5). So every pole p of A
+is checked against the step: |p| h > :data:`WARN_PH` gives a warning,
+|p| h > :data:`REFUSE_PH` a refusal (:class:`StepTooLongError`) unless the
+caller allows it.
+
+Limits and anti-windup
+----------------------
+The output is clipped to [u_min, u_max]. Anti-windup by conditional
+integration: when the unclipped output lies beyond a limit and this step's
+state update would push it further out (C (x_k - x_{k-1}) has the sign of the
+violation), the update is withheld (x_k = x_{k-1}). The state therefore never
+winds up while saturated and the output leaves the limit as soon as the error
+reverses. Works for any state-space controller without a design-specific
+back-calculation gain.
+
+Non-finite measurements
+-----------------------
+A NaN or infinite y_k is ignored: the last command is held, the state is not
+touched, and the next finite sample is integrated over the whole gap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from interarea.errors import UserError
+
+from .spec import ControllerSpec
+from .topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+
+#: |p| h above which a controller pole is reproduced poorly (frequency warp > 2 %): warning.
+WARN_PH = 0.5
+#: |p| h above which the bilinear map turns a real pole negative (z < 0): refusal.
+REFUSE_PH = 2.0
+
+METHOD = "tustin (trapezoidal, original coordinates), conditional-integration anti-windup"
+
+
+class StepTooLongError(UserError):
+    """A controller pole the step cannot represent."""
+
+
+@dataclass(frozen=True)
+class PoleCheck:
+    """Result of :func:`check_step`.
+
+    Attributes
+    ----------
+    worst_ph : float
+        Largest |p| h over the controller's poles (0 for a static gain).
+    worst_pole : complex or None
+    warnings : list of str
+    """
+
+    worst_ph: float
+    worst_pole: complex | None
+    warnings: list
+
+
+def check_step(spec: ControllerSpec, h: float, allow_fast_poles: bool = False) -> PoleCheck:
+    """Check the controller's poles against the step ``h``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    h : float
+        Step size, s.
+    allow_fast_poles : bool
+        Turn the refusal into a warning.
+
+    Returns
+    -------
+    PoleCheck
+
+    Raises
+    ------
+    StepTooLongError
+        If a pole has |p| h > REFUSE_PH and ``allow_fast_poles`` is false, or
+        if I - A h/2 is singular.
+    """
+    if not (math.isfinite(h) and h > 0):
+        raise UserError(f"step size {h!r} s is invalid: it must be positive")
+    if spec.order == 0:
+        return PoleCheck(0.0, None, [])
+    poles = np.linalg.eigvals(spec.A)
+    ph = np.abs(poles) * h
+    i = int(np.argmax(ph))
+    worst, pole = float(ph[i]), complex(poles[i])
+    warnings = []
+    what = f"{spec.device} controller pole {_fmt_pole(pole)} rad/s at step {h:g} s: |p|h = {worst:.3g}"
+    if worst > REFUSE_PH:
+        msg = (f"{what} > {REFUSE_PH:g}; the bilinear map cannot represent it (z < 0 or frequency "
+               f"beyond what the step resolves); shorten the step below {REFUSE_PH / abs(pole):.3g} s "
+               f"or reduce the controller")
+        if not allow_fast_poles:
+            raise StepTooLongError(msg)
+        warnings.append(msg + " (allowed by request)")
+    elif worst > WARN_PH:
+        warnings.append(f"{what} > {WARN_PH:g}: frequency warp {_warp(worst):.1%} at that pole")
+    if np.any(np.isclose(poles * h / 2, 1.0)):
+        raise StepTooLongError(f"{spec.device} controller: I - A h/2 is singular at step {h:g} s")
+    return PoleCheck(worst, pole, warnings)
+
+
+def _warp(ph: float) -> float:
+    x = min(ph / 2, 1.5)
+    return math.tan(x) / x - 1.0
+
+
+def _fmt_pole(p: complex) -> str:
+    if abs(p.imag) < 1e-12 * max(1.0, abs(p.real)):
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g}{p.imag:+.4g}j"
+
+
+class DiscreteController:
+    """One SISO controller stepped at the measurement instants.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    h : float
+        Nominal step size (checked with :func:`check_step`; other step
+        lengths are accepted at run time, with their own matrices).
+    allow_fast_poles : bool
+
+    Notes
+    -----
+    The same object runs inside a ROS node and inside the in-process
+    reference run, so the two compute bit-identical commands.
+    """
+
+    def __init__(self, spec: ControllerSpec, h: float, allow_fast_poles: bool = False):
+        self.spec = spec
+        self.h = float(h)
+        self.pole_check = check_step(spec, self.h, allow_fast_poles)
+        n = spec.order
+        self._A = spec.A
+        self._b = spec.B[:, 0] if n else np.zeros(0)
+        self._c = spec.C[0, :] if n else np.zeros(0)
+        self._d = float(spec.D[0, 0])
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state before the first sample (x = 0, bias unknown if 'first')."""
+        self.x = np.zeros(self.spec.order)
+        self.bias = self.spec.input_bias
+        self.u = 0.0            # last command (held on a non-finite sample)
+        self.flags = 0
+        self.k_last: int | None = None   # step of the last answered measurement
+        self._k_good: int | None = None  # step / time / error / h of the last finite sample
+        self._t_good = 0.0
+        self._e_good = 0.0
+        self._h_good = 0.0
+        self.n_nonfinite = 0
+        self.n_saturated = 0
+        self.n_steps = 0
+
+    def _matrices(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """(P, q) with x_k = P x_{k-1} + q (e_{k-1} + e_k) for a step h."""
+        m = self._cache.get(h)
+        if m is None:
+            n = self.spec.order
+            eye = np.eye(n)
+            left = eye - self._A * (h / 2)
+            P = np.linalg.solve(left, eye + self._A * (h / 2))
+            q = np.linalg.solve(left, self._b * (h / 2))
+            if len(self._cache) > 32:  # gap steps of odd lengths must not grow it without bound
+                self._cache.clear()
+            self._cache[h] = m = (P, q)
+        return m
+
+    def step(self, k: int, t: float, h_next: float, y: float) -> tuple[float, int]:
+        """Answer the measurement of step k.
+
+        Parameters
+        ----------
+        k : int
+            Step index (consecutive in normal operation).
+        t : float
+            Time of the measurement, s.
+        h_next : float
+            Length of the step that follows, s (used at the next call).
+        y : float
+            Raw measured value (pu); NaN/inf is ignored and the command held.
+
+        Returns
+        -------
+        u : float
+            Supplementary signal for the step starting at t.
+        flags : int
+            Bit set of FLAG_* (topics module).
+        """
+        if self.k_last is not None and k == self.k_last:
+            return self.u, self.flags | FLAG_REPEAT
+        self.k_last = k
+        self.n_steps += 1
+        if not math.isfinite(y):
+            self.n_nonfinite += 1
+            self.flags = FLAG_NONFINITE
+            return self.u, self.flags
+        flags = 0
+        if self.bias is None:
+            self.bias = float(y)
+        e = float(y) - self.bias
+        c, d = self._c, self._d
+        if self._k_good is None or self.spec.order == 0:
+            x_new = self.x
+        else:
+            # The announced step when consecutive, else the whole gap since the last finite sample.
+            h = self._h_good if k == self._k_good + 1 else float(t - self._t_good)
+            P, q = self._matrices(h)
+            x_new = P @ self.x + q * (self._e_good + e)
+        u = float(c @ x_new) + d * e if self.spec.order else d * e
+        lo, hi = self.spec.u_min, self.spec.u_max
+        if (u > hi or u < lo) and self.spec.order:
+            du = float(c @ (x_new - self.x))
+            if (u > hi and du > 0) or (u < lo and du < 0):
+                x_new = self.x
+                u = float(c @ x_new) + d * e
+                flags |= FLAG_FROZEN
+        if u > hi or u < lo:
+            u = hi if u > hi else lo
+            flags |= FLAG_SATURATED
+            self.n_saturated += 1
+        self.x = x_new
+        self._k_good, self._t_good, self._e_good, self._h_good = k, float(t), e, float(h_next)
+        self.u, self.flags = u, flags
+        return u, flags
+
+    def describe(self) -> str:
+        """One line: order, step, method, worst |p|h."""
+        return (f"{self.spec.device}: order {self.spec.order}, step {self.h:g} s, {METHOD}, "
+                f"max |p|h = {self.pole_check.worst_ph:.3g}")

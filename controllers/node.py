@@ -1,0 +1,299 @@
+"""The damping-controller node: one OS process per device.
+
+Started as ``interarea-csc-controller`` (``-svc-``, ``-cps-``) or
+``interarea-controller --device DEV``; every option is also a ROS parameter
+(``--ros-args -p controller_file:=FILE -p step_size:=0.01``), and ``-p`` wins.
+
+Per measurement the node answers with exactly one command (see
+:mod:`interarea.controllers.topics` for the layouts):
+
+* ``input_mode = stamped`` (default, the bridge's protocol): subscribes to
+  ``/<dev>/measurement`` [k, t, h, y]; publishes ``/<dev>/command_stamped``
+  [k, t, u, flags] and ``/<dev>/command`` (Float64 u);
+* ``input_mode = plain``: subscribes to the plain signal topic
+  (``/plant/line_50_51/P``), numbers the samples itself and assumes the step
+  ``step_size``, for use with other FMU-to-ROS adapters.
+
+A non-finite measurement holds the last command and is reported on
+``/diagnostics`` at once; otherwise diagnostics go out every
+``diagnostics_period`` seconds of wall time. A controller file that does not
+validate, or a pole the step cannot represent, stops the node before it joins
+the graph: one line per problem on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from interarea.errors import UserError
+
+from .topics import (DEVICES, DIAGNOSTICS_TOPIC, FLAG_NONFINITE, FLAG_PING, PING_STEP, COMMAND_LABEL,
+                     command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos,
+                     signal_topic)
+
+#: How often the idle loop lets the executor serve parameter services, s.
+HOUSEKEEPING_PERIOD = 0.05
+
+
+def _parse_cli(argv: list[str], device: str | None):
+    p = argparse.ArgumentParser(
+        prog=f"interarea-{device}-controller" if device else "interarea-controller",
+        description="Damping-controller node (rclpy). Options are defaults for the ROS parameters "
+                    "of the same name; --ros-args -p NAME:=VALUE overrides them.")
+    if device is None:
+        p.add_argument("--device", choices=DEVICES, default=None, help="device this node controls")
+    p.add_argument("--controllers", default="", metavar="FILE",
+                   help="controller file (default: the shipped PLACEHOLDER file)")
+    p.add_argument("--step-size", type=float, default=0.0, metavar="S",
+                   help="step the controller is discretized for, s (default: the file's sample_time)")
+    p.add_argument("--input-mode", choices=("stamped", "plain"), default="stamped")
+    p.add_argument("--allow-fast-poles", action="store_true",
+                   help="warn instead of refusing a pole with |p|h > 2")
+    return p.parse_args(argv)
+
+
+class ControllerNode:
+    """The node's ROS side: parameters, topics, the lean lockstep loop, diagnostics.
+
+    Parameters
+    ----------
+    defaults : argparse.Namespace
+        Parsed command-line options, the defaults of the ROS parameters.
+    device : str or None
+        Device fixed by the console script.
+    """
+
+    def __init__(self, defaults, device: str | None):
+        from rcl_interfaces.msg import ParameterDescriptor
+        from rclpy.node import Node
+        from std_msgs.msg import Float64, Float64MultiArray
+
+        from .discrete import DiscreteController
+        from .spec import load_controller_file
+
+        dev0 = device or getattr(defaults, "device", None) or ""
+        dev0 = _device_override(getattr(defaults, "ros_argv", [])) or dev0
+        self._node = None
+        if dev0 not in DEVICES:
+            raise UserError(f"device {dev0!r} is not one of {', '.join(DEVICES)} (set --device or -p device:=...)")
+        self.device = dev0
+        node = Node(node_name(dev0))
+        self._node = node
+
+        def declare(name, value, description):
+            return node.declare_parameter(name, value, ParameterDescriptor(description=description)).value
+
+        declare("device", dev0, "device this node controls: csc, svc or cps (read-only after start)")
+        cfile = declare("controller_file", defaults.controllers,
+                        "controller file (YAML, format interarea-controllers v1); '' = shipped placeholder")
+        h = declare("step_size", float(defaults.step_size),
+                    "step the controller is discretized for, s; 0 = the file's sample_time")
+        self.input_mode = declare("input_mode", defaults.input_mode,
+                                  "stamped: /<dev>/measurement [k,t,h,y] (bridge protocol); "
+                                  "plain: the Float64 signal topic, samples numbered here")
+        allow = declare("allow_fast_poles", bool(defaults.allow_fast_poles),
+                        "warn instead of refusing a controller pole with |p|h > 2")
+        self.diag_period = declare("diagnostics_period", 1.0, "period of /diagnostics, s of wall time")
+        if self.input_mode not in ("stamped", "plain"):
+            raise UserError(f"input_mode {self.input_mode!r} must be 'stamped' or 'plain'")
+
+        self.file = load_controller_file(cfile or None)
+        self.spec = self.file.spec(dev0)
+        self.h = float(h) if h and h > 0 else self.spec.sample_time
+        self.ctrl = DiscreteController(self.spec, self.h, allow_fast_poles=allow)
+        for w in self.ctrl.pole_check.warnings:
+            node.get_logger().warning(w)
+
+        qos = reliable_qos()
+        self._Float64, self._Stamped = Float64, Float64MultiArray
+        self.pub_stamped = node.create_publisher(Float64MultiArray, command_stamped_topic(dev0), qos)
+        self.pub_plain = node.create_publisher(Float64, command_topic(dev0), qos)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.pub_diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos)
+        if self.input_mode == "stamped":
+            self.in_topic = measurement_topic(dev0)
+            self.sub = node.create_subscription(Float64MultiArray, self.in_topic, self._on_stamped, qos)
+        else:
+            self.in_topic = signal_topic(self.spec.input)
+            self.sub = node.create_subscription(Float64, self.in_topic, self._on_plain, qos)
+        self._plain_k = 0
+        self.last_nonfinite: tuple[int, float] | None = None
+        self._reported_nonfinite = 0
+        self._next_diag = time.monotonic()
+        node.get_logger().info(
+            f"{self.ctrl.describe()}; input {self.spec.input} on {self.in_topic}, output {self.spec.output} "
+            f"limits [{self.spec.u_min:g}, {self.spec.u_max:g}]; file {self.file.path} "
+            f"(sha256 {self.file.sha256[:12]}{', PLACEHOLDER' if self.file.is_placeholder else ''})")
+
+    @property
+    def node(self):
+        return self._node
+
+    # -- measurements ------------------------------------------------------------------------
+    def _on_stamped(self, msg) -> None:
+        d = msg.data
+        if len(d) < 4:
+            self._node.get_logger().error(f"measurement with {len(d)} values ignored (expected k,t,h,y)")
+            return
+        k, t, h_next, y = int(d[0]), float(d[1]), float(d[2]), float(d[3])
+        if k == PING_STEP:
+            self._answer(k, t, math.nan, FLAG_PING)
+            return
+        u, flags = self.ctrl.step(k, t, h_next, y)
+        self._answer(k, t, u, flags)
+        if flags & FLAG_NONFINITE:
+            self._nonfinite(k, y)
+
+    def _on_plain(self, msg) -> None:
+        k = self._plain_k
+        self._plain_k += 1
+        u, flags = self.ctrl.step(k, k * self.h, self.h, float(msg.data))
+        self._answer(k, k * self.h, u, flags)
+        if flags & FLAG_NONFINITE:
+            self._nonfinite(k, float(msg.data))
+
+    def _answer(self, k: int, t: float, u: float, flags: int) -> None:
+        m = self._Stamped()
+        m.layout.dim = [_dim(COMMAND_LABEL)]
+        m.data = [float(k), t, u, float(flags)]
+        self.pub_stamped.publish(m)
+        if k != PING_STEP:
+            self.pub_plain.publish(self._Float64(data=u))
+
+    def _nonfinite(self, k: int, y: float) -> None:
+        self.last_nonfinite = (k, y)
+        self._node.get_logger().warning(
+            f"non-finite measurement {y!r} on {self.in_topic} at step {k}: command held at {self.ctrl.u:.6g}")
+        self.publish_diagnostics()
+
+    # -- diagnostics -------------------------------------------------------------------------
+    def publish_diagnostics(self) -> None:
+        from .messages import OK, WARN, diagnostics
+
+        c = self.ctrl
+        level, text = OK, "running"
+        if self.last_nonfinite is not None and c.n_nonfinite > self._reported_nonfinite:
+            k, y = self.last_nonfinite
+            level, text = WARN, f"non-finite measurement {y!r} at step {k}: command held at {c.u:.6g}"
+            self._reported_nonfinite = c.n_nonfinite
+        elif c.k_last is None:
+            text = "waiting for measurements"
+        values = {"step": c.k_last if c.k_last is not None else -1, "command": repr(c.u),
+                  "flags": c.flags, "nonfinite_count": c.n_nonfinite, "saturated_count": c.n_saturated,
+                  "steps": c.n_steps, "step_size": repr(self.h), "discretization": c.describe(),
+                  "input": self.spec.input, "input_topic": self.in_topic, "output": self.spec.output,
+                  "controller_file": self.file.path, "controller_sha256": self.file.sha256,
+                  "placeholder": self.file.is_placeholder}
+        now = self._node.get_clock().now().nanoseconds
+        self.pub_diag.publish(diagnostics(now, [(level, f"{node_name(self.device)}: damping controller",
+                                                 text, self.device, values)]))
+        self._next_diag = time.monotonic() + self.diag_period
+
+    # -- loop --------------------------------------------------------------------------------
+    def spin(self) -> None:
+        """Serve measurements until shutdown (SIGINT/SIGTERM): the lean lockstep loop."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from .waitset import SubscriptionWaiter
+
+        executor = SingleThreadedExecutor()
+        executor.add_node(self._node)
+        waiter = SubscriptionWaiter(self._node, [self.sub])
+        handler = self._on_stamped if self.input_mode == "stamped" else self._on_plain
+        next_house = time.monotonic()
+        try:
+            while rclpy.ok():
+                now = time.monotonic()
+                timeout = max(0.0, min(self._next_diag, next_house) - now)
+                for _sub, msg in waiter.wait(timeout):
+                    handler(msg)
+                now = time.monotonic()
+                if now >= self._next_diag:
+                    self.publish_diagnostics()
+                if now >= next_house:
+                    # Parameter services etc.; a measurement taken here goes to the same handler.
+                    executor.spin_once(timeout_sec=0)
+                    next_house = now + HOUSEKEEPING_PERIOD
+        finally:
+            waiter.destroy()
+            executor.remove_node(self._node)
+
+    def destroy(self) -> None:
+        if self._node is not None:
+            self._node.destroy_node()
+
+
+def _device_override(argv: list[str]) -> str | None:
+    """``-p device:=svc`` among the ROS arguments: the node's name depends on it."""
+    for i, a in enumerate(argv[:-1]):
+        if a in ("-p", "--param") and argv[i + 1].startswith("device:="):
+            return argv[i + 1].split(":=", 1)[1].strip()
+    return None
+
+
+def _dim(label: str):
+    from std_msgs.msg import MultiArrayDimension
+
+    return MultiArrayDimension(label=label, size=4, stride=4)
+
+
+def main(argv: list[str] | None = None, device: str | None = None) -> int:
+    """Entry point of the controller node.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command line without the program name (default ``sys.argv[1:]``),
+        ``--ros-args ...`` included.
+    device : str, optional
+        Fixed by the per-device console scripts.
+
+    Returns
+    -------
+    int
+        0 after a clean shutdown, 2 when the node refused to start.
+    """
+    import rclpy
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    defaults = _parse_cli(remove_ros_args(["prog"] + argv)[1:], device)
+    defaults.ros_argv = argv
+    prog = f"{device or defaults.device or 'interarea'}_controller"
+    rclpy.init(args=["prog"] + argv)
+    node = None
+    try:
+        node = ControllerNode(defaults, device)
+        node.spin()
+        return 0
+    except UserError as exc:
+        for line in str(exc).splitlines():
+            print(f"{prog}: error: {line}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        if node is not None:
+            node.destroy()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def main_csc() -> int:
+    return main(device="csc")
+
+
+def main_svc() -> int:
+    return main(device="svc")
+
+
+def main_cps() -> int:
+    return main(device="cps")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,322 @@
+"""The controller file: one versioned YAML file per design run, read by every node.
+
+Format (``version: 1``)::
+
+    format: interarea-controllers
+    version: 1
+    created: 2026-12-13T10:00:00Z        # ISO 8601 (a string or a YAML timestamp)
+    provenance:                           # how it was made; free-form mapping, e.g.
+      method: ...                         #   case_hash, fmu_hash, weights, gamma, orders
+    controllers:
+      csc:                                # one entry per device: csc, svc, cps
+        input: line_50_51.P               # FMU output the controller measures (pu)
+        output: csc.u_ss                  # FMU input it drives (must be <device>.u_ss)
+        A: [[...], ...]                   # continuous-time SISO state space, n x n
+        B: [[...], ...]                   # n x 1
+        C: [[...]]                        # 1 x n
+        D: [[...]]                        # 1 x 1
+        input_bias: first                 # steady-state value subtracted from the input (pu),
+                                          # or 'first' = the first finite sample received
+        limits: {min: -0.1, max: 0.1}     # on the supplementary output, min <= 0 <= max
+        sample_time: 0.01                 # s, the step it was meant for (a hint)
+        made_by: "..."                    # what produced this entry
+
+``n = 0`` (a static gain) is written ``A: []``, ``B: []``, ``C: []``.
+The controller acts on the perturbation ``y - input_bias`` and its output is
+the supplementary signal added to the device's reference; the device's own
+limits are enforced inside the FMU.
+
+:func:`load_controller_file` checks everything and raises
+:class:`ControllerFileError` whose message has one line per problem, each
+naming the file, the item and the value.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from interarea.errors import UserError
+
+from .topics import DEVICES, is_fmu_variable_name
+
+FORMAT = "interarea-controllers"
+VERSION = 1
+
+_REQUIRED = ("input", "output", "A", "B", "C", "D", "input_bias", "limits", "sample_time", "made_by")
+_TOP_KEYS = {"format", "version", "created", "provenance", "controllers"}
+
+
+class ControllerFileError(UserError):
+    """A controller file that cannot be used; ``problems`` lists one line each."""
+
+    def __init__(self, path, problems: list[str]):
+        self.path = str(path)
+        self.problems = list(problems)
+        super().__init__("\n".join(f"{self.path}: {p}" for p in self.problems))
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One device's controller, as read from the file.
+
+    Attributes
+    ----------
+    device : str
+        ``csc``, ``svc`` or ``cps``.
+    input, output : str
+        FMU output measured and FMU input driven.
+    A, B, C, D : numpy.ndarray
+        Continuous-time state space, shapes (n, n), (n, 1), (1, n), (1, 1).
+    input_bias : float or None
+        Subtracted from the measurement; None means "the first finite sample".
+    u_min, u_max : float
+        Limits on the supplementary output.
+    sample_time : float
+        Step size the design intended, s.
+    made_by : str
+    """
+
+    device: str
+    input: str
+    output: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    input_bias: float | None
+    u_min: float
+    u_max: float
+    sample_time: float
+    made_by: str
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+
+@dataclass(frozen=True)
+class ControllerFile:
+    """A validated controller file.
+
+    Attributes
+    ----------
+    path : str
+    sha256 : str
+        Hash of the file's bytes (recorded with every run).
+    text : str
+        The file as read (embedded in recordings so replay can rebuild it).
+    created : str
+    provenance : dict
+    controllers : dict[str, ControllerSpec]
+    """
+
+    path: str
+    sha256: str
+    text: str
+    created: str
+    provenance: dict
+    controllers: dict = field(default_factory=dict)
+
+    @property
+    def is_placeholder(self) -> bool:
+        return "PLACEHOLDER" in str(self.provenance.get("method", "")).upper()
+
+    def spec(self, device: str) -> ControllerSpec:
+        """The entry of ``device``; UserError if the file has none."""
+        if device not in self.controllers:
+            raise ControllerFileError(self.path, [f"controllers: no entry for device {device!r} "
+                                                  f"(the file has {', '.join(self.controllers) or 'none'})"])
+        return self.controllers[device]
+
+
+def default_controller_file() -> Path:
+    """The shipped placeholder file (washout + lead-lag per device; not a design)."""
+    return Path(__file__).with_name("placeholder_controllers.yaml")
+
+
+def load_controller_file(path: str | Path | None = None) -> ControllerFile:
+    """Read and validate a controller file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        Default: :func:`default_controller_file`.
+
+    Returns
+    -------
+    ControllerFile
+
+    Raises
+    ------
+    ControllerFileError
+        One line per problem (missing file, YAML syntax, missing key, wrong
+        shape, non-finite number, bad limits...).
+    """
+    path = Path(path) if path is not None else default_controller_file()
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ControllerFileError(path, [f"cannot read the file ({exc.strerror or exc})"]) from None
+    return parse_controller_text(raw.decode("utf-8", errors="replace"), str(path),
+                                 sha256=hashlib.sha256(raw).hexdigest())
+
+
+def parse_controller_text(text: str, path: str = "<controllers>", sha256: str | None = None) -> ControllerFile:
+    """Validate controller-file text (see :func:`load_controller_file`)."""
+    import yaml
+
+    if sha256 is None:
+        sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ControllerFileError(path, [f"not valid YAML{where}: {problem}"]) from None
+    problems: list[str] = []
+    if not isinstance(doc, dict):
+        raise ControllerFileError(path, ["the file must be a mapping with format, version, created, "
+                                         "provenance and controllers"])
+    if doc.get("format") != FORMAT:
+        problems.append(f"format: expected {FORMAT!r}, found {doc.get('format')!r}")
+    if doc.get("version") != VERSION:
+        problems.append(f"version: this program reads version {VERSION}, found {doc.get('version')!r}")
+    for key in sorted(set(doc) - _TOP_KEYS):
+        problems.append(f"{key}: unknown top-level key (expected {', '.join(sorted(_TOP_KEYS))})")
+    created = doc.get("created")
+    if isinstance(created, (_dt.datetime, _dt.date)):
+        created = created.isoformat()
+    if not isinstance(created, str) or not created:
+        problems.append(f"created: expected an ISO 8601 date-time, found {created!r}")
+    prov = doc.get("provenance")
+    if not isinstance(prov, dict):
+        problems.append(f"provenance: expected a mapping (method, case_hash, fmu_hash, weights, gamma, "
+                        f"orders ...), found {type(prov).__name__}")
+        prov = {}
+    ctrls = doc.get("controllers")
+    specs: dict[str, ControllerSpec] = {}
+    if not isinstance(ctrls, dict) or not ctrls:
+        problems.append("controllers: expected a mapping with one entry per device (csc, svc, cps)")
+    else:
+        for dev, entry in ctrls.items():
+            if dev not in DEVICES:
+                problems.append(f"controllers.{dev}: unknown device (expected one of {', '.join(DEVICES)})")
+                continue
+            spec = _parse_entry(dev, entry, problems)
+            if spec is not None:
+                specs[dev] = spec
+    if problems:
+        raise ControllerFileError(path, problems)
+    return ControllerFile(path=path, sha256=sha256, text=text, created=created,
+                          provenance=dict(prov), controllers=specs)
+
+
+def _matrix(where: str, value, problems: list[str]) -> np.ndarray | None:
+    """A list of equal-length rows of finite numbers -> 2-D float array (``[]`` -> 0 x 0)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [[value]]
+    if not isinstance(value, list):
+        problems.append(f"{where}: expected a matrix (list of rows), found {value!r}")
+        return None
+    if not value:
+        return np.zeros((0, 0))
+    rows = []
+    for i, row in enumerate(value):
+        if not isinstance(row, list):
+            problems.append(f"{where}: row {i + 1} is {row!r}, not a list of numbers")
+            return None
+        vals = []
+        for j, x in enumerate(row):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                problems.append(f"{where}[{i + 1}][{j + 1}]: {x!r} is not a number")
+                return None
+            if not math.isfinite(x):
+                problems.append(f"{where}[{i + 1}][{j + 1}]: {x!r} is not finite")
+                return None
+            vals.append(float(x))
+        rows.append(vals)
+    widths = {len(r) for r in rows}
+    if len(widths) != 1:
+        problems.append(f"{where}: rows have different lengths {sorted(widths)}")
+        return None
+    return np.array(rows, dtype=float)
+
+
+def _number(where: str, value, problems: list[str]) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        problems.append(f"{where}: expected a number, found {value!r}")
+        return None
+    if not math.isfinite(value):
+        problems.append(f"{where}: {value!r} is not finite")
+        return None
+    return float(value)
+
+
+def _parse_entry(dev: str, entry, problems: list[str]) -> ControllerSpec | None:
+    where = f"controllers.{dev}"
+    if not isinstance(entry, dict):
+        problems.append(f"{where}: expected a mapping with {', '.join(_REQUIRED)}")
+        return None
+    n0 = len(problems)
+    for key in _REQUIRED:
+        if key not in entry:
+            problems.append(f"{where}.{key}: missing")
+    for key in sorted(set(entry) - set(_REQUIRED)):
+        problems.append(f"{where}.{key}: unknown key (expected {', '.join(_REQUIRED)})")
+    if len(problems) > n0:
+        return None
+    inp, out = entry["input"], entry["output"]
+    if not isinstance(inp, str) or not is_fmu_variable_name(inp):
+        problems.append(f"{where}.input: {inp!r} is not an FMU output name such as line_50_51.P")
+    if out != f"{dev}.u_ss":
+        problems.append(f"{where}.output: {out!r}; the {dev.upper()} controller drives {dev}.u_ss")
+    mats = {k: _matrix(f"{where}.{k}", entry[k], problems) for k in "ABCD"}
+    if all(m is not None for m in mats.values()):
+        A, B, C, D = (mats[k] for k in "ABCD")
+        n = A.shape[0]
+        if n == 0:
+            B, C = np.zeros((0, 1)), np.zeros((1, 0))
+        if A.shape != (n, n):
+            problems.append(f"{where}.A: shape {A.shape[0]}x{A.shape[1]} is not square")
+        if n and B.shape != (n, 1):
+            problems.append(f"{where}.B: shape {B.shape[0]}x{B.shape[1]}, expected {n}x1 (one input)")
+        if n and C.shape != (1, n):
+            problems.append(f"{where}.C: shape {C.shape[0]}x{C.shape[1]}, expected 1x{n} (one output)")
+        if D.shape != (1, 1):
+            problems.append(f"{where}.D: shape {D.shape[0]}x{D.shape[1]}, expected 1x1")
+        mats = dict(A=A, B=B, C=C, D=D)
+    bias_raw = entry["input_bias"]
+    bias = None
+    if bias_raw != "first":
+        bias = _number(f"{where}.input_bias", bias_raw, problems)
+        if bias is None:
+            problems[-1] += " (or 'first')"
+    lim = entry["limits"]
+    u_min = u_max = None
+    if not isinstance(lim, dict) or set(lim) != {"min", "max"}:
+        problems.append(f"{where}.limits: expected {{min: ..., max: ...}}, found {lim!r}")
+    else:
+        u_min = _number(f"{where}.limits.min", lim["min"], problems)
+        u_max = _number(f"{where}.limits.max", lim["max"], problems)
+        if u_min is not None and u_max is not None and not (u_min <= 0.0 <= u_max and u_min < u_max):
+            problems.append(f"{where}.limits: min {u_min:g} and max {u_max:g} must satisfy min <= 0 <= max, "
+                            f"min < max (zero supplementary signal must be allowed)")
+    ts = _number(f"{where}.sample_time", entry["sample_time"], problems)
+    if ts is not None and ts <= 0:
+        problems.append(f"{where}.sample_time: {ts:g} s must be positive")
+    made_by = entry["made_by"]
+    if not isinstance(made_by, str) or not made_by.strip():
+        problems.append(f"{where}.made_by: expected a non-empty string, found {made_by!r}")
+    if len(problems) > n0:
+        return None
+    return ControllerSpec(device=dev, input=inp, output=out, A=mats["A"], B=mats["B"], C=mats["C"],
+                          D=mats["D"], input_bias=bias, u_min=u_min, u_max=u_max, sample_time=ts,
+                          made_by=made_by)
+

@@ -1,0 +1,123 @@
+"""Topic names, QoS and the step-stamped message layouts shared by the bridge and the nodes.
+
+Two families of topics carry the same numbers:
+
+* the **plain** topics, one ``std_msgs/Float64`` per signal, named after the
+  FMU variable (``line_50_51.P`` -> ``/plant/line_50_51/P``; topic names cannot
+  hold dots) and per device command (``/csc/command``): the convention of
+  FMU-to-ROS adapters, for plotting and for tools that expect it;
+* the **step-stamped** companions, ``std_msgs/Float64MultiArray`` with a fixed
+  layout, that tie a command to the step it answers:
+
+  ``/<dev>/measurement``  data = [k, t_k, h_k, y_k]
+      step index, its time (s), the length of the step about to be taken (s)
+      and the raw FMU value of the device's input signal;
+  ``/<dev>/command_stamped``  data = [k, t_k, u_k, flags]
+      the step index and time of the measurement this command answers, the
+      supplementary signal and status flags (:data:`FLAG_NONFINITE` ...).
+
+  A command whose k is not the bridge's current step is stale and is never
+  applied. ``k = -1`` is the bridge's readiness ping: nodes answer it without
+  touching their state, which proves both directions of the link are matched.
+
+Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
+used, so nothing has to be built.
+"""
+
+from __future__ import annotations
+
+import re
+
+#: Devices known to the project, in the order used everywhere (bit i of a
+#: fault mask is DEVICES[i]).
+DEVICES = ("csc", "svc", "cps")
+
+CLOCK_TOPIC = "/clock"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+SCENARIO_EVENTS_TOPIC = "/scenario/events"
+BRIDGE_FAULTS_TOPIC = "/bridge/faults"
+BRIDGE_TIMING_TOPIC = "/bridge/timing"
+
+#: Layout labels written into MultiArrayDimension.label, so a recording
+#: explains its own arrays.
+MEASUREMENT_LABEL = "k,t,h,y"
+COMMAND_LABEL = "k,t,u,flags"
+TIMING_LABEL = "k,t,lateness,busy,roundtrip"  # followed by one age per device in the loop
+
+#: Command flags (bit values; a float in the message, exact for small ints).
+FLAG_NONFINITE = 1   # measurement was NaN/inf: command held, state untouched
+FLAG_SATURATED = 2   # output clipped to the controller's limits
+FLAG_FROZEN = 4      # anti-windup: state update withheld this step
+FLAG_PING = 8        # answer to the readiness ping (k = -1)
+FLAG_REPEAT = 16     # measurement for an already answered step: previous answer re-sent
+
+PING_STEP = -1
+
+_VAR_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*(\.[A-Za-z][A-Za-z0-9_]*)+$")
+
+
+def is_fmu_variable_name(name: str) -> bool:
+    """True for a structured FMU name this project maps to topics (``line_50_51.P``, ``G1.delta``)."""
+    return bool(_VAR_RE.match(name))
+
+
+def signal_topic(variable: str) -> str:
+    """The plain topic of an FMU output variable: ``line_50_51.P`` -> ``/plant/line_50_51/P``."""
+    if not is_fmu_variable_name(variable):
+        raise ValueError(f"not an FMU variable name this project maps to a topic: {variable!r}")
+    return "/plant/" + variable.replace(".", "/")
+
+
+def topic_variable(topic: str) -> str | None:
+    """Inverse of :func:`signal_topic`; None for a topic that is not a plant signal."""
+    if not topic.startswith("/plant/"):
+        return None
+    return topic[len("/plant/"):].replace("/", ".")
+
+
+def command_topic(device: str) -> str:
+    return f"/{device}/command"
+
+
+def command_stamped_topic(device: str) -> str:
+    return f"/{device}/command_stamped"
+
+
+def measurement_topic(device: str) -> str:
+    return f"/{device}/measurement"
+
+
+def node_name(device: str) -> str:
+    return f"{device}_controller"
+
+
+def device_mask(devices) -> int:
+    """Bit mask of devices (csc = 1, svc = 2, cps = 4): exit statuses are 10 + mask."""
+    return sum(1 << DEVICES.index(d) for d in set(devices))
+
+
+def devices_from_mask(mask: int) -> list[str]:
+    return [d for i, d in enumerate(DEVICES) if mask & (1 << i)]
+
+
+def parse_devices(text: str) -> list[str]:
+    """``"csc,svc"`` -> ``["csc", "svc"]``, in the project's order; ValueError names a bad one."""
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise ValueError("no device given (choose from csc, svc, cps)")
+    for n in names:
+        if n not in DEVICES:
+            raise ValueError(f"unknown device {n!r} (choose from {', '.join(DEVICES)})")
+    return [d for d in DEVICES if d in names]
+
+
+def reliable_qos(depth: int = 100):
+    """Reliable, volatile, keep-last QoS used on every project topic.
+
+    The depth is generous: in lockstep at most one message per topic is in
+    flight, but real-time mode and replay may queue a few.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

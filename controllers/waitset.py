@@ -1,0 +1,64 @@
+"""A lean wait on a fixed set of subscriptions: the hot path of the lockstep loop.
+
+rclpy's executors rebuild their wait set from every entity of the node
+(parameter services, timers, guard conditions) on each ``spin_once``; on this
+machine that costs several hundred microseconds per message, more than the
+whole controller update. The lockstep protocol needs one thing only: "block
+until one of these subscriptions has data, then take it". This class does
+that with rclpy's own wait-set primitive (the one ``rclpy.wait_for_message``
+uses), keeping the executor for everything else (parameter services), which
+callers spin when the hot path is idle.
+
+The SIGINT guard condition is in the set, so Ctrl-C wakes a waiting loop.
+"""
+
+from __future__ import annotations
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerGuardCondition
+
+
+class SubscriptionWaiter:
+    """Block on a few subscriptions and take what they have.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    subscriptions : list of rclpy.subscription.Subscription
+        Their callbacks are not called; :meth:`wait` returns the messages.
+    """
+
+    def __init__(self, node, subscriptions):
+        self._subs = list(subscriptions)
+        self._by_ptr = {s.handle.pointer: s for s in self._subs}
+        self._sigint = SignalHandlerGuardCondition(context=node.context)
+        self._ws = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, node.context.handle)
+
+    def wait(self, timeout_s: float | None) -> list:
+        """Wait up to ``timeout_s`` (None: forever) and take every ready message.
+
+        Returns
+        -------
+        list of (subscription, message)
+            In the order taken; empty on timeout or on a signal.
+        """
+        ws = self._ws
+        ws.clear_entities()
+        for s in self._subs:
+            ws.add_subscription(s.handle)
+        ws.add_guard_condition(self._sigint.handle)
+        ws.wait(-1 if timeout_s is None else max(0, int(timeout_s * 1e9)))
+        out = []
+        for ptr in ws.get_ready_entities("subscription"):
+            s = self._by_ptr.get(ptr)
+            if s is None:
+                continue
+            while True:
+                taken = s.handle.take_message(s.msg_type, s.raw)
+                if taken is None:
+                    break
+                out.append((s, taken[0]))
+        return out
+
+    def destroy(self) -> None:
+        self._sigint.destroy()
