@@ -29,6 +29,10 @@ from .opfile import write_operating_point
 #: of the 2.5 ms run and of CVode at rtol 1e-8.
 DEFAULT_STEP_SIZE = 0.005
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall"]
+#: Safe speed-ups, dropped if the compiler rejects them: no errno from sqrt
+#: (so it inlines), and textbook complex products/quotients (the model's
+#: values are far from overflow; C99's NaN-recovery paths cost ~8 %).
+CFLAGS_OPTIONAL = ["-fno-math-errno", "-fcx-limited-range"]
 
 
 def fmi2_headers() -> Path:
@@ -79,7 +83,7 @@ def source_hash(cc: str | None = None) -> str:
         ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout.splitlines()[:1]
     except (OSError, subprocess.SubprocessError):
         ver = []
-    h.update(("|".join(ver) + "|" + " ".join(CFLAGS)).encode())
+    h.update(("|".join(ver) + "|" + " ".join(CFLAGS + CFLAGS_OPTIONAL)).encode())
     h.update((fmi2_headers() / "fmi2FunctionTypes.h").read_bytes())
     return h.hexdigest()
 
@@ -112,10 +116,13 @@ def compile_model(progress=None) -> Path:
         progress(f"compiling the plant model ({cc}, -O2)")
     fd, tmp = tempfile.mkstemp(prefix=".build.", suffix=_suffix(), dir=out_dir)
     os.close(fd)
-    cmd = [cc, *CFLAGS, "-I", str(fmi2_headers()), "-o", tmp,
-           *(str(p) for p in source_files() if p.suffix == ".c"), "-lm"]
+    srcs = [str(p) for p in source_files() if p.suffix == ".c"]
     try:
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        for extra in (CFLAGS_OPTIONAL, []):
+            cmd = [cc, *CFLAGS, *extra, "-I", str(fmi2_headers()), "-o", tmp, *srcs, "-lm"]
+            res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+            if res.returncode == 0:
+                break
         if res.returncode != 0:
             raise UserError("compiling the plant FMU failed:\n" + res.stderr.strip())
         os.replace(tmp, lib)

@@ -259,9 +259,11 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                 if (model_outputs(m)) return model_fail(s, "fmi2GetReal");
                 if (r >= VR_LINE0 && r < VR_LINE0 + 2u * m->c.nbr) {
                     int k = (r - VR_LINE0) / 2;
-                    value[i] = ((r - VR_LINE0) % 2) ? m->Qf[k] : m->Pf[k];
-                } else if (r >= VR_BUSV0 && r < VR_BUSV0 + (unsigned)m->c.nbus) value[i] = cabs(m->V[r - VR_BUSV0]);
-                else if (r >= VR_BUSA0 && r < VR_BUSA0 + (unsigned)m->c.nbus) value[i] = carg(m->V[r - VR_BUSA0]);
+                    double P, Q;
+                    model_branch_flow(m, k, &P, &Q);
+                    value[i] = ((r - VR_LINE0) % 2) ? Q : P;
+                } else if (r >= VR_BUSV0 && r < VR_BUSV0 + (unsigned)m->c.nbus) value[i] = cabs(model_bus_voltage(m, r - VR_BUSV0));
+                else if (r >= VR_BUSA0 && r < VR_BUSA0 + (unsigned)m->c.nbus) value[i] = carg(model_bus_voltage(m, r - VR_BUSA0));
                 else return fail(s, "fmi2GetReal: unknown value reference %u", r);
             }
         }

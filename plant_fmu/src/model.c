@@ -170,6 +170,7 @@ int model_eval(Model *m)
     const double *x = m->d.x;
     double *dx = m->dx;
     m->n_eval++;
+    m->epoch++;
     if (net_prepare(m)) return -1;
     cplx Isrc[MAX_BUS], Epp[MAX_MACH], rot[MAX_MACH];
     for (int k = 0; k < n->nK; k++) Isrc[k] = 0.0;
@@ -222,11 +223,20 @@ int model_eval(Model *m)
 int model_outputs(Model *m)
 {
     if (!m->eval_valid && model_eval(m)) return -1;
-    if (m->out_valid) return 0;
-    net_all_voltages(m);
-    net_branch_flows(m);
     m->out_valid = 1;
     return 0;
+}
+
+cplx model_bus_voltage(Model *m, int i)
+{
+    if (m->vepoch[i] != m->epoch) { m->V[i] = net_bus_voltage(m, i); m->vepoch[i] = m->epoch; }
+    return m->V[i];
+}
+
+void model_branch_flow(Model *m, int k, double *P, double *Q)
+{
+    if (m->fepoch[k] != m->epoch) { net_branch_flow(m, k, &m->Pf[k], &m->Qf[k]); m->fepoch[k] = m->epoch; }
+    *P = m->Pf[k]; *Q = m->Qf[k];
 }
 
 #define EV_EPS 1e-9

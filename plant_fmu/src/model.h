@@ -160,6 +160,8 @@ typedef struct {
     double Pe[MAX_MACH], Qe[MAX_MACH], Efd[MAX_MACH];
     double kc, phi, B;
     int eval_valid, out_valid;
+    long epoch;              /* evaluation counter: outputs computed lazily per epoch */
+    long vepoch[MAX_BUS], fepoch[MAX_BR];
     double Pf[MAX_BR], Qf[MAX_BR];
     double rk[5][MAX_X];     /* integrator work */
     long n_eval, n_split;    /* statistics: evaluations, located switching points */
@@ -172,7 +174,9 @@ int op_read(Case *c, const char *path, char *msg);
 /* model.c */
 int model_setup(Model *m);              /* layout + initial states from the operating point */
 int model_eval(Model *m);               /* derivatives and algebraic variables at m->d */
-int model_outputs(Model *m);            /* all bus voltages and line flows */
+int model_outputs(Model *m);            /* make outputs readable (evaluates if needed) */
+cplx model_bus_voltage(Model *m, int i); /* after model_outputs */
+void model_branch_flow(Model *m, int k, double *P, double *Q);
 int model_apply_schedule(Model *m, double t);
 double model_next_event(const Model *m, double t);
 int model_do_step(Model *m, double t0, double H);
@@ -221,9 +225,9 @@ int net_alloc(Net *n, int nbus);
 void net_free(Net *n);
 int net_prepare(Model *m);              /* re-reduce if the topology changed */
 int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B);
-void net_all_voltages(Model *m);
+cplx net_bus_voltage(Model *m, int i);
 int net_islands(const Case *c, const unsigned char *in_service, char *msg);
-void net_branch_flows(Model *m);
+void net_branch_flow(Model *m, int k, double *P, double *Q);
 
 /* la.c */
 int clu_factor(int n, cplx *A, int *piv);

@@ -391,32 +391,40 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
     return 0;
 }
 
-void net_all_voltages(Model *m)
+/* Voltage of bus i from the kept-node voltages of the last evaluation:
+ * V_E = M V_K for an eliminated bus, computed only when asked for. */
+cplx net_bus_voltage(Model *m, int i)
 {
     Net *n = &m->net;
-    for (int i = 0; i < m->c.nbus; i++) m->V[i] = 0.0;
-    for (int k = 0; k < n->nK; k++) m->V[n->K[k]] = m->Vk[k];
-    for (int e = 0; e < n->nE; e++) {
-        cplx s = 0.0;
-        for (int k = 0; k < n->nK; k++) s += n->M[(size_t)e * n->nK + k] * m->Vk[k];
-        m->V[n->E[e]] = s;
+    int p = n->kpos[i];
+    if (p >= 0) return m->Vk[p];
+    if (p == -2) return 0.0;
+    int e = 0;
+    while (n->E[e] != i) e++;
+    double vr = 0.0, vi = 0.0;
+    const cplx *Mr = n->M + (size_t)e * n->nK;
+    for (int k = 0; k < n->nK; k++) {
+        double ar = creal(Mr[k]), ai = cimag(Mr[k]), br = creal(m->Vk[k]), bi = cimag(m->Vk[k]);
+        vr += ar * br - ai * bi;
+        vi += ar * bi + ai * br;
     }
+    return vr + I * vi;
 }
 
-void net_branch_flows(Model *m)
+/* Complex power into branch k at its from end, with the devices' present kc and phi. */
+void net_branch_flow(Model *m, int k, double *P, double *Q)
 {
     Case *c = &m->c;
-    for (int k = 0; k < c->nbr; k++) {
-        const Branch *br = &c->br[k];
-        if (!m->d.in_service[k]) { m->Pf[k] = m->Qf[k] = 0.0; continue; }
-        double xs = br->x, sh = br->shift;
-        if (k == c->csc.br) xs = br->x * (1.0 - m->kc);
-        if (k == c->cps.br) sh = br->shift + c->cps.sign * m->phi;
-        cplx y, t;
-        branch_stamp(br, xs, sh, &y, &t);
-        cplx Vf = m->V[br->f], Vt = m->V[br->t];
-        cplx If = (y + I * 0.5 * br->b) / (br->tap * br->tap) * Vf - y / conj(t) * Vt;
-        cplx S = Vf * conj(If);
-        m->Pf[k] = creal(S); m->Qf[k] = cimag(S);
-    }
+    const Branch *br = &c->br[k];
+    if (!m->d.in_service[k]) { *P = *Q = 0.0; return; }
+    double xs = br->x, sh = br->shift;
+    if (k == c->csc.br) xs = br->x * (1.0 - m->kc);
+    if (k == c->cps.br) sh = br->shift + c->cps.sign * m->phi;
+    cplx y, t;
+    branch_stamp(br, xs, sh, &y, &t);
+    cplx Vf = model_bus_voltage(m, br->f), Vt = model_bus_voltage(m, br->t);
+    double t2 = creal(t) * creal(t) + cimag(t) * cimag(t);
+    cplx If = (y + I * 0.5 * br->b) / (br->tap * br->tap) * Vf - y * t / t2 * Vt;
+    cplx S = Vf * conj(If);
+    *P = creal(S); *Q = cimag(S);
 }
