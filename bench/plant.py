@@ -93,12 +93,12 @@ def step_study(path: str) -> None:
     runs = {}
     for h in (0.02, 0.01, 0.005, 0.0025, 0.00125):
         try:
-            runs[h] = post(simulate_fmu(path, fmi_type="CoSimulation", stop_time=20.0, output_interval=0.01,
+            runs[h] = post(simulate_fmu(path, fmi_type="CoSimulation", stop_time=20.0, output_interval=0.02,
                                         start_values=dict(FAULT, **{"solver.step_size": h}), output=outs))
         except Exception as exc:  # an unstable step shows as a failed run
             print(f"h = {h * 1e3:g} ms: run failed ({exc})", file=sys.stderr)
     me = post(simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
-                           stop_time=20.0, output_interval=0.01, start_values=FAULT, output=outs))
+                           stop_time=20.0, output_interval=0.02, start_values=FAULT, output=outs))
     ref = runs[0.00125]
     print("| step | max angle diff vs 1.25 ms (deg) | tie P vs 1.25 ms (pu) | SVC B vs 1.25 ms (pu) "
           "| angle vs CVode 1e-8 (deg) | tie P vs CVode (pu) |")

@@ -73,3 +73,26 @@ def test_stable_30s_with_lightly_damped_interarea_swing(fault_cs, md700):
     zeta = sigma / (2 * math.pi * f_peak)
     assert 0.0 < zeta < 0.1, zeta                                     # lightly damped, but damped
     assert np.ptp(p[t > 20]) > 0.1                                    # still swinging after 20 s (> 10 MW)
+
+
+def test_fault_with_constant_power_loads_and_motor_agrees_across_interfaces(tmp_path):
+    """The load iteration (CP loads turning into impedance below 0.7 pu at the faulted bus) and the
+    induction motor: CS and ME+CVode agree, the motor does not stall."""
+    from fmpy import simulate_fmu
+    from fmu_fixtures import FAULT, post_event
+
+    from interarea.design.case import load_case
+    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.plant_fmu.builder import build_fmu
+
+    op = solve_operating_point(load_case().with_load_model("cp").with_motor(True), FlowTargets(tie_flow_mw=700))
+    path = str(build_fmu(op, tmp_path / "cp.fmu"))
+    outs = ["G1.delta", "G16.delta", "line_8_9.P", "bus_1.V", "bus_41.V", "motor.slip"]
+    cs = post_event(simulate_fmu(path, fmi_type="CoSimulation", stop_time=4.0, output_interval=0.01,
+                                 start_values=FAULT, output=outs))
+    me = post_event(simulate_fmu(path, fmi_type="ModelExchange", relative_tolerance=1e-8, stop_time=4.0,
+                                 output_interval=0.01, start_values=FAULT, output=outs))
+    assert np.max(np.abs(cs["G16.delta"] - me["G16.delta"])) * 180 / math.pi < 0.05
+    assert np.max(np.abs(cs["line_8_9.P"] - me["line_8_9.P"])) < 1e-3
+    assert np.min(cs["bus_1.V"]) == 0.0
+    assert 0.0 < np.max(cs["motor.slip"]) < 0.05

@@ -143,7 +143,8 @@ typedef struct {
     cplx *Z0;                /* nK x nK: inverse of the reduced matrix without devices */
     cplx *M;                 /* nE x nK: V_E = M V_K */
     cplx *Yfull, *work, *work2; int *piv;
-    double *J; int *rpiv;    /* load Newton */
+    double *J; int *rpiv;    /* load iteration: factored Jacobian, kept across evaluations */
+    int J_ok;
     cplx VL[MAX_BUS];        /* warm start of the load iteration */
     int have_VL;
 } Net;

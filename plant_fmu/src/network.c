@@ -213,6 +213,7 @@ int net_prepare(Model *m)
     memcpy(n->key_in, m->d.in_service, (size_t)c->nbr);
     n->key_fbus = fb; n->key_fR = m->d.fault_R; n->key_fX = m->d.fault_X;
     n->have_VL = 0;
+    n->J_ok = 0;
     n->valid = 1;
     return 0;
 }
@@ -326,44 +327,51 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
     cplx *ZL = n->work;   /* nK x nL, free after the reduction */
     for (int j = 0; j < nL; j++) {
         int q = n->L[j];
-        cplx Rq[3];
+        cplx Rq[3], T[3];
         for (int l = 0; l < 3; l++) {
             cplx s = 0.0;
             for (int e = 0; e < d[l].n; e++) s += d[l].b[e] * Z[(size_t)d[l].pos[e] * nK + q];
             Rq[l] = s;
         }
-        for (int i = 0; i < nK; i++) {
-            cplx s = Z[(size_t)i * nK + q];
-            for (int k = 0; k < 3; k++)
-                for (int l = 0; l < 3; l++) s -= P[k][i] * G[k * 3 + l] * Rq[l];
-            ZL[i * nL + j] = s;
-        }
+        for (int k = 0; k < 3; k++) T[k] = G[k * 3] * Rq[0] + G[k * 3 + 1] * Rq[1] + G[k * 3 + 2] * Rq[2];
+        for (int i = 0; i < nK; i++)
+            ZL[i * nL + j] = Z[(size_t)i * nK + q] - P[0][i] * T[0] - P[1][i] * T[1] - P[2][i] * T[2];
     }
     cplx Vsrc[MAX_BUS], VL[MAX_BUS], IL[MAX_BUS];
     memcpy(Vsrc, m->Vk, sizeof(cplx) * nK);
     for (int j = 0; j < nL; j++) VL[j] = n->have_VL ? n->VL[j] : Vsrc[n->L[j]];
+    /* Chord iteration: the factored Jacobian of an earlier evaluation is
+     * reused while it contracts fast (ratio < 0.2 per iteration) and rebuilt
+     * otherwise; the loop stops on the update size, so the solution is the
+     * same to NET_TOL whichever Jacobian was used. */
     double Dj[MAX_BUS][4];
-    int N2 = 2 * nL, it;
-    double *Jm = n->J, dv[2 * MAX_BUS];
+    int N2 = 2 * nL, it, refresh = !n->J_ok;
+    double *Jm = n->J, dv[2 * MAX_BUS], prev = INFINITY;
     for (it = 0; it < NET_MAX_IT; it++) {
-        for (int j = 0; j < nL; j++) IL[j] = load_current(&c->bus[n->K[n->L[j]]], VL[j], Dj[j]);
+        for (int j = 0; j < nL; j++) IL[j] = load_current(&c->bus[n->K[n->L[j]]], VL[j], refresh ? Dj[j] : NULL);
         for (int i = 0; i < nL; i++) {
             cplx F = VL[i] - Vsrc[n->L[i]];
             for (int j = 0; j < nL; j++) F += ZL[n->L[i] * nL + j] * IL[j];
             dv[2 * i] = -creal(F); dv[2 * i + 1] = -cimag(F);
-            for (int j = 0; j < nL; j++) {
-                cplx z = ZL[n->L[i] * nL + j];
-                double zr = creal(z), zi = cimag(z), *D = Dj[j];
-                double *r0 = Jm + (size_t)(2 * i) * N2 + 2 * j, *r1 = r0 + N2;
-                r0[0] = zr * D[0] - zi * D[2] + (i == j);
-                r0[1] = zr * D[1] - zi * D[3];
-                r1[0] = zi * D[0] + zr * D[2];
-                r1[1] = zi * D[1] + zr * D[3] + (i == j);
-            }
         }
-        if (rlu_factor(N2, Jm, n->rpiv)) {
-            snprintf(m->msg, MSG_LEN, "load-flow iteration of the network: singular Jacobian (voltage collapse?)");
-            return -1;
+        if (refresh) {
+            for (int i = 0; i < nL; i++)
+                for (int j = 0; j < nL; j++) {
+                    cplx z = ZL[n->L[i] * nL + j];
+                    double zr = creal(z), zi = cimag(z), *D = Dj[j];
+                    double *r0 = Jm + (size_t)(2 * i) * N2 + 2 * j, *r1 = r0 + N2;
+                    r0[0] = zr * D[0] - zi * D[2] + (i == j);
+                    r0[1] = zr * D[1] - zi * D[3];
+                    r1[0] = zi * D[0] + zr * D[2];
+                    r1[1] = zi * D[1] + zr * D[3] + (i == j);
+                }
+            if (rlu_factor(N2, Jm, n->rpiv)) {
+                n->J_ok = 0;
+                snprintf(m->msg, MSG_LEN, "load-flow iteration of the network: singular Jacobian (voltage collapse?)");
+                return -1;
+            }
+            n->J_ok = 1;
+            refresh = 0;
         }
         rlu_solve(N2, Jm, n->rpiv, dv);
         double big = 0.0;
@@ -374,6 +382,8 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
         }
         if (!(big == big) || big > 1e6) break;
         if (big < NET_TOL) break;
+        if (big > 0.2 * prev) refresh = 1;
+        prev = big;
     }
     if (it >= NET_MAX_IT || !isfinite(creal(VL[0]))) {
         snprintf(m->msg, MSG_LEN, "network iteration (non-impedance loads) did not converge to %g pu in %d iterations",
