@@ -9,6 +9,7 @@ from .oparg import add_operating_point_args, operating_point_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``fmu`` (with its ``build`` subcommand) to the ``interarea`` subparsers."""
     p = sub.add_parser(
         "fmu", help="build the plant FMU (FMI 2.0, Model Exchange and Co-Simulation)",
         description="The nonlinear 68-bus plant in C, packaged as an FMI 2.0 FMU.")
@@ -30,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_build(args: argparse.Namespace) -> int:
+    """Solve the operating point, build the FMU, print one summary line; 0 on success."""
     from interarea.errors import UserError
     from interarea.plant_fmu.builder import build_fmu
 

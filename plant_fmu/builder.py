@@ -89,7 +89,19 @@ def source_hash(cc: str | None = None) -> str:
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("INTERAREA_CACHE", Path.home() / ".cache" / "interarea"))
+    """Folder of the compiled-binary cache: ``$INTERAREA_CACHE`` or ``~/.cache/interarea``.
+
+    Falls back to ``build/cache`` in the working folder when the home folder
+    cannot be written (a read-only or missing home on some CI machines).
+    """
+    base = Path(os.environ.get("INTERAREA_CACHE", Path.home() / ".cache" / "interarea"))
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        if os.access(base, os.W_OK):
+            return base
+    except OSError:
+        pass
+    return Path("build") / "cache"
 
 
 def compile_model(progress=None) -> Path:

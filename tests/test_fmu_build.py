@@ -376,3 +376,40 @@ def test_cli_fmu_build(tmp_path, capsys):
     assert main(["fmu", "build", "-o", str(tmp_path / "x.zip")]) == 2
     assert main(["fmu", "build", "--step-size", "-1", "-o", str(tmp_path / "y.fmu")]) == 2
     assert not (tmp_path / "y.fmu").exists()
+
+
+def test_parameter_start_values_match_the_c_defaults(fmu700, md700):
+    inst = Instance(fmu700, "cs", init=False)
+    try:
+        for v in md700.modelVariables:
+            if v.causality not in ("parameter", "input") or v.start is None:
+                continue
+            vr = [v.valueReference]
+            if v.type == "Real":
+                got = inst.fmu.getReal(vr)[0]
+                assert got == float(v.start), v.name
+            elif v.type == "Integer":
+                assert inst.fmu.getInteger(vr)[0] == int(v.start), v.name
+            elif v.type == "Boolean":
+                assert bool(inst.fmu.getBoolean(vr)[0]) == (v.start in (True, "true")), v.name
+            else:
+                assert inst.fmu.getString(vr)[0].decode() == v.start, v.name
+    finally:
+        inst.close()
+
+
+def test_reset_returns_to_the_operating_point(fmu700):
+    inst = Instance(fmu700, "cs", FAULT)
+    try:
+        names = ["G1.delta", "G16.delta", "line_8_9.P", "svc.B"]
+        before = inst.get(names)
+        inst.step(2.0)
+        assert np.max(np.abs(inst.get(names) - before)) > 1e-3
+        inst.fmu.reset()
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        assert np.array_equal(inst.get(names), before)
+        assert inst.fmu.getString([inst.vr("sched.trip_line")])[0].decode() == ""
+    finally:
+        inst.close()
