@@ -413,3 +413,92 @@ def test_reset_returns_to_the_operating_point(fmu700):
         assert inst.fmu.getString([inst.vr("sched.trip_line")])[0].decode() == ""
     finally:
         inst.close()
+
+
+def test_device_equations_against_formulas_from_the_case_data(fmu700, op700):
+    """Mid-swing after the fault, the FMU's derivatives of every machine, exciter, PSS and FACTS state
+    equal the model's equations evaluated here from the raw case data (machine data on each machine's
+    own base, converted here) and the FMU's terminal voltages."""
+    case = op700.case
+    inst = Instance(fmu700, "cs", FAULT)
+    try:
+        inst.step(1.5)
+        inst.set("csc.u_ss", 0.05)
+        inst.set("svc.u_ss", -0.01)
+        inst.set("cps.u_ss", 0.02)
+        names = [u.variable.name for u in inst.md.derivatives]
+        st = [u.variable.derivative.name for u in inst.md.derivatives]
+        x = dict(zip(st, inst.get(st)))
+        dx = dict(zip(st, inst.get(names)))
+        wb = 2 * math.pi * case.frequency_hz
+        vt = {}
+        for m in case.machines:
+            g, zb = f"G{m['machine']}", case.base_mva / m["base_mva"]
+            xd, xdp, xdpp, xq, xqp, xqpp, xl = (m[k] * zb for k in ("x_d", "x_d_t", "x_d_st", "x_q", "x_q_t",
+                                                                   "x_q_st", "x_l"))
+            v = inst.get([f"bus_{m['bus']}.V"])[0] * np.exp(1j * inst.get([f"bus_{m['bus']}.angle"])[0])
+            vt[m["machine"]] = abs(v)
+            d, w = x[f"{g}.delta_abs"], x[f"{g}.omega"]
+            eqp, psikd, edp, psikq = (x[f"{g}.{k}"] for k in ("E_q_t", "psi_kd", "E_d_t", "psi_kq"))
+            epp_d = (xqpp - xl) / (xqp - xl) * edp + (xqp - xqpp) / (xqp - xl) * psikq
+            epp_q = (xdpp - xl) / (xdp - xl) * eqp + (xdp - xdpp) / (xdp - xl) * psikd
+            epp = (epp_d + 1j * epp_q) * np.exp(1j * (d - math.pi / 2))
+            i_net = (epp - v) / (1j * xdpp)
+            idq = i_net * np.exp(-1j * (d - math.pi / 2))
+            i_d, i_q = idq.real, idq.imag
+            pe = (epp * np.conj(i_net)).real
+            assert inst.get([f"{g}.Pe"])[0] == pytest.approx(pe, abs=1e-9)
+            assert dx[f"{g}.delta_abs"] == pytest.approx(wb * (w - 1), abs=1e-9)
+            efd = inst.get([f"{g}.Efd"])[0]
+            kd = (xdp - xdpp) / (xdp - xl) ** 2
+            kq = (xqp - xqpp) / (xqp - xl) ** 2
+            assert dx[f"{g}.E_q_t"] == pytest.approx(
+                (efd - eqp - (xd - xdp) * (i_d - kd * (psikd + (xdp - xl) * i_d - eqp))) / m["T_d0_t"], abs=1e-8)
+            assert dx[f"{g}.psi_kd"] == pytest.approx((-psikd + eqp - (xdp - xl) * i_d) / m["T_d0_st"], abs=1e-8)
+            assert dx[f"{g}.E_d_t"] == pytest.approx(
+                (-edp + (xq - xqp) * (i_q - kq * (-psikq + (xqp - xl) * i_q + edp))) / m["T_q0_t"], abs=1e-8)
+            assert dx[f"{g}.psi_kq"] == pytest.approx((-psikq + edp + (xqp - xl) * i_q) / m["T_q0_st"], abs=1e-8)
+        for e in case.exciters:
+            g = f"G{e['machine']}"
+            if e["type"] == "dc1":
+                vr, efd, rf = x[f"{g}.exc.V_R"], x[f"{g}.exc.E_fd"], x[f"{g}.exc.R_f"]
+                b = math.log(e["S_E_E2"] / e["S_E_E1"]) / (e["E_2"] - e["E_1"])
+                a = e["S_E_E1"] / math.exp(b * e["E_1"])
+                assert dx[f"{g}.exc.E_fd"] == pytest.approx(
+                    (vr - (e["K_E"] + a * math.exp(b * efd)) * efd) / e["T_E"], abs=1e-9)
+                assert dx[f"{g}.exc.R_f"] == pytest.approx((e["K_F"] / e["T_F"] * efd - rf) / e["T_F"], abs=1e-9)
+            else:
+                assert dx[f"{g}.exc.V_TR"] == pytest.approx((vt[e["machine"]] - x[f"{g}.exc.V_TR"]) / e["T_R"],
+                                                            abs=1e-9)
+        p = case.pss[0]
+        g = f"G{p['machine']}"
+        u = p["gain"] * (x[f"{g}.omega"] - 1.0)
+        assert dx[f"{g}.pss.x_w"] == pytest.approx((u - x[f"{g}.pss.x_w"]) / p["T_w"], abs=1e-9)
+        kc = x["csc.kc_state"]
+        assert case.csc.kc_min < kc < case.csc.kc_max
+        assert dx["csc.kc_state"] == pytest.approx((op700.devices.kc + 0.05 - kc) / case.csc.T_csc, abs=1e-9)
+        phi = x["cps.phi_state"]
+        assert dx["cps.phi_state"] == pytest.approx((math.radians(op700.devices.phi_deg) + 0.02 - phi)
+                                                    / case.cps.T_cps, abs=1e-9)
+        v52 = inst.get([f"bus_{case.svc.bus}.V"])[0]
+        assert dx["svc.V_m"] == pytest.approx((v52 - x["svc.V_m"]) / case.svc.T_m, abs=1e-9)
+    finally:
+        inst.close()
+
+
+def test_swing_equation_uses_the_power_flow_dispatch(fmu700, op700):
+    """d omega/dt = (Pm - Pe)/(2H), Pm the machine's power-flow generation (no loads sit at the
+    generator buses), H converted from the machine base."""
+    case = op700.case
+    inst = Instance(fmu700, "cs", FAULT)
+    try:
+        inst.step(1.3)
+        idx = case.bus_index()
+        for m in case.machines:
+            g = f"G{m['machine']}"
+            H = m["H"] * m["base_mva"] / case.base_mva
+            pm = op700.p_gen[idx[m["bus"]]]
+            pe = inst.get([f"{g}.Pe"])[0]
+            assert inst.get([f"der({g}.omega)"])[0] == pytest.approx((pm - pe) / (2 * H), abs=1e-8), g
+    finally:
+        inst.close()
