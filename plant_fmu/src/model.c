@@ -210,11 +210,16 @@ int model_eval(Model *m)
     svc_deriv(&c->svc, x, clip_input(m->d.u_svc), sqrt(creal(Vs) * creal(Vs) + cimag(Vs) * cimag(Vs)), dx);
     if (c->motor.enabled)
         motor_deriv(&c->motor, x + c->motor.ix, m->Vk[n->kpos[c->motor.bus]], c->wb, dx + c->motor.ix);
-    for (int i = 0; i < c->nx; i++)
-        if (!isfinite(dx[i]) || !isfinite(x[i])) {
-            snprintf(m->msg, MSG_LEN, "non-finite state or derivative (state %d) at t = %g", i, m->d.t);
-            return -1;
-        }
+    /* One sum tells whether any state or derivative is NaN or infinite (they
+     * propagate); only then look for which. */
+    double chk = 0.0;
+    for (int i = 0; i < c->nx; i++) chk += dx[i] * 0.0 + x[i] * 0.0;
+    if (chk != 0.0 || !(chk == chk))
+        for (int i = 0; i < c->nx; i++)
+            if (!isfinite(dx[i]) || !isfinite(x[i])) {
+                snprintf(m->msg, MSG_LEN, "non-finite state or derivative (state %d) at t = %g", i, m->d.t);
+                return -1;
+            }
     m->eval_valid = 1;
     m->out_valid = 0;
     return 0;

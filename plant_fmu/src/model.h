@@ -136,7 +136,8 @@ typedef struct {
     int key_fbus; double key_fR, key_fX;
     int nK, nE, nL, nS;
     int S[MAX_BUS];          /* kept positions that carry source currents */
-    double *Zr, *Zi;         /* Z0 split in real and imaginary parts (fast mat-vec) */
+    double *Zr, *Zi;         /* Z0 split in real and imaginary parts, column-major */
+    double *Zsr, *Zsi;       /* Z0[:, S] row-major (nK x nS): the source mat-vec */
     int kpos[MAX_BUS];       /* kept position, or -1 eliminated, -2 grounded */
     int K[MAX_BUS], E[MAX_BUS], L[MAX_BUS];
     int kgnd[MAX_BUS];       /* kept position is grounded (bolted fault) */

@@ -35,6 +35,8 @@ int net_alloc(Net *n, int nb)
     n->Z0 = calloc(nn, sizeof(cplx));
     n->Zr = calloc(nn, sizeof(double));
     n->Zi = calloc(nn, sizeof(double));
+    n->Zsr = calloc(nn, sizeof(double));
+    n->Zsi = calloc(nn, sizeof(double));
     n->M = calloc(nn, sizeof(cplx));
     n->Yfull = calloc(nn, sizeof(cplx));
     n->work = calloc(nn, sizeof(cplx));
@@ -42,13 +44,13 @@ int net_alloc(Net *n, int nb)
     n->piv = calloc((size_t)2 * nb + 2, sizeof(int));
     n->J = calloc(4 * nn, sizeof(double));
     n->rpiv = calloc((size_t)2 * nb + 2, sizeof(int));
-    if (!n->Z0 || !n->Zr || !n->Zi || !n->M || !n->Yfull || !n->work || !n->work2 || !n->piv || !n->J || !n->rpiv) return -1;
+    if (!n->Z0 || !n->Zr || !n->Zi || !n->Zsr || !n->Zsi || !n->M || !n->Yfull || !n->work || !n->work2 || !n->piv || !n->J || !n->rpiv) return -1;
     return 0;
 }
 
 void net_free(Net *n)
 {
-    free(n->Z0); free(n->Zr); free(n->Zi); free(n->M); free(n->Yfull); free(n->work); free(n->work2);
+    free(n->Z0); free(n->Zr); free(n->Zi); free(n->Zsr); free(n->Zsi); free(n->M); free(n->Yfull); free(n->work); free(n->work2);
     free(n->piv); free(n->J); free(n->rpiv);
 }
 
@@ -208,6 +210,11 @@ int net_prepare(Model *m)
         if (c->motor.enabled && c->motor.bus == b) src = 1;
         if (src && !n->kgnd[k]) n->S[n->nS++] = k;
     }
+    for (int i = 0; i < nK; i++)
+        for (int j = 0; j < n->nS; j++) {
+            n->Zsr[i * n->nS + j] = n->Zr[n->S[j] * nK + i];
+            n->Zsi[i * n->nS + j] = n->Zi[n->S[j] * nK + i];
+        }
     n->nL = 0;
     for (int k = 0; k < nK; k++) if (c->bus[n->K[k]].nonlin && !n->kgnd[k]) n->L[n->nL++] = k;
     memcpy(n->key_in, m->d.in_service, (size_t)c->nbr);
@@ -245,18 +252,18 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
     /* w = Z0 Isrc over the source positions only, in real arithmetic (the
      * hot loop of the model: C99 complex products carry NaN checks) */
     cplx w[MAX_BUS];
-    double sr[MAX_BUS], si[MAX_BUS];
-    for (int i = 0; i < nK; i++) sr[i] = si[i] = 0.0;
-    for (int j = 0; j < n->nS; j++) {
-        int q = n->S[j];
-        double ir = creal(Isrc[q]), ii = cimag(Isrc[q]);
-        const double *zr = n->Zr + (size_t)q * nK, *zi = n->Zi + (size_t)q * nK;
-        for (int i = 0; i < nK; i++) {
-            sr[i] += zr[i] * ir - zi[i] * ii;
-            si[i] += zr[i] * ii + zi[i] * ir;
+    double ir[MAX_BUS], ii[MAX_BUS];
+    int nS = n->nS;
+    for (int j = 0; j < nS; j++) { ir[j] = creal(Isrc[n->S[j]]); ii[j] = cimag(Isrc[n->S[j]]); }
+    for (int i = 0; i < nK; i++) {
+        const double *zr = n->Zsr + (size_t)i * nS, *zi = n->Zsi + (size_t)i * nS;
+        double sr = 0.0, si = 0.0;
+        for (int j = 0; j < nS; j++) {
+            sr += zr[j] * ir[j] - zi[j] * ii[j];
+            si += zr[j] * ii[j] + zi[j] * ir[j];
         }
+        w[i] = sr + I * si;
     }
-    for (int i = 0; i < nK; i++) w[i] = sr[i] + I * si[i];
     Rank1 d[3];
     const Branch *bc = &c->br[c->csc.br], *bp = &c->br[c->cps.br];
     series_term(m, c->csc.br, bc->x * (1.0 - kc), bc->shift, &d[0]);
