@@ -32,6 +32,18 @@ typedef struct {
 
 typedef struct { Dyn d; char st_line[NAME_LEN]; } Saved;
 
+/* Memory through the importer's callbacks (FMI 2.0 default), else the C library. */
+static void *mem_alloc(const fmi2CallbackFunctions *cb, size_t n)
+{
+    return (cb && cb->allocateMemory) ? cb->allocateMemory(1, n) : calloc(1, n);
+}
+
+static void mem_free(const fmi2CallbackFunctions *cb, void *p)
+{
+    if (!p) return;
+    if (cb && cb->freeMemory) cb->freeMemory(p); else free(p);
+}
+
 static void logmsg(Inst *s, fmi2Status st, const char *cat, const char *fmt, ...)
 {
     if (!s->cb.logger) return;
@@ -116,7 +128,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 {
     (void)visible;
     if (!functions || !instanceName) return NULL;
-    Inst *s = calloc(1, sizeof(Inst));
+    Inst *s = mem_alloc(functions, sizeof(Inst));
     if (!s) return NULL;
     s->cb = *functions;
     snprintf(s->name, sizeof s->name, "%s", instanceName);
@@ -124,7 +136,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->logging = loggingOn;
     if (!fmuResourceLocation || uri_to_path(fmuResourceLocation, s->oppath, sizeof s->oppath - 32)) {
         fail(s, "fmi2Instantiate: bad resource location '%s'", fmuResourceLocation ? fmuResourceLocation : "(null)");
-        free(s);
+        mem_free(functions, s);
         return NULL;
     }
     size_t L = strlen(s->oppath);
@@ -133,13 +145,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (setup(s)) {
         fail(s, "fmi2Instantiate: %s", s->m.msg);
         net_free(&s->m.net);
-        free(s);
+        mem_free(functions, s);
         return NULL;
     }
     if (fmuGUID && strcmp(fmuGUID, s->m.c.guid) != 0) {
         fail(s, "fmi2Instantiate: GUID %s does not match the resources' %s", fmuGUID, s->m.c.guid);
         net_free(&s->m.net);
-        free(s);
+        mem_free(functions, s);
         return NULL;
     }
     s->mode = M_INSTANTIATED;
@@ -153,7 +165,8 @@ void fmi2FreeInstance(fmi2Component c)
     Inst *s = c;
     if (!s) return;
     net_free(&s->m.net);
-    free(s);
+    fmi2CallbackFunctions cb = s->cb;
+    mem_free(&cb, s);
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String cats[])
@@ -414,7 +427,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     Inst *s = c;
-    Saved *p = *state ? (Saved *)*state : malloc(sizeof(Saved));
+    Saved *p = *state ? (Saved *)*state : mem_alloc(&s->cb, sizeof(Saved));
     if (!p) return fail(s, "fmi2GetFMUstate: out of memory");
     p->d = s->m.d;
     memcpy(p->st_line, s->st_line, NAME_LEN);
@@ -435,8 +448,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
-    (void)c;
-    if (state && *state) { free(*state); *state = NULL; }
+    if (state && *state) { mem_free(&((Inst *)c)->cb, *state); *state = NULL; }
     return fmi2OK;
 }
 
@@ -466,7 +478,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     if (size != sizeof(unsigned) + sizeof(Saved)) return fail(s, "fmi2DeSerializeFMUstate: wrong size %zu", size);
     memcpy(&magic, bytes, sizeof magic);
     if (magic != SER_MAGIC) return fail(s, "fmi2DeSerializeFMUstate: not a state of this FMU");
-    Saved *p = malloc(sizeof(Saved));
+    Saved *p = mem_alloc(&s->cb, sizeof(Saved));
     if (!p) return fail(s, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(p, bytes + sizeof magic, sizeof(Saved));
     *state = p;
