@@ -5,21 +5,20 @@ Schemas are the concatenated ``.msg`` definitions rosbag2 writes into MCAP
 ``MSG: pkg/Type``), read from the ``.msg`` files the installed ROS 2 message
 packages ship under ``<prefix>/share``.
 
-The three types written on every step (Float64, Float64MultiArray, Clock)
-are encoded here with ``struct`` (little-endian CDR with its 4-byte
-encapsulation header), several times faster than a generic serializer; a test
-checks the bytes against ``rclpy.serialization.serialize_message``. Anything
-else goes through rclpy's serializer.
+The types written on every step are encoded by
+:mod:`interarea.controllers.cdr`; anything else goes through rclpy's
+serializer (:func:`cdr_of`).
 """
 
 from __future__ import annotations
 
 import functools
 import re
-import struct
 import sys
 from pathlib import Path
 
+from interarea.controllers.cdr import (cdr_clock, cdr_float64, cdr_float64_array, cdr_string,  # noqa: F401
+                                       parse_float64, parse_float64_array)
 from interarea.errors import UserError
 
 FLOAT64 = "std_msgs/msg/Float64"
@@ -109,52 +108,10 @@ def schema_text(full: str) -> str:
     return "".join(parts)
 
 
-# -- CDR (little endian, XCDR1 plain) --------------------------------------------------------------
-_HDR = b"\x00\x01\x00\x00"
-_F64 = struct.Struct("<d")
-
-
-def cdr_float64(value: float) -> bytes:
-    """CDR of std_msgs/Float64."""
-    return _HDR + _F64.pack(value)
-
-
-def cdr_clock(t_ns: int) -> bytes:
-    """CDR of rosgraph_msgs/Clock at ``t_ns`` nanoseconds."""
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    return _HDR + struct.pack("<iI", sec, nsec)
-
-
-def _pad(n: int, align: int) -> int:
-    return (-n) % align
-
-
-@functools.lru_cache(maxsize=64)
-def _array_prefix(label: str, n: int) -> bytes:
-    """Layout part of a Float64MultiArray with one labelled dimension and n values."""
-    lab = label.encode() + b"\x00"
-    body = struct.pack("<I", 1) + struct.pack("<I", len(lab)) + lab
-    body += b"\x00" * _pad(len(body), 4)
-    body += struct.pack("<III", n, n, 0)   # size, stride, data_offset
-    body += struct.pack("<I", n)           # length of data
-    body += b"\x00" * _pad(len(body), 8)
-    return _HDR + body
-
-
-def cdr_float64_array(label: str, values) -> bytes:
-    """CDR of std_msgs/Float64MultiArray with ``dim = [(label, n, n)]``, ``data = values``."""
-    vals = [float(v) for v in values]
-    return _array_prefix(label, len(vals)) + struct.pack(f"<{len(vals)}d", *vals)
-
-
-def cdr_string(text: str) -> bytes:
-    """CDR of std_msgs/String."""
-    b = text.encode() + b"\x00"
-    return _HDR + struct.pack("<I", len(b)) + b
-
-
 def cdr_of(msg) -> bytes:
     """CDR of any rclpy message (rclpy's serializer)."""
     from rclpy.serialization import serialize_message
 
     return serialize_message(msg)
+
+

@@ -10,6 +10,9 @@
 * small zstd chunks flushed to disk as each completes: a bridge killed with
   SIGKILL leaves a file whose completed chunks are readable (the reader in
   :mod:`interarea.bridge.recording` reads up to the damage).
+
+Records are written by :mod:`interarea.bridge.mcapwriter` (see there why not
+the ``mcap`` package's writer); the ``mcap`` package reads them back.
 """
 
 from __future__ import annotations
@@ -48,24 +51,6 @@ def qos_yaml(depth: int = 100) -> str:
     return _QOS_YAML.format(depth=depth)
 
 
-class _FlushingFile:
-    """File wrapper that flushes after each write: the MCAP writer writes a chunk at a time."""
-
-    def __init__(self, fh):
-        self._fh = fh
-
-    def write(self, b) -> int:
-        n = self._fh.write(b)
-        self._fh.flush()
-        return n
-
-    def tell(self) -> int:
-        return self._fh.tell()
-
-    def flush(self) -> None:
-        self._fh.flush()
-
-
 class Recorder:
     """An MCAP file being written.
 
@@ -82,18 +67,17 @@ class Recorder:
     """
 
     def __init__(self, path, metadata: dict | None = None):
-        from mcap.writer import CompressionType, Writer
-
         from interarea import __version__
+
+        from .mcapwriter import McapWriter
 
         self.path = Path(path)
         self._fh = open(self.path, "wb")
-        self._writer = Writer(_FlushingFile(self._fh), chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library=f"interarea {__version__} (mcap)")
+        self._writer = McapWriter(self._fh, profile="ros2", library=f"interarea {__version__}",
+                                  chunk_size=CHUNK_SIZE)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
-        self.counts: dict[str, int] = {}
         for name, data in (metadata or {}).items():
             self.add_metadata(name, data)
         self._closed = False
@@ -107,22 +91,20 @@ class Recorder:
         if cid is None:
             sid = self._schemas.get(msgtype)
             if sid is None:
-                sid = self._writer.register_schema(name=msgtype, encoding="ros2msg",
-                                                   data=msgdefs.schema_text(msgtype).encode())
+                sid = len(self._schemas) + 1
+                self._writer.register_schema(sid, msgtype, "ros2msg", msgdefs.schema_text(msgtype).encode())
                 self._schemas[msgtype] = sid
-            cid = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=sid,
-                                                metadata={"offered_qos_profiles": qos_yaml()})
+            cid = len(self._channels) + 1
+            self._writer.register_channel(cid, sid, topic, "cdr", {"offered_qos_profiles": qos_yaml()})
             self._channels[topic] = cid
             self._seq[cid] = 0
-            self.counts[topic] = 0
         return cid
 
     def write(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         """Write one CDR message."""
-        cid = self.channel(topic, msgtype)
-        self._seq[cid] += 1
-        self.counts[topic] += 1
-        self._writer.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=self._seq[cid])
+        cid = self._channels.get(topic) or self.channel(topic, msgtype)
+        seq = self._seq[cid] = self._seq[cid] + 1
+        self._writer.add_message(cid, seq, t_ns, t_ns, data)
 
     def float64(self, topic: str, t_ns: int, value: float) -> None:
         self.write(topic, msgdefs.FLOAT64, t_ns, msgdefs.cdr_float64(value))

@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "interarea.cmd_powerflow",
     "interarea.cmd_analysis",
     "interarea.cmd_fmu",
+    "interarea.cmd_run",
 ]
 
 

@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import struct
 import sys
 import time
 
 from interarea.errors import UserError
 
+from .cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
 from .topics import (DEVICES, DIAGNOSTICS_TOPIC, FLAG_NONFINITE, FLAG_PING, PING_STEP, COMMAND_LABEL,
                      command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos,
                      signal_topic)
@@ -108,17 +110,18 @@ class ControllerNode:
             node.get_logger().warning(w)
 
         qos = reliable_qos()
-        self._Float64, self._Stamped = Float64, Float64MultiArray
         self.pub_stamped = node.create_publisher(Float64MultiArray, command_stamped_topic(dev0), qos)
         self.pub_plain = node.create_publisher(Float64, command_topic(dev0), qos)
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos)
+        # Raw subscriptions and serialized publishing: see interarea.controllers.cdr for why.
         if self.input_mode == "stamped":
             self.in_topic = measurement_topic(dev0)
-            self.sub = node.create_subscription(Float64MultiArray, self.in_topic, self._on_stamped, qos)
+            self.sub = node.create_subscription(Float64MultiArray, self.in_topic, self._on_stamped, qos, raw=True)
         else:
             self.in_topic = signal_topic(self.spec.input)
-            self.sub = node.create_subscription(Float64, self.in_topic, self._on_plain, qos)
+            self.sub = node.create_subscription(Float64, self.in_topic, self._on_plain, qos, raw=True)
+        self._plain_listeners = True  # re-checked at housekeeping: skip the plain publish when no one listens
         self._plain_k = 0
         self.last_nonfinite: tuple[int, float] | None = None
         self._reported_nonfinite = 0
@@ -133,8 +136,12 @@ class ControllerNode:
         return self._node
 
     # -- measurements ------------------------------------------------------------------------
-    def _on_stamped(self, msg) -> None:
-        d = msg.data
+    def _on_stamped(self, raw: bytes) -> None:
+        try:
+            _label, d = parse_float64_array(raw)
+        except (ValueError, struct.error) as exc:
+            self._node.get_logger().error(f"undecodable measurement ignored ({exc})")
+            return
         if len(d) < 4:
             self._node.get_logger().error(f"measurement with {len(d)} values ignored (expected k,t,h,y)")
             return
@@ -147,21 +154,19 @@ class ControllerNode:
         if flags & FLAG_NONFINITE:
             self._nonfinite(k, y)
 
-    def _on_plain(self, msg) -> None:
+    def _on_plain(self, raw: bytes) -> None:
+        y = parse_float64(raw)
         k = self._plain_k
         self._plain_k += 1
-        u, flags = self.ctrl.step(k, k * self.h, self.h, float(msg.data))
+        u, flags = self.ctrl.step(k, k * self.h, self.h, y)
         self._answer(k, k * self.h, u, flags)
         if flags & FLAG_NONFINITE:
-            self._nonfinite(k, float(msg.data))
+            self._nonfinite(k, y)
 
     def _answer(self, k: int, t: float, u: float, flags: int) -> None:
-        m = self._Stamped()
-        m.layout.dim = [_dim(COMMAND_LABEL)]
-        m.data = [float(k), t, u, float(flags)]
-        self.pub_stamped.publish(m)
-        if k != PING_STEP:
-            self.pub_plain.publish(self._Float64(data=u))
+        self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL, (k, t, u, flags)))
+        if k != PING_STEP and self._plain_listeners:
+            self.pub_plain.publish(cdr_float64(u))
 
     def _nonfinite(self, k: int, y: float) -> None:
         self.last_nonfinite = (k, y)
@@ -217,6 +222,7 @@ class ControllerNode:
                 if now >= next_house:
                     # Parameter services etc.; a measurement taken here goes to the same handler.
                     executor.spin_once(timeout_sec=0)
+                    self._plain_listeners = self.pub_plain.get_subscription_count() > 0
                     next_house = now + HOUSEKEEPING_PERIOD
         finally:
             waiter.destroy()
@@ -233,12 +239,6 @@ def _device_override(argv: list[str]) -> str | None:
         if a in ("-p", "--param") and argv[i + 1].startswith("device:="):
             return argv[i + 1].split(":=", 1)[1].strip()
     return None
-
-
-def _dim(label: str):
-    from std_msgs.msg import MultiArrayDimension
-
-    return MultiArrayDimension(label=label, size=4, stride=4)
 
 
 def main(argv: list[str] | None = None, device: str | None = None) -> int:

@@ -1,0 +1,181 @@
+"""The plant side of the bridge: the NETS-NYPS FMU stepped through fmpy Co-Simulation.
+
+:class:`FmuPlant` is the whole interface the co-simulation loop uses
+(``outputs``, ``set_inputs``, ``apply_event``, ``do_step``), so the loop can
+be unit-tested against any object with the same methods.
+
+:func:`ensure_fmu` gives the FMU of a scenario: the scenario's own file, or
+one built by :func:`interarea.plant_fmu.builder.build_fmu` for the scenario's
+operating point and cached by (model sources, operating point).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+
+from interarea.errors import UserError
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _cache_root() -> Path:
+    return Path(os.environ.get("INTERAREA_CACHE") or Path.home() / ".cache" / "interarea")
+
+
+def operating_point(op_spec: dict):
+    """Solve the power flow a scenario's ``operating_point`` names."""
+    from interarea.design.case import load_case
+    from interarea.design.powerflow import FlowTargets, solve_operating_point
+
+    case = load_case()
+    if op_spec.get("load_model"):
+        case = case.with_load_model(op_spec["load_model"])
+    if op_spec.get("outages"):
+        case = case.with_outages(list(op_spec["outages"]))
+    targets = FlowTargets(tie_flow_mw=op_spec.get("tie_flow_mw"), csc_flow_mw=op_spec.get("csc_flow_mw"),
+                          cps_flow_mw=op_spec.get("cps_flow_mw"))
+    return solve_operating_point(case, targets)
+
+
+def ensure_fmu(scenario, progress=None) -> Path:
+    """Path of the plant FMU for ``scenario`` (built and cached when the scenario names none).
+
+    Raises
+    ------
+    UserError
+        Missing FMU file, unsolvable operating point, failed build.
+    """
+    if scenario.fmu is not None:
+        if not Path(scenario.fmu).is_file():
+            raise UserError(f"scenario {scenario.path}: FMU {scenario.fmu} does not exist")
+        return Path(scenario.fmu)
+    from interarea.plant_fmu.builder import build_fmu, source_hash
+
+    key = hashlib.sha256((source_hash() + json.dumps(scenario.operating_point, sort_keys=True)).encode()).hexdigest()
+    out = _cache_root() / "fmu" / f"NetsNyps68-{key[:16]}.fmu"
+    if out.is_file():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if progress:
+        progress(f"building the plant FMU for operating point {scenario.operating_point}")
+    op = operating_point(scenario.operating_point)
+    tmp = out.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        build_fmu(op, tmp, progress=progress)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return out
+
+
+class FmuPlant:
+    """One Co-Simulation instance of the plant FMU.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu``.
+    instance_name : str
+
+    Notes
+    -----
+    ``do_step`` accepts any communication step length (the FMU declares
+    ``canHandleVariableCommunicationStepSize``); the bridge shortens steps to
+    land on event times.
+    """
+
+    def __init__(self, path, instance_name: str = "plant"):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.path = Path(path)
+        try:
+            md = read_model_description(str(self.path))
+        except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a bad file
+            raise UserError(f"{self.path} is not a readable FMU: {exc}") from None
+        if md.coSimulation is None:
+            raise UserError(f"{self.path} has no Co-Simulation interface")
+        self.model_description = md
+        self.vars = {v.name: v for v in md.modelVariables}
+        self._dir = extract(str(self.path))
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self._fmu.instantiate()
+        self._fmu.setupExperiment(startTime=0.0)
+        self._fmu.enterInitializationMode()
+        self._fmu.exitInitializationMode()
+        self._closed = False
+
+    def vr(self, name: str, causality: str | None = None) -> int:
+        """Value reference of a variable; UserError naming it if absent or of the wrong causality."""
+        v = self.vars.get(name)
+        if v is None:
+            close = sorted(n for n in self.vars if n.split(".")[0] == name.split(".")[0])[:6]
+            raise UserError(f"the plant FMU has no variable {name!r}"
+                            + (f" (same prefix: {', '.join(close)})" if close else ""))
+        if causality and v.causality != causality:
+            raise UserError(f"FMU variable {name!r} is {v.causality}, not {causality}")
+        return v.valueReference
+
+    def output_reader(self, names):
+        """A function returning the current values of ``names`` (a list of floats)."""
+        vrs = [self.vr(n) for n in names]
+        get = self._fmu.getReal
+        return lambda: get(vrs)
+
+    def input_writer(self, names):
+        """A function setting Real inputs ``names`` from a list of floats."""
+        vrs = [self.vr(n, "input") for n in names]
+        fmu = self._fmu
+        return lambda values: fmu.setReal(vrs, values)
+
+    def apply_event(self, ev) -> None:
+        """Apply a scenario event (fault on/off, circuit open/close) through the FMU inputs."""
+        try:
+            if ev.action == "fault_on":
+                self._fmu.setInteger([self.vr("fault.bus", "input")], [int(ev.bus)])
+                self._fmu.setBoolean([self.vr("fault.active", "input")], [True])
+            elif ev.action == "fault_off":
+                self._fmu.setBoolean([self.vr("fault.active", "input")], [False])
+            elif ev.action in ("open", "close"):
+                self._fmu.setBoolean([self.vr(f"{ev.line}.in_service", "input")], [ev.action == "close"])
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - fmpy raises Exception on fmi2Error
+            raise UserError(f"the plant FMU refused event {ev.describe()}: {exc}") from None
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from t by h; UserError on fmi2Error/Discard."""
+        try:
+            status = self._fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        except Exception as exc:  # noqa: BLE001
+            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s: {exc}") from None
+        if status not in (0, 1, None):
+            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s (status {status})")
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._fmu.terminate()
+        except Exception:  # noqa: BLE001 - closing after a failed step must not hide that error
+            pass
+        self._fmu.freeInstance()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def finite_or_nan(x: float) -> float:
+    return x if math.isfinite(x) else math.nan

@@ -1,0 +1,275 @@
+"""The bridge's ROS 2 side: publishing a step, collecting the commands that answer it.
+
+Lockstep (:meth:`RosLink.collect` with ``lockstep=True``): after publishing
+step k the bridge waits until every device in the loop has answered step k
+on ``/<dev>/command_stamped``. A command carrying another step index is
+stale and dropped (recorded). A device that has not answered within
+``command_timeout`` wall seconds is *lost*: the step goes on without it
+(the loop holds or zeroes its signal), the bridge stops waiting for it, and
+it is re-admitted the first time it answers the current step again.
+
+Real time (``lockstep=False``): nothing waits; the latest command of each
+device is used, whatever step it answers (its age in steps is recorded); a
+device with no new command for ``command_timeout`` wall seconds is lost.
+
+Hot-path messages are published as serialized CDR and taken from raw
+subscriptions (:mod:`interarea.controllers.cdr`). The plain Float64 topics
+and ``/clock`` are published only while someone subscribes (checked once a
+second), because the bridge records them itself and each publish costs tens
+of microseconds here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from interarea.controllers import cdr
+from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, COMMAND_LABEL, DIAGNOSTICS_TOPIC,
+                                          FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
+                                          command_stamped_topic, measurement_topic, node_name, reliable_qos,
+                                          signal_topic)
+from interarea.errors import UserError
+
+from .core import Answer, LinkNote
+from .msgdefs import DIAGNOSTIC_ARRAY
+
+
+class RosLink:
+    """Topics of one bridge node.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    devices : list of str
+        Devices in the loop.
+    signals : list of str
+        FMU outputs published on ``/plant/...``.
+    command_timeout : float
+        Wall seconds (see the module docstring).
+    lockstep : bool
+    """
+
+    def __init__(self, node, devices, signals, command_timeout: float, lockstep: bool = True,
+                 on_timeout: str = "hold"):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64, Float64MultiArray, String
+
+        from interarea.controllers.waitset import SubscriptionWaiter
+
+        self.node = node
+        self.devices = list(devices)
+        self.lockstep = lockstep
+        self.mode = "ros2 lockstep" if lockstep else "ros2 real time"
+        self.timeout = float(command_timeout)
+        self.on_timeout = on_timeout
+        qos = reliable_qos()
+        self.pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos)
+        self.pub_sig = [node.create_publisher(Float64, signal_topic(s), qos) for s in signals]
+        self.pub_meas = {d: node.create_publisher(Float64MultiArray, measurement_topic(d), qos) for d in devices}
+        self.pub_u = {d: node.create_publisher(Float64, f"/plant/{d}/u_ss", qos) for d in devices}
+        self.pub_diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos)
+        self.pub_text = {t: node.create_publisher(String, t, qos) for t in (SCENARIO_EVENTS_TOPIC,
+                                                                           BRIDGE_FAULTS_TOPIC)}
+        self.sub_cmd = {d: node.create_subscription(Float64MultiArray, command_stamped_topic(d), _noop, qos,
+                                                    raw=True) for d in devices}
+        self.sub_diag = node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, _noop, qos)
+        self._dev_of = {id(s): d for d, s in self.sub_cmd.items()}
+        self.waiter = SubscriptionWaiter(node, list(self.sub_cmd.values()) + [self.sub_diag])
+        self.latest: dict[str, Answer] = {}
+        self.latest_wall: dict[str, float] = {}
+        self.lost: dict[str, float] = {}
+        self.stale = {d: 0 for d in devices}
+        self.answered = {d: 0 for d in devices}
+        self.ping_ok: set = set()
+        self._diag_in: list = []
+        self._pending: dict[str, Answer] = {}
+        self._notes: list[LinkNote] = []
+        self._k = PING_STEP
+        self._listen_plain = True
+        self._listen_clock = True
+
+    # -- message intake -----------------------------------------------------------------------
+    def _take(self, timeout_s: float | None) -> None:
+        for sub, msg in self.waiter.wait(timeout_s):
+            if sub is self.sub_diag:
+                if not any(st.name.startswith("bridge") for st in msg.status):
+                    self._diag_in.append(msg)
+                continue
+            dev = self._dev_of[id(sub)]
+            try:
+                _label, v = cdr.parse_float64_array(msg)
+                a = Answer(int(v[0]), float(v[1]), float(v[2]), int(v[3]))
+            except Exception as exc:  # noqa: BLE001 - any undecodable answer is a fault, not a crash
+                self._notes.append(LinkNote(dev, "invalid", f"undecodable command ({exc})"))
+                continue
+            if a.k == PING_STEP and a.flags & FLAG_PING:
+                self.ping_ok.add(dev)
+                continue
+            now = time.perf_counter()
+            self.latest[dev] = a
+            self.latest_wall[dev] = now
+            if self.lockstep:
+                if a.k == self._k:
+                    self._pending[dev] = a
+                else:
+                    self.stale[dev] += 1
+                    self._notes.append(LinkNote(dev, "stale", f"command for step {a.k} arrived at step "
+                                                              f"{self._k}: dropped"))
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def wait_ready(self, timeout: float = 30.0) -> None:
+        """Block until every device's node is matched both ways and answers the ping.
+
+        Raises
+        ------
+        UserError
+            Naming the devices that did not come up in time.
+        """
+        t_end = time.monotonic() + timeout
+        next_ping = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= next_ping:
+                for d in self.devices:
+                    if d not in self.ping_ok and self.pub_meas[d].get_subscription_count() > 0:
+                        self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL,
+                                                                       (PING_STEP, 0.0, 0.0, math.nan)))
+                next_ping = now + 0.2
+            self._take(0.05)
+            if self.ping_ok >= set(self.devices):
+                self._notes.clear()
+                return
+            if now >= t_end:
+                missing = [node_name(d) for d in self.devices if d not in self.ping_ok]
+                raise UserError(f"no answer from {', '.join(missing)} on its measurement topic within "
+                                f"{timeout:g} s (is the node running, in ROS_DOMAIN_ID "
+                                f"{self.node.context.get_domain_id()}?)")
+
+    def start(self) -> None:
+        self._t_start = time.perf_counter()
+        self._check_listeners()
+
+    def _check_listeners(self) -> None:
+        self._listen_plain = any(p.get_subscription_count() > 0 for p in self.pub_sig + list(self.pub_u.values()))
+        self._listen_clock = self.pub_clock.get_subscription_count() > 0
+
+    # -- one step -----------------------------------------------------------------------------
+    def publish_step(self, k: int, t_ns: int, h_ns: int, signals, meas) -> None:
+        self._k = k
+        self._pending = {}
+        for d, m in meas.items():
+            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, m))
+        if self._listen_clock:
+            self.pub_clock.publish(cdr.cdr_clock(t_ns))
+        if self._listen_plain:
+            for p, v in zip(self.pub_sig, signals):
+                p.publish(cdr.cdr_float64(v))
+
+    def collect(self, k: int) -> tuple[dict, list]:
+        """Answers for step k (lockstep) or the latest answers (real time), and notes."""
+        if self.lockstep:
+            return self._collect_lockstep(k)
+        return self._collect_latest(k)
+
+    def _collect_lockstep(self, k: int) -> tuple[dict, list]:
+        start = time.perf_counter()
+        deadline = start + self.timeout
+        while True:
+            waiting = [d for d in self.devices if d not in self._pending and d not in self.lost]
+            if not waiting:
+                break
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                for d in waiting:
+                    self.lost[d] = start
+                    self._notes.append(LinkNote(d, "timeout", f"no command for step {k} within {self.timeout:g} s: "
+                                                              f"{node_name(d)} marked lost, supplementary signal "
+                                                              f"{'held' if self.on_timeout == 'hold' else 'zeroed'}"))
+                break
+            self._take(remaining)
+        self._take(0)  # a lost device's answer to this very step may already be here
+        for d in list(self.lost):
+            if d in self._pending:
+                del self.lost[d]
+                self._notes.append(LinkNote(d, "recovered", f"{node_name(d)} answered step {k} again"))
+        for d in self._pending:
+            self.answered[d] += 1
+        notes, self._notes = self._notes, []
+        return dict(self._pending), notes
+
+    def _collect_latest(self, k: int) -> tuple[dict, list]:
+        self._take(0)
+        now = time.perf_counter()
+        out = {}
+        for d in self.devices:
+            a = self.latest.get(d)
+            last = self.latest_wall.get(d, self._t_start)
+            if now - last > self.timeout:
+                if d not in self.lost:
+                    self.lost[d] = now
+                    self._notes.append(LinkNote(d, "timeout", f"no command for {now - last:.3g} s at step {k}: "
+                                                              f"{node_name(d)} marked lost"))
+                continue
+            if d in self.lost:
+                del self.lost[d]
+                self._notes.append(LinkNote(d, "recovered", f"{node_name(d)} commands again at step {k}"))
+            if a is not None:
+                out[d] = a
+                self.answered[d] += 1
+        notes, self._notes = self._notes, []
+        return out, notes
+
+    def idle_until(self, wall_deadline: float) -> None:
+        """Wait for a wall-clock instant, taking commands meanwhile."""
+        while True:
+            dt = wall_deadline - time.perf_counter()
+            if dt <= 0:
+                return
+            # The wait set's timeout is coarse under load; sleep the last 0.3 ms on the clock.
+            if dt > 3e-4:
+                self._take(dt - 3e-4)
+            else:
+                time.sleep(dt)
+
+    def publish_inputs(self, t_ns: int, applied: dict) -> None:
+        if self._listen_plain:
+            for d, p in self.pub_u.items():
+                p.publish(cdr.cdr_float64(applied[d]))
+
+    def publish_text(self, topic: str, text: str) -> None:
+        self.pub_text[topic].publish(cdr.cdr_string(text))
+
+    def housekeeping(self, t_ns: int, status: dict) -> list:
+        """Once a second: bridge diagnostics out, node diagnostics in; returns what to record."""
+        from interarea.controllers.messages import ERROR, OK, WARN, diagnostics
+
+        self._check_listeners()
+        rows = [(OK, "bridge: co-simulation", f"{self.mode}, step {status['step']}, t = {status['t']:.3f} s",
+                 "bridge", {k: v for k, v in status.items()})]
+        for d in self.devices:
+            if d in self.lost:
+                lvl, text = ERROR, f"{node_name(d)} lost (no command within {self.timeout:g} s)"
+            elif self.stale[d]:
+                lvl, text = WARN, f"{self.stale[d]} stale command(s) dropped"
+            else:
+                lvl, text = OK, "answering"
+            rows.append((lvl, f"bridge: {d} link", text, d,
+                         {"answered": self.answered[d], "stale": self.stale[d], "lost": d in self.lost}))
+        msg = diagnostics(t_ns, rows)
+        self.pub_diag.publish(msg)
+        out = [(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY, msg)]
+        self._take(0)
+        out += [(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY, m) for m in self._diag_in]
+        self._diag_in = []
+        return out
+
+    _t_start = 0.0
+
+    def close(self) -> None:
+        self.waiter.destroy()
+
+
+def _noop(_msg) -> None:
+    """Subscriptions are drained by the waiter, never by an executor."""

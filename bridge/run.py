@@ -1,0 +1,186 @@
+"""``interarea run``: launch the nodes, run the bridge, record -- or the same run without ROS.
+
+:func:`run_scenario` is the one place a run is put together, for the ROS 2
+lockstep and real-time modes and for the in-process reference (``link =
+"local"``), so every mode writes the same recording layout with the same
+metadata.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import sys
+from pathlib import Path
+
+from interarea.controllers.discrete import METHOD, DiscreteController
+from interarea.controllers.spec import load_controller_file
+from interarea.controllers.topics import node_name
+from interarea.errors import UserError
+
+from .core import CoSimulation, LocalLink, RunResult, check_signals, signal_list
+from .plant import FmuPlant, ensure_fmu, file_sha256
+from .recorder import Recorder
+
+
+def default_output(scenario, link: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("recordings") / f"{scenario.name}-{'reference' if link == 'local' else 'ros'}-{stamp}.mcap"
+
+
+def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None) -> dict:
+    """The MCAP metadata records of a run (written first)."""
+    from interarea import __version__
+
+    run = {"scenario": scenario.name, "scenario_file": scenario.path, "scenario_sha256": scenario.sha256,
+           "mode": scenario.mode, "link": link_mode, "step_size": repr(scenario.step_size),
+           "duration": repr(scenario.duration), "devices": ",".join(scenario.devices),
+           "realtime_factor": repr(scenario.realtime_factor), "on_timeout": scenario.on_timeout,
+           "command_timeout": repr(scenario.command_timeout),
+           "fmu_file": str(fmu_path), "fmu_sha256": file_sha256(fmu_path),
+           "controllers_file": cfile.path, "controllers_sha256": cfile.sha256,
+           "controllers_placeholder": str(cfile.is_placeholder), "discretization": METHOD,
+           "interarea_version": __version__, "python": sys.version.split()[0],
+           "started_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    if domain_id is not None:
+        run["ros_domain_id"] = str(domain_id)
+    return {"run": run, "scenario": {"yaml": scenario.text},
+            "controllers": {"yaml": cfile.text, "path": cfile.path},
+            "operating_point": {k: json.dumps(v) for k, v in scenario.operating_point.items()}}
+
+
+def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
+                 launch: bool = True, progress: bool = False, log=None, on_started=None):
+    """Run a scenario and record it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out_path : path, optional
+        The MCAP file (default: ``recordings/<name>-<link>-<stamp>.mcap``).
+    link : {"ros", "local"}
+        Commands from ROS 2 nodes, or computed in this process (the reference).
+    controllers : path, optional
+        Controller file (default: the scenario's, else the placeholder).
+    domain_id : int, optional
+        ROS domain (default: :func:`interarea.controllers.rosenv.choose_domain_id`).
+    launch : bool
+        Start the nodes (else use nodes already running in the domain).
+    progress : bool
+        Progress bar of simulated time on stderr.
+    log : callable
+        Receives status lines (default: stderr).
+    on_started : callable, optional
+        Called with the launcher once the nodes are up (tests use it).
+
+    Returns
+    -------
+    (RunResult, Path)
+    """
+    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    cpath = controllers if controllers is not None else scenario.controllers
+    cfile = load_controller_file(cpath)
+    specs = {d: cfile.spec(d) for d in scenario.devices}
+    # Refuse a controller the step cannot represent before anything starts.
+    refs = {d: DiscreteController(specs[d], scenario.step_size) for d in scenario.devices}
+    fmu = ensure_fmu(scenario, progress=log)
+    out = Path(out_path) if out_path is not None else default_output(scenario, link)
+    if not out.parent.is_dir():
+        if out_path is None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        else:
+            raise UserError(f"cannot write {out}: folder {out.parent} does not exist")
+    plant = FmuPlant(fmu)
+    launcher = None
+    rclpy_ctx = None
+    rec = None
+    result = None
+    status = "error"
+    try:
+        if link == "local":
+            lk = LocalLink(refs)
+        else:
+            lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log)
+            if on_started is not None:
+                on_started(launcher)
+        sim = CoSimulation(scenario, plant, specs, lk, None, progress)
+        check_signals(plant, sim.signals)
+        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id))
+        sim.rec = rec
+        log(f"[bridge] {scenario.name}: {lk.mode}, {scenario.duration:g} s at h = {scenario.step_size:g} s, "
+            f"devices {','.join(scenario.devices) or 'none'}, recording {out}")
+        result = sim.run()
+        status = "completed" if not result.fault_devices else "completed with controller faults"
+        return result, out
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        if rec is not None:
+            summary = result.summary() if result is not None else {}
+            summary["status"] = status
+            if launcher is not None:
+                summary["node_exit_status"] = json.dumps({n.name: n.proc.poll() for n in launcher.nodes})
+            rec.close(summary)
+        plant.close()
+        if rclpy_ctx is not None:
+            rclpy_ctx()
+        if launcher is not None:
+            launcher.stop()
+
+
+def _start_ros(scenario, cfile, domain_id, launch, log):
+    """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain)."""
+    from interarea.controllers.launcher import Launcher
+    from interarea.controllers.rosenv import apply_to_this_process, choose_domain_id
+
+    domain_id = choose_domain_id(domain_id)
+    apply_to_this_process(domain_id)
+    import rclpy
+
+    from .rosio import RosLink
+
+    launcher = None
+    if launch:
+        launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path, step_size=scenario.step_size,
+                            log=log)
+        launcher.start()
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("interarea_bridge", context=ctx)
+    lk = None
+
+    def close():
+        if lk is not None:
+            lk.close()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+    try:
+        if launcher is not None:
+            launcher.wait_in_graph(node)
+        sc = scenario
+        signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
+        lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
+                     on_timeout=sc.on_timeout)
+        lk.wait_ready()
+        log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")
+    except BaseException:
+        close()
+        if launcher is not None:
+            launcher.stop()
+        raise
+    return lk, launcher, close, domain_id
+
+
+def report_line(result: RunResult, out: Path) -> str:
+    s = result.summary()
+    line = (f"[bridge] wrote {out}: {s['steps']} steps, {s['sim_s']:g} s simulated in {s['wall_s']:g} s "
+            f"({s['realtime_factor']:g}x real time)")
+    if s.get("roundtrip_ms_median") is not None:
+        line += f", round trip median {s['roundtrip_ms_median']:.3g} ms p99 {s['roundtrip_ms_p99']:.3g} ms"
+    if "jitter_ms_p99" in s:
+        line += f", jitter p99 {s['jitter_ms_p99']:.3g} ms, missed deadlines {s['missed_deadlines']}"
+    if result.fault_devices:
+        line += f"; FAULTS: {', '.join(node_name(d) for d in result.fault_devices)} (exit status {result.exit_status})"
+    return line

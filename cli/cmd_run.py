@@ -1,0 +1,84 @@
+"""``interarea run``: launch the controller nodes, run the co-simulation bridge, record MCAP."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run", help="co-simulate a scenario: controller nodes + FMU bridge, recorded to MCAP",
+        description="Start one ROS 2 node per device, step the plant FMU through the bridge (lockstep or "
+                    "real time) and record every topic to MCAP. Without SCENARIO: the paper's run (700 MW, "
+                    "80 ms three-phase fault at bus 1, line_1_2_1 opened, 30 s). Exit status: 0; 2 for bad "
+                    "input; 10 + mask of the devices whose node missed a command (csc = 1, svc = 2, cps = 4).",
+        epilog="Every ROS 2 process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the domain of "
+               "--domain-id (default $ROS_DOMAIN_ID, else one derived from the process id).")
+    p.add_argument("scenario", nargs="?", type=Path, default=None, metavar="SCENARIO",
+                   help="scenario file (YAML); default: bridge/scenarios/paper_fault.yaml")
+    p.add_argument("-o", "--output", type=Path, default=None, metavar="PATH",
+                   help="MCAP file to write (default: recordings/<name>-<link>-<time>.mcap)")
+    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
+                   help="controller file (default: the scenario's, else the shipped PLACEHOLDER file)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None, help="override the scenario's mode")
+    p.add_argument("--realtime-factor", type=float, default=None, metavar="X",
+                   help="simulated seconds per wall second (realtime mode; paces lockstep too)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="override the duration, s")
+    p.add_argument("--step-size", type=float, default=None, metavar="S", help="override the step, s")
+    p.add_argument("--devices", default=None, metavar="LIST",
+                   help="override the devices in the loop, e.g. csc,svc ('none' for open loop)")
+    p.add_argument("--no-ros", action="store_true",
+                   help="compute the controllers in this process (the reference run; no ROS 2 at all)")
+    p.add_argument("--no-launch", action="store_true",
+                   help="do not start nodes: use nodes already running in the domain")
+    p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def apply_overrides(sc, args):
+    """The scenario with the command line's overrides."""
+    from interarea.controllers.topics import parse_devices
+    from interarea.errors import UserError
+
+    kw = {}
+    if args.mode:
+        kw["mode"] = args.mode
+        if args.mode == "realtime" and sc.realtime_factor is None and args.realtime_factor is None:
+            kw["realtime_factor"] = 1.0
+    if args.realtime_factor is not None:
+        if not args.realtime_factor > 0:
+            raise UserError(f"--realtime-factor {args.realtime_factor} must be positive")
+        kw["realtime_factor"] = args.realtime_factor
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise UserError(f"--duration {args.duration} must be positive")
+        kw["duration_ns"] = int(round(args.duration * 1e9))
+    if args.step_size is not None:
+        if not args.step_size > 0:
+            raise UserError(f"--step-size {args.step_size} must be positive")
+        kw["step_ns"] = int(round(args.step_size * 1e9))
+    if args.devices is not None:
+        try:
+            kw["devices"] = () if args.devices.strip() == "none" else tuple(parse_devices(args.devices))
+        except ValueError as exc:
+            raise UserError(f"--devices: {exc}") from None
+    return sc.with_changes(**kw) if kw else sc
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from interarea.bridge.run import report_line, run_scenario
+    from interarea.bridge.scenario import load_scenario
+
+    sc = apply_overrides(load_scenario(args.scenario), args)
+    result, out = run_scenario(sc, out_path=args.output, link="local" if args.no_ros else "ros",
+                               controllers=args.controllers, domain_id=args.domain_id,
+                               launch=not args.no_launch, progress=not args.no_progress)
+    print(report_line(result, out), file=sys.stderr)
+    for f in result.faults:
+        if f["kind"] in ("timeout", "lost", "invalid"):
+            print(f"[bridge] fault at t = {f['t']:.3f} s: {f['device']}: {f['detail']}", file=sys.stderr)
+    return result.exit_status

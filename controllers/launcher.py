@@ -1,0 +1,170 @@
+"""Starting the controller nodes as separate OS processes and stopping them cleanly.
+
+:class:`Launcher` starts one process per device (``python -m
+interarea.controllers.node``), forwards each line of their output prefixed
+with the node's name, waits until every node is seen in the ROS graph, and
+stops them all with SIGINT (then SIGTERM, then SIGKILL after a grace period).
+A node that exits while it is starting is reported with its last error line.
+
+The nodes get a process group of their own (so a terminal's Ctrl-C reaches
+the launcher, which stops them in order) but stay in the launcher's session:
+with the kernel's scheduler autogroups, a new session per node (``setsid``)
+put each node in its own CPU group and raised the lockstep round trip from
+about 1 ms to 8 ms on this 2-core machine under load.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+from interarea.errors import UserError
+
+from .rosenv import ros_env
+from .topics import node_name
+
+
+@dataclass
+class NodeProcess:
+    """A started node."""
+
+    device: str
+    proc: subprocess.Popen
+    tail: deque = field(default_factory=lambda: deque(maxlen=20))
+    threads: list = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return node_name(self.device)
+
+
+def node_command(device: str, controllers=None, step_size: float | None = None, extra: list | None = None) -> list:
+    """Command line of one node process."""
+    cmd = [sys.executable, "-m", "interarea.controllers.node", "--device", device]
+    if controllers:
+        cmd += ["--controllers", str(controllers)]
+    ros = []
+    if step_size:
+        ros += ["-p", f"step_size:={float(step_size)!r}"]
+    ros += list(extra or [])
+    if ros:
+        cmd += ["--ros-args"] + ros
+    return cmd
+
+
+class Launcher:
+    """The node processes of one run.
+
+    Parameters
+    ----------
+    devices : list of str
+    domain_id : int
+    controllers : str or Path, optional
+        Controller file handed to every node (default: their placeholder).
+    step_size : float, optional
+        Step the nodes discretize for.
+    log : callable
+        Receives every forwarded line (default: print to stderr).
+    extra_args : dict[str, list], optional
+        More ``--ros-args`` per device.
+    """
+
+    def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None):
+        self.devices = list(devices)
+        self.domain_id = domain_id
+        self.controllers = controllers
+        self.step_size = step_size
+        self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+        self.extra = extra_args or {}
+        self.nodes: list[NodeProcess] = []
+
+    def start(self) -> None:
+        env = ros_env(self.domain_id)
+        for d in self.devices:
+            cmd = node_command(d, self.controllers, self.step_size, self.extra.get(d))
+            p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 bufsize=1, process_group=0)
+            np_ = NodeProcess(d, p)
+            for stream in (p.stdout, p.stderr):
+                th = threading.Thread(target=self._forward, args=(np_, stream), daemon=True)
+                th.start()
+                np_.threads.append(th)
+            self.nodes.append(np_)
+            self.log(f"[launch] started {np_.name} (pid {p.pid}, ROS_DOMAIN_ID {self.domain_id})")
+
+    def _forward(self, np_: NodeProcess, stream) -> None:
+        for line in stream:
+            line = line.rstrip("\n")
+            np_.tail.append(line)
+            self.log(f"[{np_.name}] {line}")
+
+    def pids(self) -> dict:
+        return {n.device: n.proc.pid for n in self.nodes}
+
+    def dead(self) -> list[NodeProcess]:
+        """Nodes whose process has exited."""
+        return [n for n in self.nodes if n.proc.poll() is not None]
+
+    def _startup_error(self, n: NodeProcess) -> UserError:
+        for th in n.threads:
+            th.join(timeout=2)
+        errs = [ln for ln in n.tail if "error" in ln.lower()] or list(n.tail)[-1:]
+        why = errs[-1] if errs else "no output"
+        return UserError(f"{n.name} exited with status {n.proc.returncode} while starting: {why}")
+
+    def wait_in_graph(self, node, timeout: float = 30.0) -> None:
+        """Block until every node is seen in the ROS graph by ``node`` (an rclpy node).
+
+        Raises
+        ------
+        UserError
+            A node exited while starting (its last error line), or did not appear in time.
+        """
+        want = {n.name for n in self.nodes}
+        t_end = time.monotonic() + timeout
+        while True:
+            for n in self.dead():
+                raise self._startup_error(n)
+            seen = {name for name, _ns in node.get_node_names_and_namespaces()}
+            if want <= seen:
+                self.log(f"[launch] in the ROS graph: {', '.join(sorted(want))}")
+                return
+            if time.monotonic() > t_end:
+                raise UserError(f"not seen in the ROS graph within {timeout:g} s: {', '.join(sorted(want - seen))}")
+            time.sleep(0.1)
+
+    def stop(self, grace: float = 5.0) -> dict:
+        """SIGINT every live node, then SIGTERM / SIGKILL after ``grace`` s; returns device -> status."""
+        for n in self.nodes:
+            if n.proc.poll() is None:
+                try:
+                    n.proc.send_signal(signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        t_end = time.monotonic() + grace
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            for n in self.nodes:
+                try:
+                    n.proc.wait(timeout=max(0.0, t_end - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+            alive = [n for n in self.nodes if n.proc.poll() is None]
+            if not alive:
+                break
+            for n in alive:
+                self.log(f"[launch] {n.name} did not stop in {grace:g} s: sending {sig.name}")
+                try:
+                    os.kill(n.proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+            t_end = time.monotonic() + 2.0
+        for n in self.nodes:
+            for th in n.threads:
+                th.join(timeout=2)
+        return {n.device: n.proc.returncode for n in self.nodes}
