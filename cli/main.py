@@ -20,7 +20,12 @@ COMMAND_MODULES = [
     "interarea.cmd_powerflow",
     "interarea.cmd_analysis",
     "interarea.cmd_fmu",
+    "interarea.cmd_launch",
     "interarea.cmd_run",
+    "interarea.cmd_inspect",
+    "interarea.cmd_plot",
+    "interarea.cmd_export",
+    "interarea.cmd_replay",
 ]
 
 

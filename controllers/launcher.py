@@ -168,3 +168,82 @@ class Launcher:
             for th in n.threads:
                 th.join(timeout=2)
         return {n.device: n.proc.returncode for n in self.nodes}
+
+
+def graph_watcher(domain_id: int):
+    """An rclpy node in a context of its own (no signal handlers); returns (node, close)."""
+    import rclpy
+    from rclpy.context import Context
+
+    from .rosenv import apply_to_this_process
+
+    apply_to_this_process(domain_id)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("interarea_launcher", context=ctx)
+
+    def close():
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+    return node, close
+
+
+def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, log=None, ready=None) -> int:
+    """``interarea launch``: start the nodes, wait for them in the graph, supervise until Ctrl-C or a death.
+
+    Returns
+    -------
+    int
+        0 after Ctrl-C / SIGTERM with every node stopped cleanly; 10 + mask of
+        the devices whose node died on its own (the others are stopped); 1 if
+        a node did not stop cleanly when asked.
+
+    Raises
+    ------
+    UserError
+        A node refused to start (its error line) or never appeared in the graph.
+    """
+    from .topics import device_mask
+
+    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log)
+    log = launcher.log
+    prev = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        launcher.start()
+        node, close = graph_watcher(domain_id)
+        try:
+            launcher.wait_in_graph(node)
+        finally:
+            close()
+        if ready is not None:
+            ready(launcher)
+        log("[launch] running; Ctrl-C stops all nodes")
+        while True:
+            dead = launcher.dead()
+            if dead:
+                for n in dead:
+                    log(f"[launch] {n.name} exited with status {n.proc.returncode}: stopping the others")
+                launcher.stop()
+                names = ", ".join(n.name for n in dead)
+                status = 10 + device_mask([n.device for n in dead])
+                log(f"[launch] stopped; died: {names} (exit status {status})")
+                return status
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        codes = launcher.stop()
+        bad = {d: c for d, c in codes.items() if c not in (0, None)}
+        if bad:
+            log(f"[launch] stopped; not clean: {', '.join(f'{node_name(d)} status {c}' for d, c in bad.items())}")
+            return 1
+        log("[launch] stopped all nodes cleanly")
+        return 0
+    except BaseException:
+        launcher.stop()
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, prev)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt

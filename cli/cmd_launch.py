@@ -1,0 +1,41 @@
+"""``interarea launch``: start the damping-controller nodes, one OS process each."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "launch", help="start the controller nodes (one process per device) and supervise them",
+        description="Start one ROS 2 damping-controller node per device, forward their logs prefixed with "
+                    "the node name, wait until each is seen in the ROS graph, and keep them running. Ctrl-C "
+                    "(or SIGTERM) stops all cleanly (exit 0); if one dies the others are stopped and the exit "
+                    "status is 10 + mask of the dead devices (csc = 1, svc = 2, cps = 4). A node that refuses "
+                    "to start (e.g. a malformed controller file) gives exit status 2 with its error line.")
+    p.add_argument("--devices", default="csc,svc,cps", metavar="LIST", help="devices, e.g. csc,svc (default: all)")
+    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
+                   help="controller file (default: the shipped PLACEHOLDER file)")
+    p.add_argument("--step-size", type=float, default=None, metavar="S",
+                   help="step the nodes discretize for, s (default: the file's sample_time)")
+    p.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID (default $ROS_DOMAIN_ID, else one derived from the process id)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from interarea.controllers.launcher import launch_and_wait
+    from interarea.controllers.rosenv import choose_domain_id
+    from interarea.controllers.spec import load_controller_file
+    from interarea.controllers.topics import parse_devices
+    from interarea.errors import UserError
+
+    try:
+        devices = parse_devices(args.devices)
+    except ValueError as exc:
+        raise UserError(f"--devices: {exc}") from None
+    if args.controllers is not None:
+        load_controller_file(args.controllers)  # refuse a bad file before any process starts
+    return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=args.controllers,
+                           step_size=args.step_size)
