@@ -30,7 +30,8 @@ Limits and anti-windup
 The output is clipped to [u_min, u_max]. Anti-windup by conditional
 integration: when the unclipped output lies beyond a limit and this step's
 state update would push it further out (C (x_k - x_{k-1}) has the sign of the
-violation), the update is withheld (x_k = x_{k-1}). The state therefore never
+violation), the update is withheld (x_k = x_{k-1}) and the output is the
+limit. The state therefore never
 winds up while saturated and the output leaves the limit as soon as the error
 reverses. Works for any state-space controller without a design-specific
 back-calculation gain.
@@ -242,8 +243,8 @@ class DiscreteController:
         if (u > hi or u < lo) and self.spec.order:
             du = float(c @ (x_new - self.x))
             if (u > hi and du > 0) or (u < lo and du < 0):
+                # The output is this step's clipped value; only the state update is withheld.
                 x_new = self.x
-                u = float(c @ x_new) + d * e
                 flags |= FLAG_FROZEN
         if u > hi or u < lo:
             u = hi if u > hi else lo

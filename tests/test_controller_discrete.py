@@ -1,0 +1,118 @@
+"""Discretization (Tustin), pole checks, limits with anti-windup, non-finite samples."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from interarea.controllers.discrete import DiscreteController, StepTooLongError, check_step
+from interarea.controllers.spec import ControllerSpec, load_controller_file
+from interarea.controllers.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+
+
+def spec(A, B, C, D, lim=(-1e9, 1e9), bias=0.0):
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
+    return ControllerSpec("csc", "line_50_51.P", "csc.u_ss", A, B.reshape(-1, 1), C.reshape(1, -1), D, bias,
+                          lim[0], lim[1], 0.01, "test")
+
+
+def run(ctrl, ys, h):
+    return np.array([ctrl.step(k, k * h, h, y)[0] for k, y in enumerate(ys)])
+
+
+def test_constant_step_equals_scipy_bilinear():
+    """For a constant step the trapezoidal update is the bilinear transform (scipy as the oracle)."""
+    s = load_controller_file().spec("csc")
+    s = ControllerSpec(**{**s.__dict__, "input_bias": 0.0, "u_min": -1e9, "u_max": 1e9})
+    h = 0.01
+    rng = np.random.default_rng(1)
+    ys = rng.standard_normal(400)
+    # scipy's realization starts from w0 = 0, i.e. from rest *before* the first sample: a leading
+    # zero sample puts ours in the same initial condition (ours starts from x0 = 0 at the first sample).
+    ours = run(DiscreteController(s, h), np.concatenate([[0.0], ys]), h)[1:]
+    Ad, Bd, Cd, Dd, _ = signal.cont2discrete((s.A, s.B, s.C, s.D), h, method="bilinear")
+    _, ref, _ = signal.dlsim((Ad, Bd, Cd, Dd, h), ys)
+    np.testing.assert_allclose(ours, ref[:, 0], rtol=1e-10, atol=1e-13)
+
+
+def test_dc_gain_and_stability_preserved():
+    # 5 / (s + 2): DC gain 2.5, stable at any step
+    for h in (0.001, 0.01, 0.5):
+        c = DiscreteController(spec([[-2.0]], [1.0], [5.0], [[0.0]]), h, allow_fast_poles=True)
+        u = run(c, np.ones(max(400, int(20 / h))), h)
+        assert abs(u[-1] - 2.5) < 1e-9
+
+
+def test_pole_checks():
+    s = spec([[-100.0]], [1.0], [1.0], [[0.0]])
+    assert check_step(s, 0.001).warnings == []           # |p|h = 0.1
+    w = check_step(s, 0.01).warnings                      # |p|h = 1: warp warning
+    assert len(w) == 1 and "frequency warp" in w[0]
+    with pytest.raises(StepTooLongError, match=r"\|p\|h = 3 > 2.*shorten the step below 0.02 s"):
+        check_step(s, 0.03)
+    assert "allowed by request" in check_step(s, 0.03, allow_fast_poles=True).warnings[0]
+    # a complex pair beyond the bound, as the paper's un-reduced controllers would have at 10 ms
+    osc = spec([[0.0, 1.0], [-1e6, -100.0]], [0.0, 1.0], [1.0, 0.0], [[0.0]])
+    with pytest.raises(StepTooLongError):
+        DiscreteController(osc, 0.01)
+
+
+def test_saturation_with_conditional_integration():
+    """Integrator 1/s, limits +-1: while saturated the state does not wind up."""
+    h = 0.01
+    c = DiscreteController(spec([[0.0]], [1.0], [1.0], [[0.0]], lim=(-1.0, 1.0)), h)
+    us, flags = [], []
+    ys = [10.0] * 100 + [-10.0] * 10
+    for k, y in enumerate(ys):
+        u, f = c.step(k, k * h, h, y)
+        us.append(u)
+        flags.append(f)
+    assert max(us) == pytest.approx(1.0, abs=1e-12) and all(abs(u) <= 1.0 for u in us)
+    assert flags[50] & FLAG_SATURATED and flags[50] & FLAG_FROZEN
+    assert c.n_saturated > 0
+    # The state stayed at the limit (about 1): one step of reversed error leaves saturation at once.
+    assert us[101] < 1.0
+    # without anti-windup the state would be 10 * 1 s = 10 and the output would stay pinned at 1
+    assert us[102] < us[101]
+
+
+def test_nonfinite_sample_holds_and_integrates_the_gap():
+    h = 0.01
+    s = spec([[-2.0]], [1.0], [5.0], [[0.1]])
+    a, b = DiscreteController(s, h), DiscreteController(s, h)
+    ys = [0.0, 1.0, 2.0, math.nan, 3.0, 4.0]
+    ua = []
+    for k, y in enumerate(ys):
+        u, f = a.step(k, k * h, h, y)
+        ua.append((u, f))
+    assert ua[3][1] & FLAG_NONFINITE and ua[3][0] == ua[2][0]      # held
+    assert a.n_nonfinite == 1
+    # b never sees the NaN: steps 0, 1, 2 then a 2h step to the sample at t = 0.04
+    for k, y in [(0, 0.0), (1, 1.0)]:
+        b.step(k, k * h, h, y)
+    b.step(2, 2 * h, 2 * h, 2.0)
+    ub = b.step(4, 4 * h, h, 3.0)[0]
+    assert ua[4][0] == pytest.approx(ub, abs=1e-15)
+
+
+def test_variable_step_uses_its_own_matrices():
+    """A shortened step (landing on an event) integrates over its own length exactly."""
+    s = spec([[-3.0]], [2.0], [1.0], [[0.0]])
+    c = DiscreteController(s, 0.01)
+    c.step(0, 0.0, 0.004, 1.0)                        # next step is 4 ms long
+    u1 = c.step(1, 0.004, 0.01, 1.0)[0]
+    x1 = (2 * 0.002 * (1.0 + 1.0)) / (1 + 3 * 0.002)  # (I - A h/2) x1 = (h/2) B (e0 + e1), h = 4 ms
+    assert u1 == pytest.approx(x1, rel=1e-14)
+
+
+def test_bias_first_and_repeat():
+    s = spec([[-1.0]], [1.0], [1.0], [[2.0]], bias=None)
+    c = DiscreteController(s, 0.01)
+    assert c.step(0, 0.0, 0.01, 11.5) == (0.0, 0)     # first sample defines the bias
+    assert c.bias == 11.5
+    u1, _ = c.step(1, 0.01, 0.01, 12.5)
+    u1b, f = c.step(1, 0.01, 0.01, 99.0)               # the same step again: same answer, flagged
+    assert u1b == u1 and f & FLAG_REPEAT
