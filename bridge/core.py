@@ -142,6 +142,9 @@ class LocalLink:
     def publish_inputs(self, t_ns, applied) -> None:
         pass
 
+    def publish_signals(self, t_ns, signals) -> None:
+        pass
+
     def publish_text(self, topic, text) -> None:
         pass
 
@@ -193,7 +196,7 @@ class CoSimulation:
 
     # -- recording helpers ----------------------------------------------------------------------
     def _fault(self, device: str, kind: str, detail: str) -> None:
-        entry = {"t": self.t_ns * 1e-9, "k": self.k, "device": device, "kind": kind, "detail": detail}
+        entry = {"t": self.t_ns / 1e9, "k": self.k, "device": device, "kind": kind, "detail": detail}
         self.faults.append(entry)
         if kind in ("timeout", "lost", "invalid"):
             self._fault_devs.add(device)
@@ -253,23 +256,24 @@ class CoSimulation:
                     self._event(events[ev_i])
                     ev_i += 1
                 if rtf:
-                    deadline = wall0 + t_ns * 1e-9 / rtf
+                    deadline = wall0 + t_ns / 1e9 / rtf
                     link.idle_until(deadline)
                     start = time.perf_counter()
                     lateness[k] = start - deadline
                 else:
                     start = time.perf_counter()
                 y = read()
-                t = t_ns * 1e-9
+                t = t_ns / 1e9
                 if rec:
                     rec.clock(t_ns)
                     for topic, v in zip(self.sig_topics, y):
                         rec.float64(topic, t_ns, v)
                 if t_ns >= end:
+                    link.publish_signals(t_ns, y)  # the final instant: published and recorded, no command
                     break
                 nxt = min(t_ns + step, end, events[ev_i].t_ns if ev_i < len(events) else end)
                 h_ns = nxt - t_ns
-                h = h_ns * 1e-9
+                h = h_ns / 1e9
                 meas = {d: (k, t, h, y[self.dev_index[d]]) for d in self.devices}
                 if rec:
                     for d, m in meas.items():
@@ -304,7 +308,7 @@ class CoSimulation:
                 self.plant.do_step(t, h)
                 done = time.perf_counter()
                 busy[k] = done - start
-                if rtf and done > wall0 + nxt * 1e-9 / rtf:
+                if rtf and done > wall0 + nxt / 1e9 / rtf:
                     missed += 1
                 if rec:
                     timing = [k, t, lateness[k] if rtf else 0.0, busy[k], roundtrip[k]]
@@ -318,9 +322,9 @@ class CoSimulation:
                     next_house = done + 1.0
                 self.t_ns = nxt
                 k += 1
-                if bar is not None and nxt * 1e-9 - shown >= 0.1:
-                    bar.update(round(nxt * 1e-9 - shown, 6))
-                    shown = nxt * 1e-9
+                if bar is not None and nxt / 1e9 - shown >= 0.1:
+                    bar.update(round(nxt / 1e9 - shown, 6))
+                    shown = nxt / 1e9
         finally:
             if bar is not None:
                 bar.close()
@@ -328,12 +332,12 @@ class CoSimulation:
         n = k
         return RunResult(steps=n, faults=list(self.faults),
                          fault_devices=[d for d in DEVICES if d in self._fault_devs], wall_s=wall,
-                         sim_s=self.t_ns * 1e-9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
+                         sim_s=self.t_ns / 1e9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
                          lateness_s=lateness[:n] if rtf else np.zeros(0), missed_deadlines=missed,
                          max_age_steps=max_age if rtf else {})
 
     def _status(self, k: int) -> dict:
-        return {"step": k, "t": self.t_ns * 1e-9, "faults": len(self.faults),
+        return {"step": k, "t": self.t_ns / 1e9, "faults": len(self.faults),
                 "fault_devices": ",".join(sorted(self._fault_devs))}
 
 

@@ -56,7 +56,7 @@ class Recording:
     def series(self, topic: str) -> tuple[np.ndarray, np.ndarray]:
         """(t in s, value) of a std_msgs/Float64 topic."""
         rows = self.of(topic)
-        return (np.array([t for t, _ in rows], dtype=np.int64) * 1e-9,
+        return (np.array([t for t, _ in rows], dtype=np.int64) / 1e9,
                 np.array([m.data for _, m in rows], dtype=float))
 
     def arrays(self, topic: str) -> np.ndarray:

@@ -161,6 +161,10 @@ class RosLink:
         self._pending = {}
         for d, m in meas.items():
             self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, m))
+        self.publish_signals(t_ns, signals)
+
+    def publish_signals(self, t_ns: int, signals) -> None:
+        """``/clock`` and the plain signal topics (only while someone listens)."""
         if self._listen_clock:
             self.pub_clock.publish(cdr.cdr_clock(t_ns))
         if self._listen_plain:

@@ -80,7 +80,7 @@ class Event:
     line: str | None = None
 
     def describe(self) -> dict:
-        d = {"time": self.t_ns * 1e-9, "action": self.action}
+        d = {"time": self.t_ns / 1e9, "action": self.action}
         if self.bus is not None:
             d["bus"] = self.bus
         if self.line is not None:
@@ -113,11 +113,11 @@ class Scenario:
 
     @property
     def step_size(self) -> float:
-        return self.step_ns * 1e-9
+        return self.step_ns / 1e9
 
     @property
     def duration(self) -> float:
-        return self.duration_ns * 1e-9
+        return self.duration_ns / 1e9
 
     def with_changes(self, **kw) -> "Scenario":
         import dataclasses

@@ -1,0 +1,96 @@
+"""Lockstep through ROS 2 (nodes in their own processes) == the same run in one process without ROS.
+
+Also: what the bridge and the nodes publish is what the recording holds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from interarea.bridge.recording import read_recording
+from interarea.controllers import cdr
+from interarea.controllers.topics import reliable_qos
+from ros_helpers import domain_id, interarea, ros_node, start_interarea, write_scenario
+
+WATCH = {"/plant/line_50_51/P": "f64", "/plant/csc/u_ss": "f64", "/clock": "clock",
+         "/csc/measurement": "arr", "/svc/command_stamped": "arr", "/cps/command": "f64"}
+
+
+def _signal_topics(rec):
+    return [t for t in rec.topics() if t == "/clock" or t.startswith("/plant/") or t.endswith("/measurement")
+            or t.endswith("/command") or t.endswith("/command_stamped")]
+
+
+def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from interarea.controllers.waitset import SubscriptionWaiter
+
+    sc = write_scenario(tmp_path / "det.yaml", duration=1.2)
+    dom = domain_id()
+    heard = {t: [] for t in WATCH}
+    with ros_node(dom, "test_listener") as node:
+        types = {"f64": Float64, "arr": Float64MultiArray, "clock": Clock}
+        subs = {node.create_subscription(types[k], t, lambda m: None, reliable_qos(1000), raw=True): t
+                for t, k in WATCH.items()}
+        waiter = SubscriptionWaiter(node, list(subs))
+        run = start_interarea("run", sc, "-o", tmp_path / "ros.mcap", "--domain-id", dom, "--no-progress", dom=dom)
+        try:
+            while run.p.poll() is None:
+                for s, raw in waiter.wait(0.1):
+                    heard[subs[s]].append(raw)
+            for s, raw in waiter.wait(0.5):
+                heard[subs[s]].append(raw)
+            assert run.wait() == 0, run.text()
+        finally:
+            waiter.destroy()
+            run.kill_all()
+    ref = interarea("run", sc, "--no-ros", "-o", tmp_path / "ref.mcap", "--no-progress", dom=dom)
+    assert ref.returncode == 0, ref.stderr
+
+    a, b = read_recording(tmp_path / "ros.mcap"), read_recording(tmp_path / "ref.mcap")
+    assert a.metadata["run"]["link"] == "ros2 lockstep" and b.metadata["run"]["link"] == "in-process reference"
+    assert a.metadata["run"]["fmu_sha256"] == b.metadata["run"]["fmu_sha256"]
+    topics = _signal_topics(a)
+    assert topics == _signal_topics(b)
+    assert len(topics) == 1 + 6 + 3 + 9      # clock, 6 signals, 3 inputs applied, 3 x 3 per device
+    for t in topics:
+        ra, rb = a.of(t), b.of(t)
+        assert [x for x, _ in ra] == [x for x, _ in rb], t              # same log times
+        if t == "/clock":
+            continue
+        va = a.arrays(t) if t.endswith(("measurement", "stamped")) else a.series(t)[1]
+        vb = b.arrays(t) if t.endswith(("measurement", "stamped")) else b.series(t)[1]
+        assert va.shape == vb.shape and va.size > 0, t
+        assert np.max(np.abs(va - vb)) <= 1e-12, t
+    # the controllers actually did something (the placeholder CSC even saturates after the fault)
+    u = a.series("/csc/command")[1]
+    assert np.max(np.abs(u)) > 1e-3
+    # every step answered by the step it belongs to
+    for d in ("csc", "svc", "cps"):
+        m, c = a.arrays(f"/{d}/measurement"), a.arrays(f"/{d}/command_stamped")
+        assert np.array_equal(m[:, 0], c[:, 0]) and np.array_equal(m[:, 1], c[:, 1])
+
+    # published == recorded: decode what a live subscriber heard and compare with the file
+    def decoded(t, raws):
+        k = WATCH[t]
+        if k == "f64":
+            return [cdr.parse_float64(r) for r in raws]
+        if k == "arr":  # without the readiness pings (k = -1), which are not part of the run
+            return [v for v in (list(cdr.parse_float64_array(r)[1]) for r in raws) if v[0] != -1]
+        import struct
+        return [struct.unpack_from("<iI", r, 4) for r in raws]
+
+    for t in WATCH:
+        got = decoded(t, heard[t])
+        assert got, f"nothing heard on {t}"
+        if WATCH[t] == "f64":
+            want = list(a.series(t)[1])
+        elif WATCH[t] == "arr":
+            want = [list(r) for r in a.arrays(t)]
+        else:
+            want = [(m.clock.sec, m.clock.nanosec) for _, m in a.of(t)]
+        assert got == want, t

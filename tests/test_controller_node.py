@@ -1,0 +1,100 @@
+"""The controller node as a real process: refuses a bad file, answers each step, holds on NaN."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import yaml
+
+from interarea.controllers import cdr
+from interarea.controllers.spec import default_controller_file
+from interarea.controllers.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
+from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
+
+import subprocess
+
+
+def test_malformed_controller_file_refuses_to_start(tmp_path):
+    doc = yaml.safe_load(default_controller_file().read_text())
+    doc["controllers"]["csc"]["B"] = [[0.1], [20.0], [3.0]]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(doc))
+    dom = domain_id()
+    p = subprocess.run([PYTHON, "-m", "interarea.controllers.node", "--device", "csc", "--controllers", str(bad)],
+                       env=ros_env(dom), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert lines == [f"csc_controller: error: {bad}: controllers.csc.B: shape 3x1, expected 2x1 (one input)"]
+
+
+def test_fast_pole_refused_via_ros_parameter():
+    """-p step_size:=... is honoured; a step the controller cannot be run at is refused in one line."""
+    dom = domain_id()
+    p = subprocess.run([PYTHON, "-m", "interarea.controllers.node", "--device", "svc", "--ros-args", "-p",
+                        "step_size:=0.2"], env=ros_env(dom), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "svc controller pole -20 rad/s at step 0.2 s: |p|h = 4 > 2" in lines[0]
+
+
+def test_answers_each_step_and_holds_on_nonfinite():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.controllers.waitset import SubscriptionWaiter
+
+    dom = domain_id()
+    node_proc = start_node("csc", "--ros-args", "-p", "step_size:=0.02", dom=dom)
+    try:
+        with ros_node(dom) as node:
+            pub = node.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
+            sub = node.create_subscription(Float64MultiArray, "/csc/command_stamped", lambda m: None,
+                                           reliable_qos(), raw=True)
+            diag = node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: None, reliable_qos())
+            waiter = SubscriptionWaiter(node, [sub, diag])
+            answers, diags = {}, []
+
+            def pump(timeout):
+                for s, m in waiter.wait(timeout):
+                    if s is sub:
+                        v = cdr.parse_float64_array(m)[1]
+                        answers[int(v[0])] = v
+                    else:
+                        diags.extend(m.status)
+
+            t_end = time.monotonic() + 60
+            while -1 not in answers:        # readiness ping, as the bridge does
+                assert time.monotonic() < t_end, node_proc.text()
+                if pub.get_subscription_count():
+                    pub.publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (-1, 0.0, 0.0, math.nan)))
+                pump(0.2)
+            assert int(answers[-1][3]) & FLAG_PING
+            ys = [11.5, 11.6, 11.8, math.nan, 11.7, 11.4]
+            for k, y in enumerate(ys):
+                pub.publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (k, 0.02 * k, 0.02, y)))
+                t_end = time.monotonic() + 10
+                while k not in answers:
+                    assert time.monotonic() < t_end, f"no answer to step {k}"
+                    pump(1.0)
+            # exactly one answer per step, for that step, in order
+            assert [int(answers[k][0]) for k in range(len(ys))] == list(range(len(ys)))
+            assert answers[0][2] == 0.0                        # bias = the first sample
+            assert answers[2][2] != answers[1][2]
+            assert answers[3][2] == answers[2][2]              # NaN: command held
+            assert int(answers[3][3]) & FLAG_NONFINITE
+            assert not int(answers[4][3]) & FLAG_NONFINITE
+            t_end = time.monotonic() + 10
+            while not any("non-finite measurement nan at step 3" in st.message for st in diags):
+                assert time.monotonic() < t_end, [st.message for st in diags]
+                pump(0.5)
+            st = next(st for st in diags if "non-finite" in st.message)
+            assert st.level == b"\x01" and st.hardware_id == "csc"
+            values = {kv.key: kv.value for kv in st.values}
+            assert values["step_size"] == "0.02" and values["nonfinite_count"] == "1"
+            assert values["placeholder"] == "True"
+            waiter.destroy()
+    finally:
+        node_proc.p.send_signal(2)
+        assert node_proc.wait(timeout=20) == 0
+    assert "command held" in node_proc.text()
