@@ -234,6 +234,7 @@ class CoSimulation:
         busy = np.zeros(n_est)
         lateness = np.zeros(n_est) if rtf else np.zeros(0)
         max_age = {d: 0 for d in self.devices}
+        last_rec_k = {d: None for d in self.devices}  # real time holds a command: record it once
         missed = 0
         bar = None
         if self.progress:
@@ -270,6 +271,9 @@ class CoSimulation:
                         rec.float64(topic, t_ns, v)
                 if t_ns >= end:
                     link.publish_signals(t_ns, y)  # the final instant: published and recorded, no command
+                    for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
+                        if rec:
+                            rec.message(topic, msgtype, t_ns, msg)
                     break
                 nxt = min(t_ns + step, end, events[ev_i].t_ns if ev_i < len(events) else end)
                 h_ns = nxt - t_ns
@@ -296,7 +300,8 @@ class CoSimulation:
                         if a is not None:
                             self._fault(d, "invalid", f"non-finite command {a.u!r} for step {k}")
                         applied[d] = last_good[d] if sc.on_timeout == "hold" else 0.0
-                    if rec and a is not None:
+                    if rec and a is not None and a.k != last_rec_k[d]:
+                        last_rec_k[d] = a.k
                         rec.array(command_stamped_topic(d), t_ns, COMMAND_LABEL, (a.k, a.t, a.u, a.flags))
                         rec.float64(command_topic(d), t_ns, a.u)
                 inputs = [applied[d] for d in DEVICES]
