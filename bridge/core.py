@@ -142,6 +142,10 @@ class LocalLink:
     def publish_inputs(self, t_ns, applied) -> None:
         pass
 
+    def last_arrival(self, t_pub: float) -> float:
+        """When the last command of this step was in (here: when collect returned)."""
+        return time.perf_counter()
+
     def publish_signals(self, t_ns, signals) -> None:
         pass
 
@@ -265,12 +269,9 @@ class CoSimulation:
                     start = time.perf_counter()
                 y = read()
                 t = t_ns / 1e9
-                if rec:
-                    rec.clock(t_ns)
-                    for topic, v in zip(self.sig_topics, y):
-                        rec.float64(topic, t_ns, v)
                 if t_ns >= end:
                     link.publish_signals(t_ns, y)  # the final instant: published and recorded, no command
+                    self._record_step(t_ns, y, {})
                     for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
                         if rec:
                             rec.message(topic, msgtype, t_ns, msg)
@@ -279,13 +280,12 @@ class CoSimulation:
                 h_ns = nxt - t_ns
                 h = h_ns / 1e9
                 meas = {d: (k, t, h, y[self.dev_index[d]]) for d in self.devices}
-                if rec:
-                    for d, m in meas.items():
-                        rec.array(measurement_topic(d), t_ns, MEASUREMENT_LABEL, m)
                 t_pub = time.perf_counter()
                 link.publish_step(k, t_ns, h_ns, y, meas)
+                # Recording while the nodes compute: the bridge's own work overlaps the round trip.
+                self._record_step(t_ns, y, meas)
                 answers, notes = link.collect(k)
-                roundtrip[k] = time.perf_counter() - t_pub
+                roundtrip[k] = link.last_arrival(t_pub) - t_pub
                 for note in notes:
                     self._fault(note.device, note.kind, note.detail)
                 for d in self.devices:
@@ -340,6 +340,15 @@ class CoSimulation:
                          sim_s=self.t_ns / 1e9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
                          lateness_s=lateness[:n] if rtf else np.zeros(0), missed_deadlines=missed,
                          max_age_steps=max_age if rtf else {})
+
+    def _record_step(self, t_ns: int, y, meas: dict) -> None:
+        rec = self.rec
+        if rec:
+            rec.clock(t_ns)
+            for topic, v in zip(self.sig_topics, y):
+                rec.float64(topic, t_ns, v)
+            for d, m in meas.items():
+                rec.array(measurement_topic(d), t_ns, MEASUREMENT_LABEL, m)
 
     def _status(self, k: int) -> dict:
         return {"step": k, "t": self.t_ns / 1e9, "faults": len(self.faults),

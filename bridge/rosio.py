@@ -87,6 +87,7 @@ class RosLink:
         self._pending: dict[str, Answer] = {}
         self._notes: list[LinkNote] = []
         self._k = PING_STEP
+        self._arrival = 0.0
         self._listen_plain = True
         self._listen_clock = True
 
@@ -113,6 +114,7 @@ class RosLink:
             if self.lockstep:
                 if a.k == self._k:
                     self._pending[dev] = a
+                    self._arrival = now
                 else:
                     self.stale[dev] += 1
                     self._notes.append(LinkNote(dev, "stale", f"command for step {a.k} arrived at step "
@@ -156,9 +158,14 @@ class RosLink:
         self._listen_clock = self.pub_clock.get_subscription_count() > 0
 
     # -- one step -----------------------------------------------------------------------------
+    def last_arrival(self, t_pub: float) -> float:
+        """Arrival time of this step's last command (lockstep), else now: the round trip's end."""
+        return self._arrival if self.lockstep and self._arrival >= t_pub else time.perf_counter()
+
     def publish_step(self, k: int, t_ns: int, h_ns: int, signals, meas) -> None:
         self._k = k
         self._pending = {}
+        self._arrival = 0.0
         for d, m in meas.items():
             self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, m))
         self.publish_signals(t_ns, signals)
