@@ -245,8 +245,8 @@ class CoSimulation:
             from tqdm import tqdm
 
             bar = tqdm(total=round(sc.duration, 6), unit="s sim", desc=f"{sc.name} ({link.mode})",
-                       bar_format="{desc}: {percentile}|{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}]"
-                       .replace("{percentile}", "{percentage:3.0f}%"), leave=False)
+                       bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
+                                  "[{elapsed}<{remaining}]", leave=False)
         link.start()
         wall0 = time.perf_counter()
         next_house = wall0

@@ -116,17 +116,16 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         status = "interrupted"
         raise
     finally:
+        plant.close()
+        if rclpy_ctx is not None:
+            rclpy_ctx()
+        codes = launcher.stop() if launcher is not None else {}
         if rec is not None:
             summary = result.summary() if result is not None else {}
             summary["status"] = status
             if launcher is not None:
-                summary["node_exit_status"] = json.dumps({n.name: n.proc.poll() for n in launcher.nodes})
+                summary["node_exit_status"] = json.dumps({node_name(d): c for d, c in codes.items()})
             rec.close(summary)
-        plant.close()
-        if rclpy_ctx is not None:
-            rclpy_ctx()
-        if launcher is not None:
-            launcher.stop()
 
 
 def _start_ros(scenario, cfile, domain_id, launch, log):

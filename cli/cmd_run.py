@@ -67,13 +67,20 @@ def apply_overrides(sc, args):
     return sc.with_changes(**kw) if kw else sc
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
+    import signal
     import sys
 
     from interarea.bridge.run import report_line, run_scenario
     from interarea.bridge.scenario import load_scenario
 
     sc = apply_overrides(load_scenario(args.scenario), args)
+    # SIGTERM as Ctrl-C: the recording is closed (status "interrupted") and the nodes are stopped.
+    signal.signal(signal.SIGTERM, _interrupt)
     result, out = run_scenario(sc, out_path=args.output, link="local" if args.no_ros else "ros",
                                controllers=args.controllers, domain_id=args.domain_id,
                                launch=not args.no_launch, progress=not args.no_progress)

@@ -117,3 +117,25 @@ def test_bridge_killed_leaves_readable_recording(tmp_path):
         except (McapError, EOFError, Exception):
             pass
     assert n == len(clock)
+
+
+def test_sigterm_closes_the_recording_and_stops_the_nodes(tmp_path):
+    sc = write_scenario(tmp_path / "term.yaml", duration=30.0, realtime_factor=2.0)
+    dom = domain_id()
+    out = tmp_path / "term.mcap"
+    run = start_interarea("run", sc, "-o", out, "--domain-id", dom, "--no-progress", dom=dom)
+    try:
+        run.wait_for(r"\[bridge\] term: ros2 lockstep", timeout=90)
+        time.sleep(1.0)
+        pids = run.node_pids()
+        run.p.send_signal(signal.SIGTERM)
+        assert run.wait(timeout=30) == 130
+        assert "interarea run: interrupted" in run.text()
+        assert not any(pid_alive(p) for p in pids.values())
+    finally:
+        run.kill_all()
+    rec = read_recording(out)
+    assert rec.truncated is None
+    res = rec.metadata["run_result"]
+    assert res["status"] == "interrupted"
+    assert json.loads(res["node_exit_status"]) == {"csc_controller": 0, "svc_controller": 0, "cps_controller": 0}

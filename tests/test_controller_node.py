@@ -98,3 +98,35 @@ def test_answers_each_step_and_holds_on_nonfinite():
         node_proc.p.send_signal(2)
         assert node_proc.wait(timeout=20) == 0
     assert "command held" in node_proc.text()
+
+
+def test_plain_input_mode_for_other_adapters():
+    """input_mode plain: Float64 in on the signal topic, Float64 out on /<dev>/command, one per sample."""
+    from std_msgs.msg import Float64
+
+    from interarea.controllers.waitset import SubscriptionWaiter
+
+    dom = domain_id()
+    node_proc = start_node("cps", "--ros-args", "-p", "input_mode:=plain", dom=dom, console_script=False)
+    try:
+        with ros_node(dom) as node:
+            pub = node.create_publisher(Float64, "/plant/line_37_65/P", reliable_qos())
+            sub = node.create_subscription(Float64, "/cps/command", lambda m: None, reliable_qos(), raw=True)
+            waiter = SubscriptionWaiter(node, [sub])
+            t_end = time.monotonic() + 60
+            while not (pub.get_subscription_count() and node.count_publishers("/cps/command")):
+                assert time.monotonic() < t_end, node_proc.text()
+                time.sleep(0.1)
+            time.sleep(1.0)   # the node re-checks its plain listeners at 20 Hz
+            got = []
+            for k, y in enumerate([-30.0, -30.5, -31.0, -30.2]):
+                pub.publish(cdr.cdr_float64(y))
+                t_end = time.monotonic() + 10
+                while len(got) <= k:
+                    assert time.monotonic() < t_end, f"no command for sample {k}"
+                    got += [cdr.parse_float64(m) for _s, m in waiter.wait(1.0)]
+            assert len(got) == 4 and got[0] == 0.0 and got[1] != 0.0
+            waiter.destroy()
+    finally:
+        node_proc.p.send_signal(2)
+        assert node_proc.wait(timeout=20) == 0
