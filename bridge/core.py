@@ -33,7 +33,6 @@ from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, BRIDGE_TIMING_TOP
                                           MEASUREMENT_LABEL, SCENARIO_EVENTS_TOPIC, TIMING_LABEL,
                                           command_stamped_topic, command_topic, device_mask, measurement_topic,
                                           signal_topic)
-from interarea.errors import UserError
 
 
 @dataclass

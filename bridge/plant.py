@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import shutil
 from pathlib import Path
@@ -175,7 +174,3 @@ class FmuPlant:
             pass
         self._fmu.freeInstance()
         shutil.rmtree(self._dir, ignore_errors=True)
-
-
-def finite_or_nan(x: float) -> float:
-    return x if math.isfinite(x) else math.nan

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.controllers.topics import DEVICES, command_stamped_topic, measurement_topic, node_name
+from interarea.controllers.topics import DEVICES, command_stamped_topic, measurement_topic
 from interarea.errors import UserError
 
 

@@ -25,7 +25,7 @@ import math
 import time
 
 from interarea.controllers import cdr
-from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, COMMAND_LABEL, DIAGNOSTICS_TOPIC,
+from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC,
                                           FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
                                           command_stamped_topic, measurement_topic, node_name, reliable_qos,
                                           signal_topic)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from interarea.bridge.core import Answer, CoSimulation, LinkNote, LocalLink
+from interarea.bridge.core import CoSimulation, LinkNote, LocalLink
 from interarea.bridge.recorder import Recorder
 from interarea.bridge.recording import read_recording
 from interarea.bridge.scenario import Event, load_scenario, parse_scenario

@@ -5,8 +5,6 @@ Also: what the bridge and the nodes publish is what the recording holds.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from interarea.bridge.recording import read_recording
