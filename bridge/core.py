@@ -238,6 +238,9 @@ class CoSimulation:
         lateness = np.zeros(n_est) if rtf else np.zeros(0)
         max_age = {d: 0 for d in self.devices}
         last_rec_k = {d: None for d in self.devices}  # real time holds a command: record it once
+        # Step k's commands, inputs and timing are written during step k+1's round trip (after its
+        # measurements are out), so that work overlaps the nodes' computing; file order stays t order.
+        pending: list = []
         missed = 0
         bar = None
         if self.progress:
@@ -246,6 +249,7 @@ class CoSimulation:
             bar = tqdm(total=round(sc.duration, 6), unit="s sim", desc=f"{sc.name} ({link.mode})",
                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
                                   "[{elapsed}<{remaining}]", leave=False)
+        timing_label = TIMING_LABEL + "".join(f",age_{d}" for d in self.devices)
         link.start()
         wall0 = time.perf_counter()
         next_house = wall0
@@ -256,6 +260,7 @@ class CoSimulation:
                 self.k = k
                 t_ns = self.t_ns
                 while ev_i < len(events) and events[ev_i].t_ns <= t_ns:
+                    self._flush(pending)
                     self.plant.apply_event(events[ev_i])
                     self._event(events[ev_i])
                     ev_i += 1
@@ -270,6 +275,7 @@ class CoSimulation:
                 t = t_ns / 1e9
                 if t_ns >= end:
                     link.publish_signals(t_ns, y)  # the final instant: published and recorded, no command
+                    self._flush(pending)
                     self._record_step(t_ns, y, {})
                     for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
                         if rec:
@@ -282,6 +288,7 @@ class CoSimulation:
                 t_pub = time.perf_counter()
                 link.publish_step(k, t_ns, h_ns, y, meas)
                 # Recording while the nodes compute: the bridge's own work overlaps the round trip.
+                self._flush(pending)
                 self._record_step(t_ns, y, meas)
                 answers, notes = link.collect(k)
                 roundtrip[k] = link.last_arrival(t_pub) - t_pub
@@ -301,14 +308,14 @@ class CoSimulation:
                         applied[d] = last_good[d] if sc.on_timeout == "hold" else 0.0
                     if rec and a is not None and a.k != last_rec_k[d]:
                         last_rec_k[d] = a.k
-                        rec.array(command_stamped_topic(d), t_ns, COMMAND_LABEL, (a.k, a.t, a.u, a.flags))
-                        rec.float64(command_topic(d), t_ns, a.u)
+                        pending.append((command_stamped_topic(d), t_ns, COMMAND_LABEL, (a.k, a.t, a.u, a.flags)))
+                        pending.append((command_topic(d), t_ns, None, a.u))
                 inputs = [applied[d] for d in DEVICES]
                 write(inputs)
                 link.publish_inputs(t_ns, applied)
                 if rec:
                     for d in self.devices:
-                        rec.float64(f"/plant/{d}/u_ss", t_ns, applied[d])
+                        pending.append((f"/plant/{d}/u_ss", t_ns, None, applied[d]))
                 self.plant.do_step(t, h)
                 done = time.perf_counter()
                 busy[k] = done - start
@@ -317,8 +324,7 @@ class CoSimulation:
                 if rec:
                     timing = [k, t, lateness[k] if rtf else 0.0, busy[k], roundtrip[k]]
                     timing += [float(k - answers[d].k) if d in answers else math.nan for d in self.devices]
-                    rec.array(BRIDGE_TIMING_TOPIC, t_ns, TIMING_LABEL + "".join(f",age_{d}" for d in self.devices),
-                              timing)
+                    pending.append((BRIDGE_TIMING_TOPIC, t_ns, timing_label, timing))
                 if done >= next_house:
                     for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
                         if rec:
@@ -330,6 +336,7 @@ class CoSimulation:
                     bar.update(round(nxt / 1e9 - shown, 6))
                     shown = nxt / 1e9
         finally:
+            self._flush(pending)  # also when the FMU failed: what was computed is recorded
             if bar is not None:
                 bar.close()
         wall = time.perf_counter() - wall0
@@ -339,6 +346,17 @@ class CoSimulation:
                          sim_s=self.t_ns / 1e9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
                          lateness_s=lateness[:n] if rtf else np.zeros(0), missed_deadlines=missed,
                          max_age_steps=max_age if rtf else {})
+
+    def _flush(self, pending: list) -> None:
+        """Write the deferred records: (topic, t_ns, label or None for Float64, value(s))."""
+        rec = self.rec
+        if rec:
+            for topic, t_ns, label, v in pending:
+                if label is None:
+                    rec.float64(topic, t_ns, v)
+                else:
+                    rec.array(topic, t_ns, label, v)
+        pending.clear()
 
     def _record_step(self, t_ns: int, y, meas: dict) -> None:
         rec = self.rec

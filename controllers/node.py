@@ -37,7 +37,7 @@ from .topics import (DEVICES, DIAGNOSTICS_TOPIC, FLAG_NONFINITE, FLAG_PING, PING
                      signal_topic)
 
 #: How often the idle loop lets the executor serve parameter services, s.
-HOUSEKEEPING_PERIOD = 0.05
+HOUSEKEEPING_PERIOD = 0.2
 
 
 def _parse_cli(argv: list[str], device: str | None):

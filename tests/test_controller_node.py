@@ -117,7 +117,7 @@ def test_plain_input_mode_for_other_adapters():
             while not (pub.get_subscription_count() and node.count_publishers("/cps/command")):
                 assert time.monotonic() < t_end, node_proc.text()
                 time.sleep(0.1)
-            time.sleep(1.0)   # the node re-checks its plain listeners at 20 Hz
+            time.sleep(1.0)   # the node re-checks its plain listeners at 5 Hz
             got = []
             for k, y in enumerate([-30.0, -30.5, -31.0, -30.2]):
                 pub.publish(cdr.cdr_float64(y))
