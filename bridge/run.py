@@ -91,6 +91,11 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         else:
             raise UserError(f"cannot write {out}: folder {out.parent} does not exist")
     plant = FmuPlant(fmu)
+    try:
+        check_signals(plant, signal_list(scenario, specs))  # before any process starts
+    except BaseException:
+        plant.close()
+        raise
     launcher = None
     rclpy_ctx = None
     rec = None
@@ -104,7 +109,6 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
-        check_signals(plant, sim.signals)
         rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id))
         sim.rec = rec
         log(f"[bridge] {scenario.name}: {lk.mode}, {scenario.duration:g} s at h = {scenario.step_size:g} s, "

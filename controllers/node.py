@@ -149,6 +149,10 @@ class ControllerNode:
         if k == PING_STEP:
             self._answer(k, t, math.nan, FLAG_PING)
             return
+        if self.ctrl.k_last is not None and k < self.ctrl.k_last:
+            # Step numbers went back: a new run (the node outlives runs under `interarea launch`).
+            self._node.get_logger().info(f"step {k} after step {self.ctrl.k_last}: new run, controller state reset")
+            self.ctrl.reset()
         u, flags = self.ctrl.step(k, t, h_next, y)
         self._answer(k, t, u, flags)
         if flags & FLAG_NONFINITE:

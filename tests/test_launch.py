@@ -8,11 +8,12 @@ import time
 
 import yaml
 
+from interarea.bridge.recording import read_recording
 from interarea.controllers.spec import default_controller_file
-from ros_helpers import domain_id, interarea, pid_alive, ros_node, start_interarea
+from ros_helpers import domain_id, interarea, pid_alive, ros_node, start_interarea, write_scenario
 
 
-def test_launch_and_clean_shutdown():
+def test_launch_and_clean_shutdown(tmp_path):
     dom = domain_id()
     p = start_interarea("launch", "--devices", "csc,svc,cps", "--domain-id", dom, dom=dom)
     try:
@@ -30,6 +31,15 @@ def test_launch_and_clean_shutdown():
                 time.sleep(0.2)
         # logs are forwarded with the node's name
         p.wait_for(r"^\[svc_controller\] .*svc: order 2, step 0.01 s")
+        # two runs against the launched nodes (--no-launch): the nodes reset between runs
+        sc = write_scenario(tmp_path / "reuse.yaml", duration=0.5)
+        for i in (1, 2):
+            r = interarea("run", sc, "--no-launch", "--domain-id", dom, "-o", tmp_path / f"r{i}.mcap",
+                          "--no-progress", dom=dom)
+            assert r.returncode == 0, r.stderr
+        p.wait_for(r"step 0 after step 49: new run, controller state reset")
+        one, two = (read_recording(tmp_path / f"r{i}.mcap") for i in (1, 2))
+        assert one.arrays("/cps/command_stamped").tolist() == two.arrays("/cps/command_stamped").tolist()
         p.p.send_signal(signal.SIGINT)
         assert p.wait(timeout=30) == 0
         assert "stopped all nodes cleanly" in p.text()
