@@ -17,8 +17,9 @@ Per measurement the node answers with exactly one command (see
 A non-finite measurement holds the last command and is reported on
 ``/diagnostics`` at once; otherwise diagnostics go out every
 ``diagnostics_period`` seconds of wall time. A controller file that does not
-validate, or a pole the step cannot represent, stops the node before it joins
-the graph: one line per problem on stderr, exit status 2.
+validate, or a pole the step cannot represent, stops the node at start-up,
+before it subscribes or publishes anything: one line per problem on stderr,
+exit status 2.
 """
 
 from __future__ import annotations
