@@ -116,6 +116,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import control as ct
@@ -580,7 +581,7 @@ def lmi_hinf(
 
     lmi = _Lmi(data, region, strictness, solver, solver_options)
     solves: list[SolveReport] = []
-    warnings: list[str] = []
+    warns: list[str] = []
     gamma_opt, gamma_ok = math.nan, True
     if gamma is None:
         df = _is_disturbance_feedforward(A, B1, C2, D21)
@@ -590,13 +591,26 @@ def lmi_hinf(
         gamma_opt = rep.gamma
         gamma_ok = rep.status == cp.OPTIMAL
         if not gamma_ok:
-            warnings.append(f"gamma_opt solve ended at reduced accuracy ({rep.status}, residuals "
+            warns.append(f"gamma_opt solve ended at reduced accuracy ({rep.status}, residuals "
                             f"{rep.primal_residual}, {rep.dual_residual}): gamma_opt is approximate; "
                             f"the controller below is checked independently")
         gamma_req = gamma_opt * (1 + backoff)
     else:
         gamma_req = float(gamma)
-    rep = lmi.run("feas", gamma_req, var_bound=var_bound)
+    try:
+        rep = lmi.run("feas", gamma_req, var_bound=var_bound)
+    except SolverInaccurateError:
+        if gamma is None:
+            raise
+        # An infeasible problem often ends in a numerical error rather than
+        # an infeasibility certificate; gamma_opt tells which it was.
+        df = _is_disturbance_feedforward(A, B1, C2, D21)
+        g_opt = lmi.run("fi" if (df and not region) else "min", None).gamma
+        if gamma_req < g_opt * (1 - 1e-6):
+            raise LMIInfeasibleError(
+                f"the H-infinity LMIs at gamma = {gamma_req:.6g} are infeasible: the optimum "
+                f"is gamma_opt = {g_opt:.6g}") from None
+        raise
     solves.append(rep)
     sol, t_state = lmi.last_solution, lmi.last_scaling
 
@@ -628,17 +642,17 @@ def lmi_hinf(
             f"trouble, increase backoff")
     ham = hamiltonian_norm_below(CL, bound)
     if not ham:
-        warnings.append(f"Hamiltonian test does not confirm ||T_zd||_inf < {bound:.6g} "
+        warns.append(f"Hamiltonian test does not confirm ||T_zd||_inf < {bound:.6g} "
                         f"(AB13DD gives {norm:.6g})")
     zeta = damping_ratios(clp)
     if "min_damping" in region and np.min(zeta) < region["min_damping"] - 1e-6:
-        warnings.append(f"closed-loop damping {np.min(zeta):.4f} below min_damping "
+        warns.append(f"closed-loop damping {np.min(zeta):.4f} below min_damping "
                         f"{region['min_damping']:g} (reconstruction error)")
     if "max_real_part" in region and maxre > region["max_real_part"] + 1e-6 * scaleA:
-        warnings.append(f"closed-loop max Re {maxre:.4g} above max_real_part "
+        warns.append(f"closed-loop max Re {maxre:.4g} above max_real_part "
                         f"{region['max_real_part']:g} (reconstruction error)")
     if "max_frequency" in region and np.max(np.abs(clp)) > region["max_frequency"] * (1 + 1e-6):
-        warnings.append(f"closed-loop pole magnitude {np.max(np.abs(clp)):.4g} above "
+        warns.append(f"closed-loop pole magnitude {np.max(np.abs(clp)):.4g} above "
                         f"max_frequency {region['max_frequency']:g} (reconstruction error)")
     kp = np.linalg.eigvals(np.asarray(K.A, float)) if K.nstates else np.zeros(0)
     kmag = np.abs(kp) if kp.size else np.array([0.0])
@@ -651,7 +665,7 @@ def lmi_hinf(
         controller_pole_range=(float(np.min(kmag)), float(np.max(kmag))),
         controller_max_coefficient=coef, reconstruction_cond=cond_mn, solves=solves,
         hamiltonian_ok=ham, feedback=feedback, region=dict(region), solver=solver,
-        notes=notes, warnings=warnings)
+        notes=notes, warnings=warns)
 
 
 # --------------------------------------------------------------------------
@@ -907,7 +921,10 @@ class _Lmi:
             t2 = time.perf_counter()
             raw_status = str(raw.status)
             try:
-                prob.unpack_results(raw, chain, inv)
+                with warnings.catch_warnings():
+                    # cvxpy warns on AlmostSolved; the status is handled here.
+                    warnings.simplefilter("ignore", UserWarning)
+                    prob.unpack_results(raw, chain, inv)
             except cp.error.SolverError:
                 raise _SolveFailed(f"solver stopped with {raw_status}") from None
             r_prim, r_dual = float(raw.r_prim), float(raw.r_dual)
@@ -917,7 +934,9 @@ class _Lmi:
         else:
             t1 = time.perf_counter()
             try:
-                prob.solve(solver=self.solver, **self.opts)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    prob.solve(solver=self.solver, **self.opts)
             except cp.error.SolverError as exc:
                 raise _SolveFailed(str(exc)) from None
             t2 = time.perf_counter()
