@@ -40,6 +40,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--json", metavar="PATH", help="write the residue tables as JSON")
     r.set_defaults(func=run_residues)
 
+    d = sub.add_parser(
+        "reduce", help="balanced truncation of a device's SISO plant (the paper's Fig. 8)",
+        description="Reduce the plant from a device's supplementary input to its feedback signal "
+                    "by balanced truncation (SLICOT AB09MD through python-control/slycot; modes "
+                    "with Re >= -1e-5, such as the common-speed mode at zero, are split off and "
+                    "kept exactly). Prints the Hankel singular values and the error over "
+                    "0.1-2 Hz, and writes the full and reduced gain plots as PNG.")
+    add_operating_point_args(d)
+    d.add_argument("--device", choices=("csc", "svc", "cps"), required=True)
+    d.add_argument("--order", type=int, default=10, help="order of the reduced plant (default 10)")
+    d.add_argument("--signal", default="residues", metavar="NAME",
+                   help="feedback signal: an FMU output such as line_50_51.P, 'paper' for the "
+                        "paper's choice, or 'residues' (default) for the residue rule's choice")
+    d.add_argument("--method", choices=("truncate", "matchdc"), default="truncate",
+                   help="balanced truncation (default) or singular perturbation (DC-matching)")
+    d.add_argument("--out-dir", type=Path, default=Path("out/reduce"), metavar="DIR",
+                   help="folder for the PNG (default: out/reduce)")
+    d.add_argument("--json", metavar="PATH", help="write Hankel singular values and errors as JSON")
+    d.set_defaults(func=run_reduce)
+
 
 def _modes_record(lin, ma) -> dict:
     return {"n_states": lin.n_states, "modes": [m.to_json() for m in ma.modes]}
@@ -141,5 +161,63 @@ def run_residues(args: argparse.Namespace) -> int:
                         for n in tab.raw}}
     if args.json:
         write_json(args.json, rec)
+        _say(f"wrote {args.json}")
+    return 0
+
+
+def run_reduce(args: argparse.Namespace) -> int:
+    from interarea.design.analysis import (PAPER_SIGNALS, REDUCTION_BAND_HZ, band_error,
+                                           candidate_signals, device_plant, frequency_response,
+                                           linear_plant, modes_of, residue_tables)
+    from interarea.design.plots import plot_sigma
+    from interarea.design.reduction import balanced_truncation
+    from interarea.errors import UserError
+
+    from .fileio import write_json
+
+    if args.order < 1:
+        raise UserError(f"--order {args.order}: the reduced plant needs at least one state")
+    op = operating_point_from_args(args)
+    cands = candidate_signals(op.case)
+    if args.signal == "paper":
+        signal = PAPER_SIGNALS[args.device]
+    elif args.signal == "residues":
+        outputs = sorted({n for names in cands.values() for n in names})
+        lin = linear_plant(op, outputs, progress=_say)
+        signal = residue_tables(lin, modes_of(lin, op.case), {args.device: cands[args.device]})[args.device].best
+    else:
+        signal = args.signal
+    if args.signal != "residues":
+        lin = linear_plant(op, [signal], progress=_say)
+    full = device_plant(lin, args.device, signal)
+    red = balanced_truncation(full, args.order, method=args.method)
+    err = band_error(full, red.sys)
+    lo, hi = REDUCTION_BAND_HZ
+    print(f"{args.device.upper()} plant {lin.input_names[('csc', 'svc', 'cps').index(args.device)]} -> "
+          f"{signal}: order {full.nstates} -> {red.order} ({args.method})")
+    print(f"  kept exactly (Re >= -{red.stability_margin:g}): {red.n_kept} mode(s) "
+          + ", ".join(f"{p.real:.2e}{p.imag:+.2e}j" for p in red.kept_poles))
+    print("  Hankel singular values: " + " ".join(f"{h:.4g}" for h in red.hsv[:16])
+          + (" ..." if len(red.hsv) > 16 else ""))
+    print(f"  error bound 2*sum(discarded HSV) = {red.error_bound:.4g}")
+    print(f"  {lo:g}-{hi:g} Hz: largest error {err['peak_relative']:.2%} of the largest gain "
+          f"(pointwise relative {err['pointwise']:.1%})")
+    for note in red.notes:
+        print(f"  note: {note}")
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    import numpy as np
+
+    f = np.logspace(-2, 1, 800)
+    png = args.out_dir / f"{args.device}_plant_order{red.order}.png"
+    plot_sigma([(f"full ({full.nstates} states)", f, np.abs(frequency_response(full, f)), "--"),
+                (f"reduced ({red.order} states)", f, np.abs(frequency_response(red.sys, f)), "-")],
+               f"{args.device.upper()}: {signal} / {args.device}.u_ss", png, band_hz=REDUCTION_BAND_HZ)
+    _say(f"wrote {png}")
+    if args.json:
+        write_json(args.json, {"device": args.device, "signal": signal, "order_full": full.nstates,
+                               "order": red.order, "method": args.method,
+                               "hsv": [float(h) for h in red.hsv], "error_bound": red.error_bound,
+                               "band_hz": list(REDUCTION_BAND_HZ), "band_error": err,
+                               "kept_poles": [[p.real, p.imag] for p in red.kept_poles]})
         _say(f"wrote {args.json}")
     return 0

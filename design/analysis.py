@@ -142,3 +142,33 @@ def residue_tables(lin: LinearModel, ma: ModalAnalysis, candidates: dict[str, li
         tables[dev] = ResidueTable(device=dev, modes=inter, raw=raw, normalized=norm,
                                    best=best_signal(norm))
     return tables
+
+
+#: Band over which a reduced plant must follow the full one (Hz).
+REDUCTION_BAND_HZ = (0.1, 2.0)
+
+
+def frequency_response(sys, f_hz: np.ndarray) -> np.ndarray:
+    """Complex SISO frequency response at the frequencies ``f_hz`` (Hz)."""
+    return np.asarray(sys(2j * np.pi * np.asarray(f_hz))).reshape(-1)
+
+
+def band_error(full, reduced, band_hz: tuple[float, float] = REDUCTION_BAND_HZ,
+               points: int = 600) -> dict[str, float]:
+    """Error of a reduced SISO model over a band.
+
+    Returns ``peak_relative``: max |G - Gr| over the band divided by max |G|
+    over the band (the error as it shows on a gain plot), and ``pointwise``:
+    max |G - Gr| / |G| (large near notches of G, where |G| is small).
+    """
+    f = np.logspace(np.log10(band_hz[0]), np.log10(band_hz[1]), points)
+    g = frequency_response(full, f)
+    gr = frequency_response(reduced, f)
+    err = np.abs(g - gr)
+    return {"peak_relative": float(err.max() / np.abs(g).max()),
+            "pointwise": float(np.max(err / np.maximum(np.abs(g), 1e-300)))}
+
+
+def device_plant(lin: LinearModel, device: str, signal: str):
+    """SISO plant (python-control) from a device's supplementary input to a signal."""
+    return lin.state_space([DEVICE_INPUT[device]], [signal])

@@ -32,6 +32,14 @@ def lin700(plant_fmu):
     return relative_angle_model(linearize_fmu(plant_fmu, SIGNALS))
 
 
+@pytest.fixture(scope="module")
+def lin_candidates(op700):
+    """Linear model with every device's candidate signals as outputs."""
+    cands = candidate_signals(op700.case)
+    outputs = sorted({n for names in cands.values() for n in names})
+    return cands, linear_plant(op700, outputs, check=False)
+
+
 def simulate_cs_pulse(fmu_path, input_name, amplitude, width, t_end, outputs):
     """Step the Co-Simulation FMU with a rectangular pulse on one input; outputs at every step."""
     from fmpy import extract, read_model_description
@@ -88,10 +96,8 @@ def test_linear_model_reproduces_the_nonlinear_pulse_response(plant_fmu, lin700,
         assert err <= 0.02 * peak, f"{input_name} -> {name}: error {err:.3e} vs peak {peak:.3e}"
 
 
-def test_residues_are_the_limit_of_s_minus_lambda_times_g(op700):
-    cands = candidate_signals(op700.case)
-    outputs = sorted({n for names in cands.values() for n in names})
-    lin = linear_plant(op700, outputs, check=False)
+def test_residues_are_the_limit_of_s_minus_lambda_times_g(op700, lin_candidates):
+    cands, lin = lin_candidates
     ma = modes_of(lin, op700.case)
     tables = residue_tables(lin, ma, cands)
     eye = np.eye(lin.n_states)
@@ -137,3 +143,31 @@ def test_inter_area_modes_pre_and_post_fault(op700, lin700):
     # The same four swings after the fault, each within 0.05 Hz of its pre-fault frequency.
     for a, b in zip(inter, inter_post):
         assert abs(a.freq_hz - b.freq_hz) < 0.05
+
+
+@pytest.mark.parametrize("device", ["csc", "svc", "cps"])
+def test_tenth_order_plants_match_in_the_band(op700, lin_candidates, device):
+    """Balanced truncation to 10th order: peak error over 0.1-2 Hz below 5 % of the peak gain,
+    for the paper's signal and for the residue rule's choice."""
+    from interarea.design.analysis import REDUCTION_BAND_HZ, band_error, device_plant
+    from interarea.design.reduction import balanced_truncation
+
+    cands, lin = lin_candidates
+    chosen = residue_tables(lin, modes_of(lin, op700.case), {device: cands[device]})[device].best
+    for signal in {PAPER_SIGNALS[device], chosen}:
+        full = device_plant(lin, device, signal)
+        red = balanced_truncation(full, 10)
+        assert red.order == 10 and red.n_kept == 1  # the common-speed mode at zero, kept exactly
+        err = band_error(full, red.sys)
+        print(f"{device} {signal}: {err['peak_relative']:.2%}")
+        assert err["peak_relative"] < 0.05
+        # Independent check of the error measure: c (sI - A)^-1 b + d by direct solves.
+        f = np.linspace(*REDUCTION_BAND_HZ, 300)
+
+        def direct(sys):
+            a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+            eye = np.eye(a.shape[0])
+            return np.array([(c @ np.linalg.solve(2j * np.pi * x * eye - a, b) + d).item() for x in f])
+
+        g, gr = direct(full), direct(red.sys)
+        assert np.max(np.abs(g - gr)) / np.max(np.abs(g)) < 0.05
