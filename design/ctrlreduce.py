@@ -132,7 +132,7 @@ def reduce_controller(
     ncon: int | None = None,
     G=None,
     feedback: str | None = None,
-    method: str = "truncate",
+    method: str = "matchdc",
     stability_margin: float = DEFAULT_STABILITY_MARGIN,
 ) -> ControllerReduction:
     """Balanced truncation of a controller, with closed-loop checks.
@@ -152,8 +152,18 @@ def reduce_controller(
     feedback : {"positive", "negative"}, optional
         Convention of the ``G`` loop; default that of ``P`` if it is a
         GeneralizedPlant, else "positive".
-    method, stability_margin
-        As in :func:`~interarea.design.reduction.balanced_truncation`.
+    method : {"matchdc", "truncate"}
+        Balanced singular perturbation (default) or plain balanced
+        truncation (:func:`~interarea.design.reduction.balanced_truncation`).
+        ``"matchdc"`` is the default because mixed-sensitivity weights are
+        large at low frequency (the paper's W2 is 2e5 at DC, a W1 with a
+        near-integrator) and truncation's DC error is amplified by them:
+        measured on the 10th-order plant with the paper's weights (backoff
+        0.01, order 15 -> 5) ``||T_zd||`` grew by +83 % with matchdc and by a
+        factor 8000 with truncate; on the test plants of
+        ``tests/test_lmi_hinf.py`` matchdc was never worse.
+    stability_margin : float
+        Controller modes with ``Re >= -stability_margin`` are kept.
 
     Returns
     -------
