@@ -23,7 +23,13 @@ at the Nyquist rate that the continuous controller does not have -- and warps
 frequencies by tan(w h/2)/(w h/2) (2 % at |p| h = 0.5). So every pole p of A
 is checked against the step: |p| h > :data:`WARN_PH` gives a warning,
 |p| h > :data:`REFUSE_PH` a refusal (:class:`StepTooLongError`) unless the
-caller allows it.
+controller file says otherwise for that entry (``fast_poles``): ``warn``
+runs it anyway, ``residualize`` replaces the modes beyond the bound by their
+steady-state contribution (singular perturbation: the fast subsystem,
+separated by an ordered Schur form and a Sylvester equation, becomes the
+static gain -C_f A_f^-1 B_f added to D), which keeps the DC gain and the
+slow dynamics -- the usual way to run a controller whose fastest modes the
+sampling cannot resolve.
 
 Limits and anti-windup
 ----------------------
@@ -128,6 +134,58 @@ def check_step(spec: ControllerSpec, h: float, allow_fast_poles: bool = False) -
     return PoleCheck(worst, pole, warnings)
 
 
+def residualize_fast_modes(spec: ControllerSpec, h: float, bound: float = REFUSE_PH):
+    """Replace the modes with |p| h > ``bound`` by their DC contribution (singular perturbation).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    h : float
+        Step size, s.
+    bound : float
+
+    Returns
+    -------
+    (ControllerSpec, int)
+        The reduced controller and the number of modes removed.
+
+    Raises
+    ------
+    StepTooLongError
+        If a fast mode is not asymptotically stable (it cannot be replaced by its steady state).
+    """
+    import dataclasses
+
+    from scipy.linalg import schur, solve_sylvester
+
+    n = spec.order
+    if n == 0:
+        return spec, 0
+    # Real Schur form with the slow eigenvalues first (a conjugate pair has one modulus, so its
+    # 2x2 block stays together).
+    T, Z, n_slow = schur(spec.A, output="real", sort=lambda re, im: abs(complex(re, im)) * h <= bound)
+    n_fast = n - n_slow
+    if n_fast == 0:
+        return spec, 0
+    fast = np.linalg.eigvals(T[n_slow:, n_slow:])
+    if np.any(fast.real >= 0):
+        raise StepTooLongError(f"{spec.device} controller: fast pole {_fmt_pole(complex(fast[0]))} rad/s is "
+                               f"not stable and cannot be residualized")
+    # Block-diagonalize T = [[T11, T12], [0, T22]]: with T11 X - X T22 = -T12, the similarity
+    # [[I, X], [0, I]] decouples the slow and the fast parts.
+    T11, T12, T22 = T[:n_slow, :n_slow], T[:n_slow, n_slow:], T[n_slow:, n_slow:]
+    X = solve_sylvester(T11, -T22, -T12) if n_slow else np.zeros((0, n_fast))
+    Bz = Z.T @ spec.B
+    Cz = spec.C @ Z
+    B1 = Bz[:n_slow] - X @ Bz[n_slow:]
+    B2 = Bz[n_slow:]
+    C1 = Cz[:, :n_slow]
+    C2 = Cz[:, n_slow:] + C1 @ X
+    D = spec.D - C2 @ np.linalg.solve(T22, B2)
+    red = dataclasses.replace(spec, A=T11, B=B1.reshape(n_slow, 1), C=C1.reshape(1, n_slow), D=D.reshape(1, 1))
+    return red, n_fast
+
+
 def _warp(ph: float) -> float:
     x = min(ph / 2, 1.5)
     return math.tan(x) / x - 1.0
@@ -157,9 +215,12 @@ class DiscreteController:
     """
 
     def __init__(self, spec: ControllerSpec, h: float, allow_fast_poles: bool = False):
-        self.spec = spec
         self.h = float(h)
-        self.pole_check = check_step(spec, self.h, allow_fast_poles)
+        self.residualized = 0
+        if spec.fast_poles == "residualize":
+            spec, self.residualized = residualize_fast_modes(spec, self.h)
+        self.spec = spec
+        self.pole_check = check_step(spec, self.h, allow_fast_poles or spec.fast_poles == "warn")
         n = spec.order
         self._A = spec.A
         self._b = spec.B[:, 0] if n else np.zeros(0)
@@ -257,5 +318,6 @@ class DiscreteController:
 
     def describe(self) -> str:
         """One line: order, step, method, worst |p|h."""
-        return (f"{self.spec.device}: order {self.spec.order}, step {self.h:g} s, {METHOD}, "
+        res = f", {self.residualized} fast mode(s) residualized" if self.residualized else ""
+        return (f"{self.spec.device}: order {self.spec.order}{res}, step {self.h:g} s, {METHOD}, "
                 f"max |p|h = {self.pole_check.worst_ph:.3g}")

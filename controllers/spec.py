@@ -20,6 +20,8 @@ Format (``version: 1``)::
         limits: {min: -0.1, max: 0.1}     # on the supplementary output, min <= 0 <= max
         sample_time: 0.01                 # s, the step it was meant for (a hint)
         made_by: "..."                    # what produced this entry
+        fast_poles: refuse                # optional: refuse | warn | residualize, what to do with
+                                          # poles the running step cannot represent (see discrete)
 
 ``n = 0`` (a static gain) is written ``A: []``, ``B: []``, ``C: []``.
 The controller acts on the perturbation ``y - input_bias`` and its output is
@@ -49,6 +51,8 @@ FORMAT = "interarea-controllers"
 VERSION = 1
 
 _REQUIRED = ("input", "output", "A", "B", "C", "D", "input_bias", "limits", "sample_time", "made_by")
+_OPTIONAL = ("fast_poles",)
+FAST_POLE_POLICIES = ("refuse", "warn", "residualize")
 _TOP_KEYS = {"format", "version", "created", "provenance", "controllers"}
 
 
@@ -80,6 +84,9 @@ class ControllerSpec:
     sample_time : float
         Step size the design intended, s.
     made_by : str
+    fast_poles : str
+        ``refuse`` (default), ``warn`` or ``residualize`` (see
+        :mod:`interarea.controllers.discrete`).
     """
 
     device: str
@@ -94,6 +101,7 @@ class ControllerSpec:
     u_max: float
     sample_time: float
     made_by: str
+    fast_poles: str = "refuse"
 
     @property
     def order(self) -> int:
@@ -268,8 +276,11 @@ def _parse_entry(dev: str, entry, problems: list[str]) -> ControllerSpec | None:
     for key in _REQUIRED:
         if key not in entry:
             problems.append(f"{where}.{key}: missing")
-    for key in sorted(set(entry) - set(_REQUIRED)):
-        problems.append(f"{where}.{key}: unknown key (expected {', '.join(_REQUIRED)})")
+    for key in sorted(set(entry) - set(_REQUIRED) - set(_OPTIONAL)):
+        problems.append(f"{where}.{key}: unknown key (expected {', '.join(_REQUIRED + _OPTIONAL)})")
+    fast = entry.get("fast_poles", "refuse")
+    if fast not in FAST_POLE_POLICIES:
+        problems.append(f"{where}.fast_poles: {fast!r} is not one of {', '.join(FAST_POLE_POLICIES)}")
     if len(problems) > n0:
         return None
     inp, out = entry["input"], entry["output"]
@@ -318,5 +329,5 @@ def _parse_entry(dev: str, entry, problems: list[str]) -> ControllerSpec | None:
         return None
     return ControllerSpec(device=dev, input=inp, output=out, A=mats["A"], B=mats["B"], C=mats["C"],
                           D=mats["D"], input_bias=bias, u_min=u_min, u_max=u_max, sample_time=ts,
-                          made_by=made_by)
+                          made_by=made_by, fast_poles=fast)
 

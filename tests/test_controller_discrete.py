@@ -116,3 +116,35 @@ def test_bias_first_and_repeat():
     u1, _ = c.step(1, 0.01, 0.01, 12.5)
     u1b, f = c.step(1, 0.01, 0.01, 99.0)               # the same step again: same answer, flagged
     assert u1b == u1 and f & FLAG_REPEAT
+
+
+def test_residualizing_the_papers_csc_controller():
+    """The paper's K_CSC as printed has poles at 747 and 2.1e5 rad/s: unusable at 10 ms unless the
+    fast modes are residualized, which keeps the DC gain and the response in the inter-area band."""
+    import dataclasses
+    import warnings
+
+    from interarea.controllers.discrete import residualize_fast_modes
+
+    num = 1.05 * np.array([-4.88e5, -2.33e8, -2.76e9, -1.55e10, 1.56e9])
+    den = np.array([1, 2.14e5, 1.77e8, 1.32e10, 6.51e9, 2.38e10])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # scipy finds the printed coefficients badly scaled
+        A, B, C, D = signal.tf2ss(num, den)
+    s = spec(A, B, C, D)
+    with pytest.raises(StepTooLongError, match="2.132e\\+05"):
+        DiscreteController(s, 0.01)
+    s = dataclasses.replace(s, fast_poles="residualize")
+    red, n_fast = residualize_fast_modes(s, 0.01)
+    assert n_fast == 2 and red.order == 3
+    assert np.max(np.abs(np.linalg.eigvals(red.A))) * 0.01 <= 2.0
+    dc = lambda m: (m.D - m.C @ np.linalg.solve(m.A, m.B))[0, 0]  # noqa: E731
+    assert dc(red) == pytest.approx(dc(s), rel=1e-7)     # the printed coefficients span 1e-1..1e10
+    w = np.linspace(0.5, 6.0, 12)                      # 0.08 .. 1 Hz: the inter-area band
+    _, h_full = signal.freqresp((s.A, s.B, s.C, s.D), w)
+    _, h_red = signal.freqresp((red.A, red.B, red.C, red.D), w)
+    assert np.max(np.abs(h_red / h_full - 1)) < 0.02
+    c = DiscreteController(s, 0.01)
+    assert "2 fast mode(s) residualized" in c.describe()
+    u = [c.step(k, k * 0.01, 0.01, 1.0)[0] for k in range(3000)]
+    assert u[-1] == pytest.approx(dc(s), rel=1e-3)     # settles to the DC gain

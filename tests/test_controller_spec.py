@@ -76,6 +76,7 @@ def test_static_gain_entry():
     (dict(sample_time=-0.01), "controllers.csc.sample_time: -0.01 s must be positive"),
     (dict(made_by=None), "controllers.csc.made_by: missing"),
     (dict(gain=3), "controllers.csc.gain: unknown key"),
+    (dict(fast_poles="ignore"), "controllers.csc.fast_poles: 'ignore' is not one of refuse, warn, residualize"),
     (dict(top_version=2), "version: this program reads version 1, found 2"),
     (dict(top_format="other"), "format: expected 'interarea-controllers'"),
     (dict(top_provenance=None), "provenance: expected a mapping"),
