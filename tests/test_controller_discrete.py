@@ -141,10 +141,12 @@ def test_residualizing_the_papers_csc_controller():
     dc = lambda m: (m.D - m.C @ np.linalg.solve(m.A, m.B))[0, 0]  # noqa: E731
     assert dc(red) == pytest.approx(dc(s), rel=1e-7)     # the printed coefficients span 1e-1..1e10
     w = np.linspace(0.5, 5.0, 10)                      # 0.08 .. 0.8 Hz: the inter-area band
-    _, h_full = signal.freqresp((s.A, s.B, s.C, s.D), w)
-    _, h_red = signal.freqresp((red.A, red.B, red.C, red.D), w)
+    def freq(m):
+        return np.array([(m.C @ np.linalg.solve(1j * x * np.eye(m.order) - m.A, m.B) + m.D)[0, 0] for x in w])
+
+    h_full, h_red = freq(s), freq(red)
     assert np.max(np.abs(h_red / h_full - 1)) < 0.03   # complex error: about 1 % in gain, 1.5 deg
     c = DiscreteController(s, 0.01)
     assert "2 fast mode(s) residualized" in c.describe()
-    u = [c.step(k, k * 0.01, 0.01, 1.0)[0] for k in range(3000)]
+    u = [c.step(k, k * 0.01, 0.01, 1.0)[0] for k in range(10000)]   # 100 s: slow pair at -0.24 rad/s
     assert u[-1] == pytest.approx(dc(s), rel=1e-3)     # settles to the DC gain
