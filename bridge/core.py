@@ -248,7 +248,7 @@ class CoSimulation:
 
             bar = tqdm(total=round(sc.duration, 6), unit="s sim", desc=f"{sc.name} ({link.mode})",
                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
-                                  "[{elapsed}<{remaining}]", leave=False)
+                                  "[{elapsed}<{remaining}]", leave=False, disable=None)  # None: a terminal only
         timing_label = TIMING_LABEL + "".join(f",age_{d}" for d in self.devices)
         link.start()
         wall0 = time.perf_counter()
