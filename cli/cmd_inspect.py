@@ -11,8 +11,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "inspect", help="topics, counts, duration, metadata and per-signal statistics of a recording",
         description="Read an MCAP recording (also one whose writer was killed: up to the last complete "
                     "chunk) and print its run metadata, topics with types and message counts, duration, "
-                    "and for every Float64 signal its range, final value and 2 %% settling time (the time "
-                    "after which it stays within 2 %% of its largest deviation from the final value).")
+                    "and for every Float64 signal its range, final value and 2 % settling time (the time "
+                    "after which it stays within 2 % of its largest deviation from the final value).")
     p.add_argument("file", type=Path, metavar="FILE")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the report as JSON")
     p.set_defaults(func=run)
