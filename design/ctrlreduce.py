@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from interarea.errors import UserError
 
 from .lmi_hinf import damping_ratios, hinf_norm
-from .mixsens import FEEDBACK_CONVENTIONS, GeneralizedPlant
+from .mixsens import FEEDBACK_CONVENTIONS, GeneralizedPlant, drop_hidden_axis_modes
 from .reduction import DEFAULT_STABILITY_MARGIN, Reduction, balanced_truncation
 
 #: Paper's controller order (Section V).
@@ -148,7 +148,10 @@ def reduce_controller(
         reduced controller (``nmeas``/``ncon`` needed for a plain StateSpace).
     G : LTI system, optional
         The plant (e.g. the full-order one) to check the loop's stability
-        and damping with both controllers.
+        and damping with both controllers. Its near-axis modes that the
+        input does not excite or the output does not see (the common-speed
+        mode at s = 0 of the 68-bus plant) are left out of the check: no
+        controller moves them.
     feedback : {"positive", "negative"}, optional
         Convention of the ``G`` loop; default that of ``P`` if it is a
         GeneralizedPlant, else "positive".
@@ -224,7 +227,8 @@ def scale_gain_for_damping(
     """The scalar gain ``k`` that gives chosen closed-loop modes a target damping.
 
     The closed loop is ``G`` with ``u = k K y`` (``feedback`` as in
-    :mod:`.mixsens`). The damping of the chosen modes, ``zeta(k)``, is their
+    :mod:`.mixsens`); hidden near-axis modes of ``G`` are left out as in
+    :func:`reduce_controller`. The damping of the chosen modes, ``zeta(k)``, is their
     smallest damping ratio. ``k`` is found by scanning a logarithmic grid
     over ``gain_range`` (``k = 1`` included) for a sign change of
     ``zeta(k) - target_zeta`` with a stable loop, taking the one nearest to
@@ -267,7 +271,7 @@ def scale_gain_for_damping(
     kmin, kmax = (float(x) for x in gain_range)
     if not (0 < kmin < 1 < kmax and math.isfinite(kmax)):
         raise UserError(f"gain_range must satisfy 0 < k_min < 1 < k_max, not {gain_range!r}")
-    Gs, Ks = ct.ss(G), ct.ss(K)
+    Gs, Ks = _visible(G), ct.ss(K)
     sign = 1.0 if feedback == "positive" else -1.0
 
     def poles(k):
@@ -374,11 +378,18 @@ def _loop_matrix(G: ct.StateSpace, K: ct.StateSpace, k: float) -> np.ndarray:
     return A
 
 
+def _visible(G) -> ct.StateSpace:
+    """G without its hidden near-axis modes (they are loop poles no controller
+    moves: the common-speed mode at s = 0 of the 68-bus plant, for one), so
+    that stability and damping are judged on the modes the loop can act on."""
+    return drop_hidden_axis_modes(ct.ss(G))[0]
+
+
 def _loop_poles(G, K, feedback: str) -> np.ndarray:
     if feedback not in FEEDBACK_CONVENTIONS:
         raise UserError(f"feedback must be 'positive' or 'negative', not {feedback!r}")
     sign = 1.0 if feedback == "positive" else -1.0
-    return np.linalg.eigvals(_loop_matrix(ct.ss(G), ct.ss(K), sign))
+    return np.linalg.eigvals(_loop_matrix(_visible(G), ct.ss(K), sign))
 
 
 def _match(p: np.ndarray, refs: Sequence[complex]) -> np.ndarray:

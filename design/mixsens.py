@@ -182,6 +182,7 @@ def mixsens_plant(
     *,
     eps: float = DEFAULT_EPS,
     feedback: str = "positive",
+    minimal: bool = True,
 ) -> GeneralizedPlant:
     """Build the S/KS generalized plant of the paper's Fig. 7.
 
@@ -200,6 +201,15 @@ def mixsens_plant(
     feedback : {"positive", "negative"}
         Sign convention of the loop (module docstring). Default "positive",
         the paper's ``S = (I - G K)^-1``.
+    minimal : bool
+        Remove the modes of ``G`` with ``Re >= -1e-5`` that ``u`` does not
+        excite or ``y`` does not see (PBH test, relative tolerance 1e-8),
+        and list them in the notes. Such a mode does not change ``G(s)``
+        but is a fixed mode of the loop on the imaginary axis, which makes
+        the H-infinity problem unsolvable. Example: the reduced 68-bus plant
+        keeps the common-speed mode at ``s = 0`` exactly
+        (:mod:`.reduction`), and its residue in a line flow is ~1e-13.
+        Other modes are left alone. Default True.
 
     Returns
     -------
@@ -218,6 +228,14 @@ def mixsens_plant(
     eps = _positive_finite(eps, "eps")
     Gs = _as_ss(G, "G")
     p, m = Gs.noutputs, Gs.ninputs
+    removed_note = None
+    if minimal and Gs.nstates:
+        Gs, removed, resid = drop_hidden_axis_modes(Gs)
+        if removed:
+            removed_note = (f"plant: {len(removed)} mode(s) on or near the imaginary axis that u does "
+                            f"not excite or y does not see removed (G(s) changes by a residue of "
+                            f"{resid:.1e} at most): " + ", ".join(_fmt_c(z) for z in removed[:6])
+                            + (" ..." if len(removed) > 6 else ""))
     if W1 is None or W2 is None:
         pw1, pw2 = paper_weights()
         W1 = pw1 if W1 is None else W1
@@ -257,6 +275,8 @@ def mixsens_plant(
         f"S = (I {'-' if sg > 0 else '+'} G K)^-1 ({feedback} feedback)",
         f"states: {ng} plant + {n1} W1 + {n2} W2 = {A.shape[0]}",
     ]
+    if removed_note:
+        notes.append(removed_note)
     for s in shifts:
         notes.append(
             f"{s.weight}[{s.channel}] pole {_fmt_c(s.pole)} shifted to {_fmt_c(s.shifted_to)} "
@@ -353,6 +373,75 @@ def modal_plant(modes: Sequence[tuple[float, float, complex]], real_poles=(), d:
 
 # --------------------------------------------------------------------------
 # helpers
+
+
+#: Plant modes with Re >= -this (rad/s) are tested for being hidden (the
+#: stability margin of :mod:`.reduction`).
+_HIDDEN_MARGIN = 1e-5
+#: Relative PBH tolerance for a hidden plant mode.
+_HIDDEN_PBH_TOL = 1e-8
+
+
+def drop_hidden_axis_modes(G):
+    """Remove the near-axis modes of ``G`` that are uncontrollable or unobservable.
+
+    A mode with ``Re >= -1e-5`` is hidden when the PBH test finds it
+    uncontrollable from all inputs or unobservable from all outputs
+    (smallest singular value of ``[A - lam I, B]`` or ``[A - lam I; C]``
+    below 1e-8 times the norm of ``[A, B]`` or ``[A; C]``). The hidden
+    eigenvalues are moved to the leading block of an ordered real Schur
+    form, decoupled from the rest by a Sylvester equation, and that block is
+    dropped, which leaves ``G(s)`` unchanged up to the dropped residues.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+
+    Returns
+    -------
+    G_visible : control.StateSpace
+        ``G`` itself when nothing is hidden.
+    removed : list of complex
+        The removed eigenvalues.
+    residue : float
+        ``||C1|| ||B1||`` of the dropped block: how much ``G(s)`` can change
+        (1e-13 for the common-speed mode of the 68-bus plant).
+    """
+    G = ct.ss(G)
+    import scipy.linalg as sla
+
+    A, B, C, D = (np.asarray(x, float) for x in (G.A, G.B, G.C, G.D))
+    n = A.shape[0]
+    nb = max(np.linalg.norm(np.hstack([A, B]), 2), 1e-300)
+    nc = max(np.linalg.norm(np.vstack([A, C]), 2), 1e-300)
+    flagged = []
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -_HIDDEN_MARGIN:
+            continue
+        M = A - lam * np.eye(n)
+        sb = np.linalg.svd(np.hstack([M, B]), compute_uv=False)[-1]
+        sc = np.linalg.svd(np.vstack([M, C]), compute_uv=False)[-1]
+        if sb < _HIDDEN_PBH_TOL * nb or sc < _HIDDEN_PBH_TOL * nc:
+            flagged.append(complex(lam))
+    if not flagged or len(flagged) == n:
+        return G, [], 0.0
+    fl = np.array(flagged)
+
+    def pick(x, y=0.0):
+        z = complex(x, y)
+        return bool(np.min(abs(fl - z)) <= 1e-9 * max(1.0, abs(z)))
+
+    T, Z, k = sla.schur(A, output="real", sort=pick)
+    if k != len(flagged) or k == n:
+        return G, [], 0.0
+    Bt, Ct = Z.T @ B, C @ Z
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    # [I X; 0 I] block-diagonalizes: T11 X - X T22 = -T12.
+    X = sla.solve_sylvester(T11, -T22, -T12)
+    B1 = Bt[:k] - X @ Bt[k:]
+    C2 = Ct[:, k:] + Ct[:, :k] @ X
+    resid = float(np.linalg.norm(Ct[:, :k], 2) * np.linalg.norm(B1, 2))
+    return ct.ss(T22, Bt[k:], C2, D), sorted(flagged, key=lambda c: (c.real, c.imag)), resid
 
 
 def _residue_to_c(sig, wd, r):

@@ -311,3 +311,14 @@ def test_fixed_modes_finds_the_weight_poles():
     fm = fixed_modes(A, np.asarray(gp.P.B)[:, 1:], np.asarray(gp.P.C)[nz:, :])
     lams = sorted(round(lam.real, 6) for lam, _, uno in fm if uno)
     assert lams == [-50.0, -0.005]  # W2 pole (1/0.02) and W1 pole, both unseen by y
+
+
+def test_plant_with_hidden_zero_mode_is_synthesized_after_removal():
+    G0 = modal_plant([(0.3, 0.02, 1 + 0.5j), (0.7, 0.04, 0.5 - 0.2j)])
+    A = np.block([[np.zeros((1, 1)), np.ones((1, 4))], [np.zeros((4, 1)), np.asarray(G0.A)]])
+    G = ct.ss(A, np.vstack([[[1.0]], G0.B]), np.hstack([[[0.0]], G0.C]), G0.D)
+    W1, W2 = ct.tf([0.5, 5.0], [1.0, 0.05]), ct.tf([1.0, 0.5], [0.01, 1.0])
+    with pytest.raises(NotStabilizableError, match="not detectable: the mode at s = 0"):
+        lmi_hinf(mixsens_plant(G, W1, W2, minimal=False))
+    r = lmi_hinf(mixsens_plant(G, W1, W2))
+    assert r.gamma_opt == pytest.approx(_riccati_gamma_of("two-mode"), rel=0.01)

@@ -133,3 +133,22 @@ def test_discrete_or_nonfinite_plant_is_refused():
         mixsens_plant(ct.tf([1.0], [1.0, 0.5], dt=0.1))
     with pytest.raises(UserError, match="non-finite"):
         mixsens_plant(ct.ss([[-1.0]], [[np.nan]], [[1.0]], [[0.0]]))
+
+
+def test_hidden_zero_mode_of_the_plant_is_removed():
+    """Like the reduced 68-bus plant: a mode at s = 0 (kept by the reduction)
+    that the line flow does not see. It does not change G(s), but on the
+    imaginary axis it would make the H-infinity problem unsolvable."""
+    from interarea.design.mixsens import drop_hidden_axis_modes
+
+    G0 = modal_plant([(0.5, 0.05, 1 + 2j)], real_poles=[(-3.0, 2.0)])
+    A = np.block([[np.zeros((1, 1)), np.ones((1, 3))], [np.zeros((3, 1)), np.asarray(G0.A)]])
+    B = np.vstack([[[1.0]], G0.B])
+    C = np.hstack([[[0.0]], G0.C])  # the zero mode is unobservable
+    G = ct.ss(A, B, C, G0.D)
+    Gv, removed, resid = drop_hidden_axis_modes(G)
+    assert Gv.nstates == 3 and len(removed) == 1 and abs(removed[0]) < 1e-12 and resid < 1e-12
+    assert np.allclose(_resp(Gv, W), _resp(G, W), rtol=1e-10)
+    gp = mixsens_plant(G, ct.tf([0.5, 0.5], [1.0, 0.005]), 0.1)
+    assert gp.G.nstates == 3 and any("removed" in n for n in gp.notes)
+    assert mixsens_plant(G, 1.0, 0.1, minimal=False).G.nstates == 4
