@@ -19,9 +19,9 @@ and (with ``g2 = gamma^2``)::
     [ C1X+D12C^            C1+D12D^C2          D11+D12D^D21  -g2 I   ]
 
 which is linear in ``X, Y, A^, B^, C^, D^, g2``. (The paper prints it
-normalised to ``gamma = 1``; the ``-I, -gamma^2 I`` form used here is the
-same LMI after a congruence on the ``z`` rows and, measured on the test
-plants, gives the interior-point solver a better conditioned problem than
+normalised to ``gamma = 1``; the ``-I, -gamma^2 I`` form used here is
+equivalent -- a congruence on the ``z`` rows and a scaling of all variables
+by gamma -- and, measured on the test plants, gives the interior-point solver a better conditioned problem than
 the ``-gamma I, -gamma I`` form.) The controller is recovered from
 ``M N' = I - X Y`` (an SVD split), ``Dk = D^``,
 ``Ck = (C^ - Dk C2 X) M'^-1``, ``Bk = N^-1 (B^ - Y B2 Dk)``,
@@ -101,8 +101,9 @@ Numerical care
 Why not dkpy: :class:`dkpy.HinfSynLmi` solves the same unconstrained LMI
 in the ``-gamma I`` form, but its problem is closed (no pole regions, no
 scaling, no second solve at a backed-off gamma) and it returns ``None``
-instead of a reason on failure; on the S/KS plants of the tests it fails
-(its optimum is the ``Y -> infinity`` limit above). This module builds its
+instead of a reason on failure; on three of the four S/KS plants of the
+tests it returns no controller (their optimum is the ``Y -> infinity``
+limit above). This module builds its
 own cvxpy problems; dkpy's synthesis is used in the tests as an independent
 check of gamma_opt where it succeeds.
 

@@ -322,3 +322,16 @@ def test_plant_with_hidden_zero_mode_is_synthesized_after_removal():
         lmi_hinf(mixsens_plant(G, W1, W2, minimal=False))
     r = lmi_hinf(mixsens_plant(G, W1, W2))
     assert r.gamma_opt == pytest.approx(_riccati_gamma_of("two-mode"), rel=0.01)
+
+
+def test_mimo_two_by_two_against_riccati():
+    rng = np.random.default_rng(11)
+    A = rng.standard_normal((6, 6))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(6)
+    G = ct.ss(A, rng.standard_normal((6, 2)), rng.standard_normal((2, 6)), 0.0)
+    gp = mixsens_plant(G, [ct.tf([0.5, 1.0], [1.0, 0.01]), ct.tf([0.5, 2.0], [1.0, 0.02])],
+                       [ct.tf([1.0, 1.0], [0.05, 1.0]), 0.5])
+    r = lmi_hinf(gp)
+    assert r.K.ninputs == 2 and r.K.noutputs == 2
+    assert abs(r.gamma_opt / ct.hinfsyn(gp.P, 2, 2)[2] - 1) < 0.01
+    _check_result(r, gp)
