@@ -335,3 +335,11 @@ def test_mimo_two_by_two_against_riccati():
     assert r.K.ninputs == 2 and r.K.noutputs == 2
     assert abs(r.gamma_opt / ct.hinfsyn(gp.P, 2, 2)[2] - 1) < 0.01
     _check_result(r, gp)
+
+
+def test_var_bound_option():
+    gp = rhp_zero()
+    r = lmi_hinf(gp, var_bound=1e3)
+    _check_result(r, gp)
+    with pytest.raises(LMIInfeasibleError, match="var_bound = 0.001 is too tight"):
+        lmi_hinf(gp, var_bound=1e-3)
