@@ -3,10 +3,14 @@
 Lockstep (:meth:`RosLink.collect` with ``lockstep=True``): after publishing
 step k the bridge waits until every device in the loop has answered step k
 on ``/<dev>/command_stamped``. A command carrying another step index is
-stale and dropped (recorded). A device that has not answered within
-``command_timeout`` wall seconds is *lost*: the step goes on without it
-(the loop holds or zeroes its signal), the bridge stops waiting for it, and
-it is re-admitted the first time it answers the current step again.
+stale and dropped (recorded); so is an answer that arrives after its step
+was closed. A device that has not answered within ``command_timeout`` wall
+seconds is *lost*: the step goes on without it (the loop holds or zeroes its
+signal) and the bridge stops waiting for it -- except every
+:data:`PROBE_EVERY` steps, when it waits up to :data:`PROBE_WAIT` s for the
+lost device's answer to that step; an answer to the current step re-admits
+the device (recorded as ``recovered``). A dead node so costs 20 ms per 100
+steps, and a node that was only slow comes back.
 
 Real time (``lockstep=False``): nothing waits; the latest command of each
 device is used, whatever step it answers (its age in steps is recorded); a
@@ -33,6 +37,11 @@ from interarea.errors import UserError
 
 from .core import Answer, LinkNote
 from .msgdefs import DIAGNOSTIC_ARRAY
+
+#: Steps between two chances for a lost device to answer again (lockstep).
+PROBE_EVERY = 100
+#: How long such a chance lasts, wall s.
+PROBE_WAIT = 0.02
 
 
 class RosLink:
@@ -87,6 +96,7 @@ class RosLink:
         self._pending: dict[str, Answer] = {}
         self._notes: list[LinkNote] = []
         self._k = PING_STEP
+        self._collected = False
         self._arrival = 0.0
         self._listen_plain = True
         self._listen_clock = True
@@ -112,7 +122,7 @@ class RosLink:
             self.latest[dev] = a
             self.latest_wall[dev] = now
             if self.lockstep:
-                if a.k == self._k:
+                if a.k == self._k and not self._collected:
                     self._pending[dev] = a
                     self._arrival = now
                 else:
@@ -166,6 +176,7 @@ class RosLink:
         self._k = k
         self._pending = {}
         self._arrival = 0.0
+        self._collected = False
         for d, m in meas.items():
             self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, m))
         self.publish_signals(t_ns, signals)
@@ -187,20 +198,23 @@ class RosLink:
     def _collect_lockstep(self, k: int) -> tuple[dict, list]:
         start = time.perf_counter()
         deadline = start + self.timeout
+        probe_until = start + min(self.timeout, PROBE_WAIT) if k % PROBE_EVERY == 0 else start
         while True:
+            now = time.perf_counter()
             waiting = [d for d in self.devices if d not in self._pending and d not in self.lost]
-            if not waiting:
+            probing = [d for d in self.lost if d not in self._pending] if now < probe_until else []
+            if not waiting and not probing:
                 break
-            remaining = deadline - time.perf_counter()
-            if remaining <= 0:
+            if waiting and now >= deadline:
                 for d in waiting:
                     self.lost[d] = start
                     self._notes.append(LinkNote(d, "timeout", f"no command for step {k} within {self.timeout:g} s: "
                                                               f"{node_name(d)} marked lost, supplementary signal "
                                                               f"{'held' if self.on_timeout == 'hold' else 'zeroed'}"))
                 break
-            self._take(remaining)
+            self._take(max(0.0, (deadline if waiting else probe_until) - now))
         self._take(0)  # a lost device's answer to this very step may already be here
+        self._collected = True
         for d in list(self.lost):
             if d in self._pending:
                 del self.lost[d]

@@ -139,3 +139,54 @@ def test_sigterm_closes_the_recording_and_stops_the_nodes(tmp_path):
     res = rec.metadata["run_result"]
     assert res["status"] == "interrupted"
     assert json.loads(res["node_exit_status"]) == {"csc_controller": 0, "svc_controller": 0, "cps_controller": 0}
+
+
+def test_a_late_command_is_stale_and_never_applied(tmp_path):
+    """A stand-in csc node (this test) answers step 5 after the timeout: the bridge holds its signal, drops
+    every late answer as stale, and re-admits the node at the next probe step (every 100 steps)."""
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.controllers import cdr
+    from interarea.controllers.topics import COMMAND_LABEL, FLAG_PING, reliable_qos
+    from interarea.controllers.waitset import SubscriptionWaiter
+    from ros_helpers import ros_node
+
+    sc = write_scenario(tmp_path / "late.yaml", duration=1.2, devices=["csc"], command_timeout=0.3, events=[],
+                        realtime_factor=1.0)
+    dom = domain_id()
+    out = tmp_path / "late.mcap"
+    with ros_node(dom, "csc_controller") as node:
+        pub = node.create_publisher(Float64MultiArray, "/csc/command_stamped", reliable_qos())
+        sub = node.create_subscription(Float64MultiArray, "/csc/measurement", lambda m: None, reliable_qos(),
+                                       raw=True)
+        waiter = SubscriptionWaiter(node, [sub])
+        run = start_interarea("run", sc, "--no-launch", "-o", out, "--domain-id", dom, "--no-progress", dom=dom)
+        try:
+            while run.p.poll() is None:
+                for _s, raw in waiter.wait(0.1):
+                    k, t, _h, _y = cdr.parse_float64_array(raw)[1]
+                    if k == -1:
+                        pub.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, t, 0.0, FLAG_PING)))
+                        continue
+                    if k == 5:
+                        time.sleep(0.5)          # longer than command_timeout
+                    pub.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, t, 0.001 * (k + 1), 0)))
+            assert run.wait() == 11, run.text()  # 10 + mask(csc)
+        finally:
+            waiter.destroy()
+            run.kill_all()
+    rec = read_recording(out)
+    faults = [json.loads(m.data) for _, m in rec.of("/bridge/faults")]
+    assert (faults[0]["k"], faults[0]["kind"]) == (5, "timeout")
+    assert faults[-1]["kind"] == "recovered"
+    r = faults[-1]["k"]                               # answered the current step again (at a probe
+    assert 5 < r <= 100                               # step at the latest: every 100 steps)
+    stale = faults[1:-1]
+    assert stale and all(f["kind"] == "stale" for f in stale)
+    assert "command for step 5 arrived at step" in stale[0]["detail"]
+    u = rec.series("/plant/csc/u_ss")[1]
+    assert u[4] == 0.005
+    assert np.all(u[5:r] == 0.005)                    # held: no late answer is ever applied
+    assert np.allclose(u[r:120], 0.001 * (np.arange(r, 120) + 1), rtol=0, atol=0)  # each step's own answer
+    ks = rec.arrays("/csc/command_stamped")[:, 0]
+    assert list(ks[:5]) == [0, 1, 2, 3, 4] and ks[5] == r
