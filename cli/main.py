@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "interarea.cmd_plot",
     "interarea.cmd_export",
     "interarea.cmd_replay",
+    "interarea.cmd_evaluate",
 ]
 
 

@@ -1,0 +1,94 @@
+"""``interarea evaluate``: closed-loop inter-area modes on the paper's Tables V-VII."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate", help="closed-loop inter-area modes at the operating points of the paper's Tables V-VII",
+        description="For each row of the paper's Tables V (NETS->NYPS 100, 500, 700, 900 MW), VI (all loads "
+                    "constant impedance, current, power; the induction motor at bus 41) and VII (outage of "
+                    "the tie 8-9, of circuit 1-2:1, of 1-27, after the 700 MW dispatch): solve the "
+                    "operating point, linearize the plant FMU, close every loop of the controller file "
+                    "(u = +K y) and list the inter-area modes open and closed loop beside the paper's "
+                    "closed-loop values. Modes are numbered 1-4 by open-loop frequency and followed into "
+                    "the closed loop by continuation (all controllers scaled by k from 0 to 1, nearest "
+                    "eigenvalue tracked), so mode 1 is the same swing in both columns.",
+        epilog="Exit status: 0; 1 when a row failed (power flow, linearization) or, with --check, when a "
+               "row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its damping, stable); 2 for "
+               "bad input.")
+    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
+                   help="controller file (default: out/design/controllers.yaml if it exists, else the "
+                        "shipped PLACEHOLDER file)")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH",
+                   help="write every row as {table, scenario, modes: [{freq_hz, damping_ratio}], ...}")
+    p.add_argument("--tables", default=None, metavar="LIST", help="only these tables, e.g. V or V,VII")
+    p.add_argument("--scenario", action="append", default=None, metavar="NAME",
+                   help="only this row (e.g. '700 MW', 'CP', 'outage 8-9'); repeatable")
+    p.add_argument("--devices", default=None, metavar="LIST",
+                   help="close only these loops, e.g. csc or csc,svc (default: every entry of the file)")
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 when a row misses the criteria of issue 7")
+    p.set_defaults(func=run)
+
+
+#: Where ``interarea design`` writes its controller file.
+DESIGN_OUTPUT = Path("out/design/controllers.yaml")
+
+
+def resolve_controllers(path: Path | None) -> Path | None:
+    """The controller file to use: the given one, else the design's output, else None (placeholder)."""
+    if path is not None:
+        return path
+    return DESIGN_OUTPUT if DESIGN_OUTPUT.is_file() else None
+
+
+def run(args: argparse.Namespace) -> int:
+    from interarea.controllers.spec import load_controller_file
+    from interarea.controllers.topics import parse_devices
+    from interarea.design.evaluate import evaluate, format_tables, select_rows
+    from interarea.errors import UserError
+
+    from .fileio import write_json
+
+    cfile = load_controller_file(resolve_controllers(args.controllers))
+    devices = None
+    if args.devices:
+        try:
+            devices = parse_devices(args.devices)
+        except ValueError as exc:
+            raise UserError(f"--devices: {exc}") from None
+        for d in devices:
+            cfile.spec(d)
+    rows = select_rows(args.tables, args.scenario)
+    if args.json is not None and not (args.json.parent if str(args.json.parent) else Path(".")).is_dir():
+        raise UserError(f"--json {args.json}: folder {args.json.parent} does not exist")
+    if cfile.is_placeholder:
+        print(f"interarea evaluate: note: {cfile.path} holds PLACEHOLDER controllers, not a design",
+              file=sys.stderr)
+
+    def progress(i, n, row, res):
+        if res is None:
+            print(f"[{i + 1}/{n}] Table {row.table} {row.scenario}: {row.describe()} ...", file=sys.stderr,
+                  flush=True)
+        elif res.error:
+            print(f"[{i + 1}/{n}]   {res.error}", file=sys.stderr, flush=True)
+        else:
+            z = ", ".join(f"{m.closed_zeta:.3f}" for m in res.modes)
+            print(f"[{i + 1}/{n}]   {res.seconds:.1f} s, closed-loop zeta {z}"
+                  f"{'' if res.stable else ', UNSTABLE'}", file=sys.stderr, flush=True)
+
+    ev = evaluate(cfile, rows, devices=devices, progress=progress)
+    print(format_tables(ev))
+    if args.json is not None:
+        write_json(args.json, ev.to_json())
+        print(f"wrote {args.json}", file=sys.stderr)
+    if any(r.error for r in ev.rows):
+        return 1
+    if args.check and not ev.passed():
+        return 1
+    return 0

@@ -1,0 +1,444 @@
+"""Robustness of a set of damping controllers: the paper's Tables V, VI and VII.
+
+For every row (:data:`interarea.design.paper_tables.ALL_ROWS`): solve the
+operating point, build and linearize the plant FMU there
+(:func:`interarea.design.linplant.plant_model`), find the open-loop inter-area
+modes (:func:`interarea.design.analysis.modes_of`), close every loop of the
+controller file (:func:`interarea.design.closedloop.close_loops`, positive
+feedback ``u = +K y``) and follow each open-loop inter-area mode into the
+closed loop by continuation (:mod:`interarea.design.continuation`): all
+controllers are scaled by k from 0 to 1 and each eigenvalue is tracked, so
+"mode 1" is the same swing open and closed loop. Modes are numbered 1..4 as
+the open-loop inter-area modes of that operating point sorted by frequency,
+the paper's order.
+
+The common-speed mode (the zero eigenvalue left by the relative angles: no
+damping, governors or frequency-dependent loads) is tracked too and left out
+of the stability test; the closed loop is stable when every other eigenvalue
+has a negative real part.
+
+The checks of issue 7 per row: modes 1-3 reach a damping ratio of at least
+:data:`MIN_DAMPING`, mode 4 does not lose damping (closed >= open - 1e-4, the
+tables' precision), the closed loop is stable.
+
+The controllers are the file's continuous-time state-space models as they
+are (the design); their limits do not enter a linear analysis.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from interarea.errors import UserError
+
+from .paper_tables import ALL_ROWS, SOURCE, TableRow
+
+#: Damping ratio that modes 1-3 must reach with control.
+MIN_DAMPING = 0.10
+#: How much damping mode 4 may lose and still count as "not losing damping" (printed precision).
+MODE4_TOLERANCE = 1e-4
+#: The continuation, in words (printed and written to the JSON).
+METHOD = ("continuation: all controllers scaled by k from 0 (open loop) to 1, each open-loop "
+          "inter-area eigenvalue followed to the nearest eigenvalue of the closed-loop matrix "
+          "(linear prediction, step 0.02 growing to 0.05, halved until the match is unambiguous: "
+          "nearest < 0.5 x second nearest)")
+#: Outputs linearized besides the controllers' inputs (the tie 8-9 power of the figures).
+EXTRA_OUTPUTS = ("line_8_9.P",)
+
+
+@dataclass
+class LoopController:
+    """A controller as :func:`~interarea.design.closedloop.close_loop` reads it (A, B, C, D)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def scaled(self, k: float) -> "LoopController":
+        """The controller times k (output matrices scaled)."""
+        return LoopController(self.A, self.B, k * self.C, k * self.D)
+
+
+def loop_controllers(cfile, devices=None, step: float | None = None) -> dict:
+    """``device -> (signal, LoopController)`` for :func:`close_loops`.
+
+    Parameters
+    ----------
+    cfile : ControllerFile
+    devices : iterable of str, optional
+        Default: every entry of the file.
+    step : float, optional
+        If given, each entry is taken as a node running at this step would
+        run it: an entry with ``fast_poles: residualize`` loses its modes
+        beyond the step's bound (:func:`interarea.controllers.discrete.residualize_fast_modes`).
+    """
+    out = {}
+    for dev in (devices if devices is not None else list(cfile.controllers)):
+        spec = cfile.spec(dev)
+        if step is not None and spec.fast_poles == "residualize":
+            from interarea.controllers.discrete import residualize_fast_modes
+
+            spec, _ = residualize_fast_modes(spec, step)
+        out[dev] = (spec.input, LoopController(spec.A, spec.B, spec.C, spec.D))
+    return out
+
+
+@dataclass
+class TrackedMode:
+    """One inter-area mode, open and closed loop."""
+
+    number: int
+    description: str
+    open_loop: complex
+    closed_loop: complex | None
+
+    @staticmethod
+    def _zf(lam):
+        if lam is None:
+            return None, None
+        return float(-lam.real / abs(lam)) if abs(lam) else 1.0, float(lam.imag / (2 * np.pi))
+
+    @property
+    def open_zeta(self) -> float:
+        return self._zf(self.open_loop)[0]
+
+    @property
+    def open_freq(self) -> float:
+        return self._zf(self.open_loop)[1]
+
+    @property
+    def closed_zeta(self):
+        return self._zf(self.closed_loop)[0]
+
+    @property
+    def closed_freq(self):
+        return self._zf(self.closed_loop)[1]
+
+
+@dataclass
+class LoopModes:
+    """Open- and closed-loop modes of one linear plant with a set of controllers.
+
+    Attributes
+    ----------
+    modes : list of TrackedMode
+        The inter-area modes, numbered by open-loop frequency.
+    stable : bool
+    max_real : float
+        Largest real part of the closed loop, the common-speed mode excluded.
+    common_mode : complex
+        The common-speed eigenvalue at k = 1.
+    eigenvalues : ndarray
+        All closed-loop eigenvalues.
+    steps : int
+        Accepted continuation steps.
+    forced : list of str
+        Continuation steps decided by eigenvector matching.
+    n_states : int
+        Closed-loop states.
+    """
+
+    modes: list
+    stable: bool
+    max_real: float
+    common_mode: complex
+    eigenvalues: np.ndarray
+    steps: int
+    forced: list
+    n_states: int
+
+
+def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
+    """Track the open-loop inter-area modes of ``lin`` into the loop closed with ``controllers``.
+
+    Parameters
+    ----------
+    lin : LinearModel
+        Plant in relative angles, with the controllers' signals among its outputs.
+    case : Case
+        For the area names of the inter-area classification.
+    controllers : dict
+        ``device -> (signal, LoopController)``, e.g. from :func:`loop_controllers`.
+
+    Raises
+    ------
+    UserError
+        No inter-area mode found, or a signal the model does not output.
+    """
+    from .analysis import modes_of
+    from .closedloop import close_loops
+    from .continuation import track_eigenvalues
+
+    ma = modes_of(lin, case)
+    inter = ma.inter_area_modes()
+    if not inter:
+        raise UserError("no inter-area mode found in the open loop")
+    ev = ma.eigenvalues
+    common = complex(ev[np.argmin(np.abs(ev))])
+
+    def a_of_k(k: float) -> np.ndarray:
+        return close_loops(lin, {d: (sig, c.scaled(k)) for d, (sig, c) in controllers.items()}).a
+
+    start = np.array([m.eigenvalue for m in inter] + [common])
+    tr = track_eigenvalues(a_of_k, start)
+    modes = [TrackedMode(i + 1, m.description, complex(m.eigenvalue), complex(tr.end[i]))
+             for i, m in enumerate(inter)]
+    others = np.delete(tr.eigenvalues, tr.end_index[-1])
+    max_real = float(others.real.max()) if others.size else -np.inf
+    return LoopModes(modes=modes, stable=bool(max_real < 0.0), max_real=max_real,
+                     common_mode=complex(tr.end[-1]), eigenvalues=tr.eigenvalues, steps=tr.steps,
+                     forced=tr.forced, n_states=len(tr.eigenvalues))
+
+
+@dataclass
+class EvalRow:
+    """One evaluated row of a table."""
+
+    row: TableRow
+    modes: list = field(default_factory=list)
+    stable: bool | None = None
+    max_real: float | None = None
+    nets_to_nyps_mw: float | None = None
+    n_states: int | None = None
+    steps: int | None = None
+    notes: list = field(default_factory=list)
+    error: str | None = None
+    seconds: float = 0.0
+
+    def checks(self) -> dict:
+        """The issue's criteria for this row: name -> bool (empty when the row failed)."""
+        if self.error or not self.modes:
+            return {}
+        out = {}
+        for m in self.modes[:3]:
+            out[f"mode {m.number} zeta >= {MIN_DAMPING:g}"] = m.closed_zeta >= MIN_DAMPING
+        if len(self.modes) >= 4:
+            m = self.modes[3]
+            out["mode 4 keeps its damping"] = m.closed_zeta >= m.open_zeta - MODE4_TOLERANCE
+        out["closed loop stable"] = bool(self.stable)
+        return out
+
+    def passed(self) -> bool:
+        c = self.checks()
+        return bool(c) and all(c.values())
+
+    def to_json(self) -> dict:
+        def mode_list(which):
+            res = []
+            for m in self.modes:
+                z, f = (m.closed_zeta, m.closed_freq) if which == "closed" else (m.open_zeta, m.open_freq)
+                lam = m.closed_loop if which == "closed" else m.open_loop
+                res.append({"mode": m.number, "freq_hz": f, "damping_ratio": z,
+                            "real": float(lam.real), "imag": float(lam.imag)})
+            return res
+
+        return {"table": self.row.table, "scenario": self.row.scenario,
+                "paper_scenario": self.row.paper_label, "operating_point": self.row.describe(),
+                "modes": mode_list("closed"), "open_loop_modes": mode_list("open"),
+                "descriptions": [m.description for m in self.modes],
+                "paper_modes": [{"mode": i + 1, "freq_hz": f, "damping_ratio": z}
+                                for i, (z, f) in enumerate(self.row.paper)],
+                "stable": self.stable, "max_real_part": self.max_real,
+                "nets_to_nyps_mw": self.nets_to_nyps_mw, "n_states": self.n_states,
+                "continuation_steps": self.steps, "checks": self.checks(), "passed": self.passed(),
+                "notes": list(self.notes), "error": self.error, "seconds": round(self.seconds, 2)}
+
+
+class _OpCache:
+    """Dispatches shared by several rows (the 700 MW CI point serves five of them)."""
+
+    def __init__(self):
+        self._ops = {}
+
+    def base(self, row: TableRow):
+        from .case import load_case
+        from .powerflow import FlowTargets, solve_operating_point
+
+        key = (row.tie_flow_mw, row.load_model, row.motor)
+        if key not in self._ops:
+            case = load_case()
+            if row.load_model:
+                case = case.with_load_model(row.load_model)
+            if row.motor:
+                case = case.with_motor(True)
+            self._ops[key] = solve_operating_point(case, FlowTargets(tie_flow_mw=row.tie_flow_mw))
+        return self._ops[key]
+
+
+def operating_point_of(row: TableRow, cache: _OpCache | None = None):
+    """The solved operating point of a row (outage rows: the 700 MW dispatch, then the outage)."""
+    from .analysis import post_fault_point
+
+    base = (cache or _OpCache()).base(row)
+    return post_fault_point(base, row.outage) if row.outage else base
+
+
+def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None, say=None) -> EvalRow:
+    """Evaluate one row; a failure at any stage becomes the row's ``error`` (one line).
+
+    Parameters
+    ----------
+    row : TableRow
+    controllers : dict
+        From :func:`loop_controllers`.
+    cache : optional
+        Shares power-flow solutions between rows.
+    say : callable, optional
+        Stage messages.
+    """
+    from .linplant import plant_model
+
+    t0 = time.perf_counter()
+    out = EvalRow(row=row)
+    stage = "power flow"
+    try:
+        op = operating_point_of(row, cache)
+        out.nets_to_nyps_mw = float(op.nets_to_nyps_mw)
+        stage = "linearization"
+        outputs = list(dict.fromkeys([sig for sig, _ in controllers.values()] + list(EXTRA_OUTPUTS)))
+        lin = plant_model(op, outputs)
+        stage = "closed loop"
+        lm = closed_loop_modes(lin, op.case, controllers)
+        out.modes, out.stable, out.max_real = lm.modes, lm.stable, lm.max_real
+        out.n_states, out.steps = lm.n_states, lm.steps
+        if len(lm.modes) != 4:
+            out.notes.append(f"{len(lm.modes)} open-loop inter-area modes found (the paper has 4)")
+        if lm.forced:
+            out.notes.append(f"continuation: {len(lm.forced)} step(s) decided by eigenvector matching")
+        if not lm.stable:
+            bad = [lam for lam in lm.eigenvalues if lam.real >= 0 and lam != lm.common_mode and lam.imag >= 0]
+            out.notes.append("UNSTABLE closed loop: " + ", ".join(f"{lam.real:.4g}{lam.imag:+.4g}j"
+                                                               for lam in bad[:4]))
+    except (UserError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        out.error = f"{stage} failed: {msg}"
+    out.seconds = time.perf_counter() - t0
+    return out
+
+
+@dataclass
+class Evaluation:
+    """All evaluated rows with what produced them."""
+
+    rows: list
+    controllers: dict  # path, sha256, placeholder, provenance, devices
+    seconds: float
+
+    def passed(self) -> bool:
+        return all(r.passed() for r in self.rows)
+
+    def to_json(self) -> dict:
+        return {"format": "interarea-evaluation", "version": 1, "source": SOURCE, "method": METHOD,
+                "criteria": {"min_damping_modes_1_3": MIN_DAMPING, "mode4_tolerance": MODE4_TOLERANCE},
+                "controllers": self.controllers, "seconds": round(self.seconds, 2),
+                "passed": self.passed(), "rows": [r.to_json() for r in self.rows]}
+
+
+def select_rows(tables: str | None = None, scenarios: list[str] | None = None) -> list[TableRow]:
+    """Rows of the chosen tables (``"V,VII"``) and/or scenarios (names as in the JSON)."""
+    rows = list(ALL_ROWS)
+    if tables:
+        want = [t.strip().upper() for t in tables.split(",") if t.strip()]
+        unknown = [t for t in want if t not in ("V", "VI", "VII")]
+        if unknown:
+            raise UserError(f"--tables: {', '.join(unknown)} is not one of V, VI, VII")
+        rows = [r for r in rows if r.table in want]
+    if scenarios:
+        names = {r.scenario for r in ALL_ROWS}
+        unknown = [s for s in scenarios if s not in names]
+        if unknown:
+            raise UserError(f"--scenario {unknown[0]!r} is not a row; rows: {', '.join(r.scenario for r in ALL_ROWS)}")
+        rows = [r for r in rows if r.scenario in scenarios]
+    return rows
+
+
+def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None) -> Evaluation:
+    """Evaluate a controller file on the rows of the paper's tables.
+
+    Parameters
+    ----------
+    cfile : ControllerFile
+    rows : sequence of TableRow
+    devices : iterable of str, optional
+        Devices whose loops are closed (default: every entry of the file).
+    progress : callable, optional
+        ``progress(i, n, row, result_or_None)`` before (None) and after each row.
+    """
+    from .blas import single_blas_thread
+
+    t0 = time.perf_counter()
+    ctrls = loop_controllers(cfile, devices)
+    cache = _OpCache()
+    results = []
+    with single_blas_thread():  # many ~140 x 140 eigenproblems: threads only cost here
+        for i, row in enumerate(rows):
+            if progress:
+                progress(i, len(rows), row, None)
+            res = evaluate_row(row, ctrls, cache)
+            results.append(res)
+            if progress:
+                progress(i, len(rows), row, res)
+    info = {"path": cfile.path, "sha256": cfile.sha256, "placeholder": cfile.is_placeholder,
+            "devices": list(ctrls), "signals": {d: s for d, (s, _) in ctrls.items()},
+            "orders": {d: int(c.A.shape[0]) for d, (_, c) in ctrls.items()},
+            "provenance": _jsonable(cfile.provenance)}
+    return Evaluation(rows=results, controllers=info, seconds=time.perf_counter() - t0)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return str(obj)
+
+
+def format_tables(ev: Evaluation) -> str:
+    """The tables as text: per row and mode, open loop, closed loop and the paper's closed loop."""
+    from .paper_tables import TITLES
+
+    lines = []
+    ctrl = ev.controllers
+    lines.append(f"Controllers: {ctrl['path']} ({', '.join(ctrl['devices'])}; sha256 {ctrl['sha256'][:12]})"
+                 + ("  -- PLACEHOLDER controllers, not a design" if ctrl["placeholder"] else ""))
+    lines.append(f"Mode numbers: open-loop inter-area modes by frequency, followed into the closed loop by "
+                 f"{METHOD.split(':')[0]}.")
+    current = None
+    head = (f"{'':16}{'mode':>4}  {'open loop':^15}  {'closed loop':^15}  {'paper (closed)':^15}  swing")
+    sub = f"{'':16}{'':>4}  {'zeta':>7}{'f (Hz)':>8}  {'zeta':>7}{'f (Hz)':>8}  {'zeta':>7}{'f (Hz)':>8}"
+    for r in ev.rows:
+        if r.row.table != current:
+            current = r.row.table
+            lines += ["", f"Table {current}: {TITLES[current]}", head, sub]
+        label = f"{r.row.scenario}"
+        if r.error:
+            lines.append(f"{label:<16}  ERROR: {r.error}")
+            continue
+        n = max(len(r.modes), 4)
+        for i in range(n):
+            m = r.modes[i] if i < len(r.modes) else None
+            p = r.row.paper[i] if i < len(r.row.paper) else None
+            ol = f"{m.open_zeta:7.4f}{m.open_freq:8.4f}" if m else f"{'-':>7}{'-':>8}"
+            cl = f"{m.closed_zeta:7.4f}{m.closed_freq:8.4f}" if m else f"{'-':>7}{'-':>8}"
+            pp = f"{p[0]:7.4f}{p[1]:8.4f}" if p else f"{'':>15}"
+            flag = ""
+            if m and i < 3 and m.closed_zeta < MIN_DAMPING:
+                flag = f" <{MIN_DAMPING:g}"
+            lines.append(f"{label if i == 0 else '':<16}{i + 1:>4}  {ol}  {cl}{flag:<5}{pp}  "
+                         f"{(m.description if m else '')[:44]}")
+        verdict = "stable" if r.stable else "UNSTABLE"
+        lines.append(f"{'':16}      {verdict}, max Re {r.max_real:.4f} (common-speed mode excluded); "
+                     f"{'meets' if r.passed() else 'MISSES'} the criteria; NETS->NYPS "
+                     f"{r.nets_to_nyps_mw:.0f} MW; {r.n_states} states; {r.seconds:.1f} s")
+        for note in r.notes:
+            lines.append(f"{'':16}      note: {note}")
+    n_ok = sum(r.passed() for r in ev.rows)
+    lines += ["", f"{n_ok} of {len(ev.rows)} operating points meet the criteria (modes 1-3 zeta >= "
+                  f"{MIN_DAMPING:g}, mode 4 keeps its damping, closed loop stable); {ev.seconds:.1f} s"]
+    return "\n".join(lines)
