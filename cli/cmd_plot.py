@@ -1,4 +1,13 @@
-"""``interarea plot``: signals of a recording against simulated time."""
+"""``interarea plot``: signals of one or more recordings against simulated time.
+
+With several recordings the signals are overlaid panel by panel (the first
+recording solid, the second dashed, ...: the paper's Figs. 10-11 draw "with
+controller" solid and "without" dashed). Limit lines are drawn from
+``--limit SIGNAL=MIN:MAX`` (in the signal's recorded unit) or, with
+``--device-limits``, from the case file (kc, B, phi of the CSC, SVC and CPS)
+and from the recorded controller file (the supplementary signals and the
+commands).
+"""
 
 from __future__ import annotations
 
@@ -7,37 +16,143 @@ from pathlib import Path
 
 #: Signals shown in degrees (angles are radians inside, degrees in reports).
 _DEGREES = (".delta", "cps.phi", "cps.u_ss", "/cps/command", "/plant/bus_")
+#: Line styles of the overlaid recordings, in order.
+_STYLES = ("-", "--", ":", "-.")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "plot", help="plot recorded signals against simulated time (PNG/PDF/SVG)",
+        "plot", help="plot recorded signals against simulated time (PNG/PDF/SVG); overlay runs",
         description="One panel per signal, sharing the simulated-time axis. A signal is an FMU variable "
                     "(line_50_51.P, G1.delta) or a topic (/plant/line_50_51/P, /csc/command). Angles (rotor "
                     "angles, the CPS angle and its command) are drawn in degrees, everything else in its "
-                    "recorded unit (pu on 100 MVA).")
-    p.add_argument("file", type=Path, metavar="FILE")
+                    "recorded unit (pu on 100 MVA). Several FILEs are overlaid (first solid, second dashed, "
+                    "...), each labelled by --labels or by its run metadata.")
+    p.add_argument("file", type=Path, nargs="+", metavar="FILE", help="MCAP recording(s)")
     p.add_argument("--signals", required=True, metavar="LIST",
                    help="comma-separated signals, e.g. line_50_51.P,G1.delta,/csc/command")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FIG", help="figure file (.png, .pdf, .svg)")
     p.add_argument("--t0", type=float, default=None, metavar="S", help="start of the time axis, s")
     p.add_argument("--t1", type=float, default=None, metavar="S", help="end of the time axis, s")
+    p.add_argument("--labels", default=None, metavar="LIST",
+                   help="comma-separated legend labels, one per FILE (default: devices in the loop)")
+    p.add_argument("--limit", action="append", default=[], metavar="SIGNAL=MIN:MAX",
+                   help="draw limit lines on a signal's panel, in its recorded unit (rad for angles), "
+                        "e.g. csc.kc=0.2:0.8; repeatable")
+    p.add_argument("--device-limits", action="store_true",
+                   help="draw the device limits of the case file on csc.kc, svc.B, cps.phi and the "
+                        "recorded controller file's limits on /plant/<dev>/u_ss and /<dev>/command")
+    p.add_argument("--title", default=None, help="figure title (default: scenario and link)")
     p.set_defaults(func=run)
 
 
 def resolve_signal(name: str, topics) -> str:
     """Topic of a signal given as a topic or an FMU variable name; UserError listing what exists."""
-    from interarea.controllers.topics import is_fmu_variable_name, signal_topic
     from interarea.errors import UserError
 
-    topic = name if name.startswith("/") else (signal_topic(name) if is_fmu_variable_name(name) else "/" + name)
+    topic = _topic_of(name)
     if topic not in topics:
         have = ", ".join(t for t in topics if t.startswith("/plant/") or t.endswith("/command"))
         raise UserError(f"signal {name!r} ({topic}) is not in the recording; it has: {have}")
     return topic
 
 
-def run(args: argparse.Namespace) -> int:
+def _topic_of(name: str) -> str:
+    """``line_50_51.P`` -> ``/plant/line_50_51/P``; a topic stays as it is."""
+    from interarea.controllers.topics import is_fmu_variable_name, signal_topic
+
+    return name if name.startswith("/") else (signal_topic(name) if is_fmu_variable_name(name) else "/" + name)
+
+
+def _is_degrees(topic: str) -> bool:
+    return any(k in topic.replace("/", ".") or k in topic for k in _DEGREES)
+
+
+def parse_limits(items: list[str]) -> dict[str, tuple[float, float]]:
+    """``["csc.kc=0.2:0.8"]`` -> ``{topic: (0.2, 0.8)}``; UserError on a malformed item."""
+    import math
+
+    from interarea.errors import UserError
+
+    out = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            if not (sep and sep2 and name.strip()):
+                raise ValueError
+            a, b = float(lo), float(hi)
+            if not (math.isfinite(a) and math.isfinite(b) and a < b):
+                raise ValueError
+        except ValueError:
+            raise UserError(f"--limit {item!r}: expected SIGNAL=MIN:MAX with finite MIN < MAX, "
+                            f"e.g. csc.kc=0.2:0.8") from None
+        out[_topic_of(name.strip())] = (a, b)
+    return out
+
+
+def device_limits(rec) -> dict[str, tuple[float, float]]:
+    """Limits of the device outputs (case file) and supplementary signals (recorded controller file)."""
+    import math
+
+    from interarea.controllers.spec import parse_controller_text
+    from interarea.controllers.topics import command_topic, signal_topic
+    from interarea.design.case import load_case
+
+    case = load_case()
+    out = {signal_topic("csc.kc"): (case.csc.kc_min, case.csc.kc_max),
+           signal_topic("svc.B"): (case.svc.B_min, case.svc.B_max),
+           signal_topic("cps.phi"): (math.radians(case.cps.phi_min_deg), math.radians(case.cps.phi_max_deg))}
+    text = rec.metadata.get("controllers", {}).get("yaml")
+    if text:
+        try:
+            cfile = parse_controller_text(text, "<recorded controllers>")
+        except Exception:  # noqa: BLE001  -- a recording of a broken file: no limit lines, still a plot
+            cfile = None
+        if cfile is not None:
+            for dev, spec in cfile.controllers.items():
+                out[f"/plant/{dev}/u_ss"] = (spec.u_min, spec.u_max)
+                out[command_topic(dev)] = (spec.u_min, spec.u_max)
+    return out
+
+
+def _default_label(rec, path: Path) -> str:
+    run = rec.metadata.get("run", {})
+    devs = run.get("devices", None)
+    if devs is None:
+        return path.stem
+    if not devs:
+        return "without control"
+    return f"with control ({devs})"
+
+
+def plot_recordings(files, signals: list[str], output: Path, *, labels=None, limits=None,
+                    device_lims: bool = False, t0=None, t1=None, title=None) -> Path:
+    """Draw ``signals`` of one or more recordings, one panel per signal.
+
+    Parameters
+    ----------
+    files : list of path
+    signals : list of str
+        FMU variable names or topics.
+    output : Path
+        .png, .pdf or .svg (written atomically).
+    labels : list of str, optional
+        Legend labels, one per file.
+    limits : dict, optional
+        topic -> (min, max) in the recorded unit.
+    device_lims : bool
+        Add :func:`device_limits` (of the first recording) for the panels they concern.
+    t0, t1 : float, optional
+        Time-axis range, s.
+    title : str, optional
+
+    Raises
+    ------
+    UserError
+        Bad format, a signal in none of the recordings (in a single recording: not in it),
+        a label count that does not match.
+    """
     import io
     import sys
 
@@ -52,34 +167,73 @@ def run(args: argparse.Namespace) -> int:
 
     from .fileio import write_atomic
 
-    names = [s.strip() for s in args.signals.split(",") if s.strip()]
-    if not names:
+    if not signals:
         raise UserError("--signals: give at least one signal")
-    fmt = args.output.suffix.lstrip(".").lower() or "png"
+    fmt = output.suffix.lstrip(".").lower() or "png"
     if fmt not in ("png", "pdf", "svg"):
-        raise UserError(f"-o {args.output}: the figure format must be png, pdf or svg")
-    rec = read_recording(args.file)
-    topics = [t for t, (typ, _md) in rec.channels.items() if typ == "std_msgs/msg/Float64"]
-    chosen = [resolve_signal(n, topics) for n in names]
+        raise UserError(f"-o {output}: the figure format must be png, pdf or svg")
+    files = [Path(f) for f in files]
+    if labels is not None and len(labels) != len(files):
+        raise UserError(f"--labels: {len(labels)} labels for {len(files)} recordings")
+    recs = [read_recording(f) for f in files]
+    topic_sets = [[t for t, (typ, _md) in r.channels.items() if typ == "std_msgs/msg/Float64"] for r in recs]
+    if len(recs) == 1:
+        chosen = [resolve_signal(n, topic_sets[0]) for n in signals]
+    else:
+        chosen = []
+        for n in signals:
+            topic = _topic_of(n)
+            if not any(topic in ts for ts in topic_sets):
+                resolve_signal(n, topic_sets[0])  # raises, naming what the first one has
+            chosen.append(topic)
+    lims = dict(device_limits(recs[0])) if device_lims else {}
+    lims.update(limits or {})
+    labels = labels or [_default_label(r, f) for r, f in zip(recs, files)]
     fig, axes = plt.subplots(len(chosen), 1, sharex=True, figsize=(8, 1.9 * len(chosen) + 0.8), squeeze=False)
-    events = [(t * 1e-9, m.data) for t, m in rec.of("/scenario/events")]
+    events = [(t * 1e-9, m.data) for t, m in recs[0].of("/scenario/events")]
     for ax, topic in zip(axes[:, 0], chosen):
-        t, y = rec.series(topic)
-        deg = any(k in topic.replace("/", ".") or k in topic for k in _DEGREES)
-        ax.plot(t, np.degrees(y) if deg else y, lw=1.0)
+        deg = _is_degrees(topic)
+        conv = np.degrees if deg else (lambda v: v)
+        for i, (rec, ts) in enumerate(zip(recs, topic_sets)):
+            if topic not in ts:
+                print(f"interarea plot: note: {topic} is not in {files[i]}", file=sys.stderr)
+                continue
+            t, y = rec.series(topic)
+            ax.plot(t, conv(y), lw=1.0, ls=_STYLES[i % len(_STYLES)], color=f"C{i}",
+                    label=labels[i] if len(recs) > 1 else None)
+        if topic in lims:
+            lo, hi = lims[topic]
+            for v in (lo, hi):
+                ax.axhline(float(conv(v)), color="tab:red", lw=0.8, ls="-.", alpha=0.8)
+            ax.text(1.0, 1.0, f"limits {conv(lo):.3g} .. {conv(hi):.3g}", transform=ax.transAxes,
+                    ha="right", va="bottom", fontsize=6, color="tab:red")
         ax.set_ylabel(f"{topic}\n[{'deg' if deg else 'pu'}]", fontsize=7)
         ax.grid(True, alpha=0.3)
         for te, _ in events:
             ax.axvline(te, color="0.6", lw=0.6, ls="--")
+    if len(recs) > 1:
+        axes[0, 0].legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("simulated time [s]")
-    if args.t0 is not None or args.t1 is not None:
-        axes[-1, 0].set_xlim(args.t0, args.t1)
-    title = rec.metadata.get("run", {}).get("scenario", Path(args.file).stem)
-    fig.suptitle(f"{title} ({rec.metadata.get('run', {}).get('link', '')})", fontsize=9)
+    if t0 is not None or t1 is not None:
+        axes[-1, 0].set_xlim(t0, t1)
+    if title is None:
+        run = recs[0].metadata.get("run", {})
+        title = f"{run.get('scenario', files[0].stem)} ({run.get('link', '')})"
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=120)
     plt.close(fig)
-    write_atomic(args.output, buf.getvalue())
+    write_atomic(output, buf.getvalue())
+    return output
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    names = [s.strip() for s in args.signals.split(",") if s.strip()]
+    labels = [s.strip() for s in args.labels.split(",")] if args.labels else None
+    plot_recordings(args.file, names, args.output, labels=labels, limits=parse_limits(args.limit),
+                    device_lims=args.device_limits, t0=args.t0, t1=args.t1, title=args.title)
     print(f"wrote {args.output}", file=sys.stderr)
     return 0
