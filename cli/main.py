@@ -27,6 +27,7 @@ COMMAND_MODULES = [
     "interarea.cmd_export",
     "interarea.cmd_replay",
     "interarea.cmd_evaluate",
+    "interarea.cmd_ringdown",
 ]
 
 

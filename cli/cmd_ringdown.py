@@ -1,0 +1,60 @@
+"""``interarea ringdown``: modes of a recorded run beside the linear model's eigenvalues."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "ringdown", help="damping and frequency of the dominant modes of a recorded run (matrix pencil) "
+                         "beside the linear model's eigenvalues",
+        description="Fit damped exponentials (multi-channel matrix pencil) to the tie 8-9 power and the "
+                    "angles of G1, G14, G15, G16 relative to G13 of a recording, from 1 s after the last "
+                    "scenario event (the line opening) to the end, and put each dominant mode beside the "
+                    "nearest eigenvalue of the linear model at the post-disturbance operating point "
+                    "(the scenario's point with the opened circuits out, same dispatch), with the loops of "
+                    "the run closed by the recorded controller file. Agreement: frequency within 5 %, "
+                    "damping ratio within 0.02.",
+        epilog="Exit status: 0; 1 with --check when an estimate disagrees with its eigenvalue or the fit "
+               "is unreliable; 2 for bad input.")
+    p.add_argument("file", type=Path, nargs="+", metavar="FILE", help="MCAP recording(s) of interarea run")
+    p.add_argument("--start", type=float, default=None, metavar="S",
+                   help="start of the window, s (default: 1 s after the last scenario event)")
+    p.add_argument("--end", type=float, default=None, metavar="S", help="end of the window, s (default: the end)")
+    p.add_argument("--signals", default=None, metavar="LIST",
+                   help="comma-separated FMU outputs (default: line_8_9.P,G1.delta,G14.delta,G15.delta,G16.delta)")
+    p.add_argument("--dt", type=float, default=None, metavar="S", help="sample interval of the fit (default 0.05 s)")
+    p.add_argument("--no-linear", action="store_true", help="only the estimates (no linear model)")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the report(s) as JSON")
+    p.add_argument("--check", action="store_true", help="exit 1 unless every dominant estimate agrees")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from interarea.bridge.ringdown import DT_FIT, format_report, ringdown_report
+    from interarea.errors import UserError
+
+    from .fileio import write_json
+
+    dt = DT_FIT if args.dt is None else args.dt
+    if not dt > 0:
+        raise UserError(f"--dt {dt} must be positive")
+    signals = [s.strip() for s in args.signals.split(",") if s.strip()] if args.signals else None
+    reports = []
+    for f in args.file:
+        r = ringdown_report(f, signals=signals, start=args.start, end=args.end, dt_fit=dt,
+                            linear=not args.no_linear, say=lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+        reports.append(r)
+        print(format_report(r))
+        print()
+    if args.json is not None:
+        write_json(args.json, reports[0].to_json() if len(reports) == 1 else [r.to_json() for r in reports])
+        print(f"wrote {args.json}", file=sys.stderr)
+    if args.check:
+        bad = any((not r.reliable) or r.linear_error or any(m.agrees is not True for m in r.matches if not m.secondary)
+                  for r in reports)
+        return 1 if bad else 0
+    return 0
