@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/interarea powerflow --tie-flow 700
+	$(BIN)/interarea demo
 
 # pytest exits 5 when it collected no tests: that is a failure, not a pass.
 test: $(STAMP)

@@ -104,7 +104,7 @@ class Match:
     def agrees(self) -> bool | None:
         if self.linear is None:
             return None
-        return abs(self.freq_error) <= FREQ_TOL and abs(self.zeta_error) <= ZETA_TOL
+        return bool(abs(self.freq_error) <= FREQ_TOL and abs(self.zeta_error) <= ZETA_TOL)
 
 
 @dataclass
@@ -275,6 +275,13 @@ def ringdown_report(path, *, signals=None, start: float | None = None, end: floa
     say : callable, optional
         Progress lines.
     """
+    from interarea.design.blas import single_blas_thread
+
+    with single_blas_thread():  # small dense problems: BLAS threads only cost on a shared machine
+        return _ringdown_report(path, signals, start, end, dt_fit, linear, say)
+
+
+def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> RingdownReport:
     from interarea.controllers.topics import signal_topic
 
     from .recording import read_recording
@@ -305,7 +312,7 @@ def ringdown_report(path, *, signals=None, start: float | None = None, end: floa
     ests, fit = estimate(tw, yw, dt)
     devices = [d for d in run.get("devices", "").split(",") if d]
     report = RingdownReport(file=str(path), signals=names, start=float(tw[0]), end=float(tw[-1]), dt_fit=dt,
-                            residual=fit.residual, reliable=fit.reliable, order=fit.order, estimates=ests,
+                            residual=float(fit.residual), reliable=bool(fit.reliable), order=int(fit.order), estimates=ests,
                             devices=devices, outages=[])
     if not fit.reliable:
         report.notes.append(f"fit residual {fit.residual:.3f}: the signals are not well explained by damped "
@@ -322,7 +329,6 @@ def ringdown_report(path, *, signals=None, start: float | None = None, end: floa
 
 def _linear_side(rec, run, events, t_start, devices, ests, say):
     from interarea.controllers.spec import parse_controller_text
-    from interarea.design.blas import single_blas_thread
     from interarea.design.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
     from interarea.design.linplant import plant_model
 
@@ -343,9 +349,8 @@ def _linear_side(rec, run, events, t_start, devices, ests, say):
     if say:
         say(f"linear model: {op_spec}, {', '.join(specs) or 'no outage'}, loops: {', '.join(devices) or 'none'}")
     outputs = list(dict.fromkeys([s for s, _ in ctrls.values()] + list(EXTRA_OUTPUTS)))
-    with single_blas_thread():
-        lin = plant_model(op, outputs)
-        loop = closed_loop_modes(lin, op.case, ctrls)
+    lin = plant_model(op, outputs)
+    loop = closed_loop_modes(lin, op.case, ctrls)
     return match_estimates(ests, loop), loop.modes, specs, placeholder
 
 
