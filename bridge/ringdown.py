@@ -312,8 +312,8 @@ def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> Ringdown
     ests, fit = estimate(tw, yw, dt)
     devices = [d for d in run.get("devices", "").split(",") if d]
     report = RingdownReport(file=str(path), signals=names, start=float(tw[0]), end=float(tw[-1]), dt_fit=dt,
-                            residual=float(fit.residual), reliable=bool(fit.reliable), order=int(fit.order), estimates=ests,
-                            devices=devices, outages=[])
+                            residual=float(fit.residual), reliable=bool(fit.reliable), order=int(fit.order),
+                            estimates=ests, devices=devices, outages=[])
     if not fit.reliable:
         report.notes.append(f"fit residual {fit.residual:.3f}: the signals are not well explained by damped "
                             f"exponentials (nonlinear, or too short a window)")

@@ -186,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--out-dir {out}: {exc.strerror or exc}") from None
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration} must be positive")
+    if args.controllers is not None:
+        load_controller_file(args.controllers)  # a bad file stops here, before anything is built or run
     st = _Stages(7)
     summary: dict = {"format": "interarea-demo", "version": 1}
 
@@ -238,7 +240,10 @@ def run(args: argparse.Namespace) -> int:
              if not args.no_ros else "the paper's fault, controllers in this process (no ROS)")
     link = "local" if args.no_ros else "ros"
     runs = {}
-    for key, devices in (("without_control", ()), ("with_control", ("csc", "svc", "cps"))):
+    from interarea.controllers.topics import DEVICES
+
+    in_loop = tuple(d for d in DEVICES if d in cfile.controllers)  # every device the file has a controller for
+    for key, devices in (("without_control", ()), ("with_control", in_loop)):
         path = out / f"{key}.mcap"
         res, _ = run_scenario(sc.with_changes(devices=devices), out_path=path, link=link, controllers=cpath,
                               domain_id=args.domain_id, progress=True, log=st.say)
