@@ -19,6 +19,7 @@ from interarea.errors import UserError
 COMMAND_MODULES = [
     "interarea.cmd_powerflow",
     "interarea.cmd_analysis",
+    "interarea.cmd_design",
     "interarea.cmd_fmu",
     "interarea.cmd_launch",
     "interarea.cmd_run",

@@ -156,34 +156,64 @@ def residualize_fast_modes(spec: ControllerSpec, h: float, bound: float = REFUSE
     """
     import dataclasses
 
-    from scipy.linalg import schur, solve_sylvester
-
-    n = spec.order
-    if n == 0:
+    if spec.order == 0:
         return spec, 0
-    # Real Schur form with the slow eigenvalues first (a conjugate pair has one modulus, so its
-    # 2x2 block stays together).
-    T, Z, n_slow = schur(spec.A, output="real", sort=lambda re, im: abs(complex(re, im)) * h <= bound)
-    n_fast = n - n_slow
+    try:
+        a, b, c, d, n_fast = residualize_abcd(spec.A, spec.B, spec.C, spec.D, bound / h)
+    except ValueError as exc:
+        raise StepTooLongError(f"{spec.device} controller: {exc}") from None
     if n_fast == 0:
         return spec, 0
+    n_slow = a.shape[0]
+    red = dataclasses.replace(spec, A=a, B=b.reshape(n_slow, 1), C=c.reshape(1, n_slow), D=d.reshape(1, 1))
+    return red, n_fast
+
+
+def residualize_abcd(A, B, C, D, max_modulus: float):
+    """Singular perturbation of a state space: modes with |p| > ``max_modulus`` become static.
+
+    The fast subsystem, separated by an ordered real Schur form and a
+    Sylvester equation, is replaced by its steady-state gain
+    ``-C_f A_f^-1 B_f`` added to D; the slow dynamics and the DC gain are kept.
+
+    Returns
+    -------
+    (A, B, C, D, n_fast)
+
+    Raises
+    ------
+    ValueError
+        If a fast mode is not asymptotically stable.
+    """
+    from scipy.linalg import schur, solve_sylvester
+
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (B, C, D))
+    n = A.shape[0] if A.size else 0
+    if n == 0:
+        return A, B, C, D, 0
+    # Real Schur form with the slow eigenvalues first (a conjugate pair has one modulus, so its
+    # 2x2 block stays together).
+    T, Z, n_slow = schur(A, output="real", sort=lambda re, im: abs(complex(re, im)) <= max_modulus)
+    n_fast = n - n_slow
+    if n_fast == 0:
+        return A, B, C, D, 0
     fast = np.linalg.eigvals(T[n_slow:, n_slow:])
     if np.any(fast.real >= 0):
-        raise StepTooLongError(f"{spec.device} controller: fast pole {_fmt_pole(complex(fast[0]))} rad/s is "
-                               f"not stable and cannot be residualized")
+        raise ValueError(f"fast pole {_fmt_pole(complex(fast[0]))} rad/s is not stable and cannot be "
+                         f"residualized")
     # Block-diagonalize T = [[T11, T12], [0, T22]]: with T11 X - X T22 = -T12, the similarity
     # [[I, X], [0, I]] decouples the slow and the fast parts.
     T11, T12, T22 = T[:n_slow, :n_slow], T[:n_slow, n_slow:], T[n_slow:, n_slow:]
     X = solve_sylvester(T11, -T22, -T12) if n_slow else np.zeros((0, n_fast))
-    Bz = Z.T @ spec.B
-    Cz = spec.C @ Z
+    Bz = Z.T @ B
+    Cz = C @ Z
     B1 = Bz[:n_slow] - X @ Bz[n_slow:]
     B2 = Bz[n_slow:]
     C1 = Cz[:, :n_slow]
     C2 = Cz[:, n_slow:] + C1 @ X
-    D = spec.D - C2 @ np.linalg.solve(T22, B2)
-    red = dataclasses.replace(spec, A=T11, B=B1.reshape(n_slow, 1), C=C1.reshape(1, n_slow), D=D.reshape(1, 1))
-    return red, n_fast
+    Dr = D - C2 @ np.linalg.solve(T22, B2)
+    return T11, B1, C1, Dr, n_fast
 
 
 def _warp(ph: float) -> float:

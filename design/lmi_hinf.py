@@ -673,6 +673,83 @@ def lmi_hinf(
 # internals
 
 
+def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
+                       rel_tol: float = 0.02, backoff: float = DEFAULT_BACKOFF,
+                       gamma_start: float = 1.0, max_solves: int = 40, progress=None,
+                       **kwargs) -> HinfResult:
+    """H-infinity synthesis with gamma found by bisection on feasibility solves.
+
+    For singular problems (a strictly proper W2: ``D12`` rank deficient) the
+    optimal gamma is an infimum approached by unbounded LMI variables, and
+    minimizing gamma directly can stop with a numerical error. Feasibility at
+    a fixed gamma is well posed: this brackets the smallest feasible gamma
+    (doubling from ``gamma_start``), bisects to ``rel_tol``, and returns the
+    controller computed at ``(1 + backoff)`` times the smallest feasible
+    gamma found. Each candidate is verified by :func:`lmi_hinf` itself
+    (closed-loop stability and norm, computed without the solver); a solve
+    that is infeasible or inaccurate counts as "not feasible", so the gamma
+    returned is an upper bound of the optimum within ``rel_tol``.
+
+    Parameters
+    ----------
+    P, nmeas, ncon
+        As for :func:`lmi_hinf`.
+    rel_tol : float
+        Relative width of the final bracket.
+    backoff : float
+        Relative back-off of the controller's gamma above the bracket's top.
+    gamma_start : float
+        First gamma tried.
+    max_solves : int
+        Limit on feasibility solves (raises ConvergenceError beyond it).
+    progress : callable, optional
+        Called with one-line messages.
+    **kwargs
+        Passed to :func:`lmi_hinf` (pole region, solver, ...).
+
+    Returns
+    -------
+    HinfResult
+        ``gamma_opt`` is the top of the final bracket (marked not accurate
+        to better than ``rel_tol``).
+    """
+    solves = 0
+
+    def feasible(g):
+        nonlocal solves
+        solves += 1
+        if solves > max_solves:
+            raise ConvergenceError(f"gamma bisection: no bracket within {max_solves} solves "
+                                   f"(last gamma {g:.4g})", iterations=solves)
+        try:
+            return lmi_hinf(P, nmeas, ncon, gamma=g, **kwargs)
+        except (LMIInfeasibleError, SolverInaccurateError):
+            return None
+
+    lo, hi = 0.0, float(gamma_start)
+    best = feasible(hi)
+    while best is None:
+        lo, hi = hi, 2.0 * hi
+        best = feasible(hi)
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        r = feasible(mid)
+        if r is None:
+            lo = mid
+        else:
+            hi, best = mid, r
+        if progress:
+            progress(f"gamma bisection: [{lo:.4g}, {hi:.4g}]")
+    result = feasible((1.0 + backoff) * hi) if backoff > 0 else best
+    if result is None:  # the backed-off problem should be easier; fall back on the last feasible one
+        result = best
+    result.gamma_opt = hi
+    result.gamma_opt_accurate = False
+    result.notes.append(f"gamma by bisection on feasibility: smallest feasible gamma {hi:.5g} "
+                        f"within {rel_tol:.0%} ({solves} solves); controller at {1 + backoff:.3g} times it")
+    return result
+
+
 def _fmt_c(z) -> str:
     z = complex(z)
     if abs(z.imag) < 1e-12 * max(1.0, abs(z)):

@@ -183,6 +183,7 @@ def mixsens_plant(
     eps: float = DEFAULT_EPS,
     feedback: str = "positive",
     minimal: bool = True,
+    input_disturbance: float | None = None,
 ) -> GeneralizedPlant:
     """Build the S/KS generalized plant of the paper's Fig. 7.
 
@@ -210,6 +211,15 @@ def mixsens_plant(
         keeps the common-speed mode at ``s = 0`` exactly
         (:mod:`.reduction`), and its residue in a line flow is ~1e-13.
         Other modes are left alone. Default True.
+    input_disturbance : float, optional
+        Weight ``w_i`` of a second disturbance ``d_i`` entering at the plant
+        input (``G (u + w_i d_i)``), seen through the same W1. It adds the
+        term ``w_i W1 S G`` to ``T_zd``, which peaks at every lightly damped
+        plant mode that the loop does not damp: with output disturbances
+        alone the S/KS optimum simply cancels such modes (their poles become
+        zeros of S), which is the classic failure of S/KS on lightly damped
+        plants (Skogestad and Postlethwaite, Multivariable Feedback Control,
+        2nd ed., sec. 9.3). Default None: the paper's set-up, ``d`` only.
 
     Returns
     -------
@@ -267,6 +277,13 @@ def mixsens_plant(
         [Z((m, p)), D2w],
         [np.eye(p), sg * Dg],
     ])
+    if input_disturbance is not None:
+        wi = _positive_finite(input_disturbance, "input_disturbance")
+        # d_i enters like u into G (and so into W1 through y), but not into W2.
+        Bdi = wi * np.vstack([Bg, sg * B1w @ Dg, Z((n2, m))])
+        Ddi = wi * np.vstack([sg * D1w @ Dg, Z((m, m)), sg * Dg])
+        Bd = np.hstack([Bd, Bdi])
+        D = np.hstack([D[:, :p], Ddi, D[:, p:]])
     P = ct.ss(A, np.hstack([Bd, Bu]), np.vstack([Cz1, Cz2, Cy]), D)
 
     notes = [
@@ -275,6 +292,10 @@ def mixsens_plant(
         f"S = (I {'-' if sg > 0 else '+'} G K)^-1 ({feedback} feedback)",
         f"states: {ng} plant + {n1} W1 + {n2} W2 = {A.shape[0]}",
     ]
+    if input_disturbance is not None:
+        notes.append(f"input disturbance d_i (weight {input_disturbance:g}) at the plant input: "
+                     f"T_zd gains the term W1 S G, so lightly damped plant modes must be damped, "
+                     f"not cancelled")
     if removed_note:
         notes.append(removed_note)
     for s in shifts:
@@ -283,7 +304,7 @@ def mixsens_plant(
             f"(eps = {eps:g} rad/s): a weight pole on the imaginary axis is a fixed, "
             f"undetectable mode that no controller can stabilize"
         )
-    D12 = D[: p + m, p:]
+    D12 = D[: p + m, -m:]
     if np.linalg.matrix_rank(D12) < m:
         notes.append(
             "D12 has rank < m (a strictly proper W2): singular H-infinity problem; the "

@@ -1,0 +1,154 @@
+"""``interarea design`` end to end: operating point -> models -> sequential design -> files.
+
+Writes into the output folder: ``controllers.yaml`` (the file the ROS 2
+nodes read), ``report.md`` with its PNG figures, and ``design.json`` (every
+table as data). A design is reused instead of recomputed when a previous one
+— in the output folder, or the committed one in ``docs/design/`` — carries
+the same input hash: the case file, the operating point, the design options,
+the plant model's C sources and the design package's own sources.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+import yaml
+
+from interarea.errors import UserError
+
+from .analysis import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of, post_fault_point,
+                       residue_tables)
+from .powerflow import PowerFlowResult
+from .report import (controller_file_dict, input_hash, plot_stage_figures, report_markdown,
+                     write_controller_file)
+from .sequential import DesignOptions, sequential_design
+
+#: The committed design (reused by ``make demo`` on a fresh clone when its inputs match).
+COMMITTED_DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design"
+
+#: Sources whose change invalidates a design.
+_DESIGN_SOURCES = ("analysis.py", "closedloop.py", "ctrlreduce.py", "design_run.py", "linearize.py",
+                   "lmi_hinf.py", "mixsens.py", "modal.py", "reduction.py", "report.py", "residues.py",
+                   "sequential.py", "tracking.py", "network.py", "powerflow.py", "case.py")
+
+
+def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
+    """Hash of everything the design depends on."""
+    from interarea.plant_fmu.builder import source_hash
+
+    here = Path(__file__).resolve().parent
+    src = hashlib.sha256()
+    for name in _DESIGN_SOURCES:
+        src.update(name.encode() + (here / name).read_bytes())
+    return input_hash({
+        "case_sha256": op.case.sha256, "case_notes": op.case.notes, "targets": op.targets,
+        "dispatch_scale": f"{op.dispatch_scale:.12g}", "options": json.dumps(options.to_json(), sort_keys=True),
+        "plant_sources": source_hash(), "design_sources": src.hexdigest(),
+    })
+
+
+def _reusable(folder: Path, digest: str) -> bool:
+    f = folder / "controllers.yaml"
+    if not f.is_file():
+        return False
+    try:
+        doc = yaml.safe_load(f.read_text())
+    except yaml.YAMLError:
+        return False
+    return isinstance(doc, dict) and (doc.get("provenance") or {}).get("input_hash") == digest
+
+
+def choose_signals(how: str, op: PowerFlowResult, lin_candidates=None) -> dict[str, str]:
+    """Feedback signals: ``paper`` (the paper's choice) or ``residues`` (the residue rule)."""
+    if how == "paper":
+        return dict(PAPER_SIGNALS)
+    if how == "residues":
+        cands, lin = lin_candidates
+        tables = residue_tables(lin, modes_of(lin, op.case), cands)
+        return {dev: tab.best for dev, tab in tables.items()}
+    raise UserError(f"--signals {how!r}: use 'paper' or 'residues'")
+
+
+def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, signals: str = "paper",
+               force: bool = False, progress=None) -> tuple[Path, bool]:
+    """Design the controllers (or reuse a matching design) and write the outputs.
+
+    Returns
+    -------
+    (controller file path, reused)
+    """
+    say = progress or (lambda m: None)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cands = candidate_signals(op.case)
+    outputs = sorted({n for names in cands.values() for n in names} | set(PAPER_SIGNALS.values()))
+    say("linearizing the plant FMU pre-fault")
+    pre = linear_plant(op, outputs)
+    options.signals = choose_signals(signals, op, (cands, pre))
+    digest = design_input_hash(op, options)
+    if not force:
+        for folder in (out_dir, COMMITTED_DESIGN):
+            if _reusable(folder, digest):
+                if folder != out_dir:
+                    for f in folder.iterdir():
+                        if f.suffix in (".yaml", ".md", ".png", ".json"):
+                            shutil.copy2(f, out_dir / f.name)
+                say(f"reusing the design in {folder} (same input hash {digest[:12]})")
+                return out_dir / "controllers.yaml", True
+    say("linearizing the plant FMU post-fault (circuit 1-2:1 out)")
+    post = linear_plant(post_fault_point(op), outputs)
+    tables = residue_tables(pre, modes_of(pre, op.case), cands)
+    result = sequential_design(pre, post, op.case, options, progress=say)
+    from interarea import __version__
+    from interarea.plant_fmu.builder import source_hash
+
+    from .mixsens import paper_weights
+
+    W1, W2 = paper_weights(options.weight_scale)
+    provenance = {
+        "method": "interarea sequential decentralized LMI mixed-sensitivity H-infinity design "
+                  "(Chaudhuri et al. 2003, with an input-disturbance channel)",
+        "input_hash": digest, "case_sha256": op.case.sha256, "plant_source_hash": source_hash(),
+        "operating_point": {"nets_to_nyps_mw": round(op.nets_to_nyps_mw, 3),
+                            "dispatch_scale": op.dispatch_scale, "notes": op.case.notes},
+        "options": options.to_json(),
+        "weights": {"W1": str(W1).strip().replace("\n", " "), "W2": str(W2).strip().replace("\n", " ")},
+        "gamma": {s.device: s.hinf_norm for s in result.stages},
+        "orders": {s.device: {"plant": s.plant_order, "lmi_controller": s.controller_order_lmi,
+                              "controller": s.controller_order} for s in result.stages},
+        "gains": {s.device: s.gain for s in result.stages},
+        "project_version": __version__,
+    }
+    # Plain Python types only (numpy scalars do not serialize to YAML).
+    provenance = json.loads(json.dumps(provenance, default=float))
+    data = controller_file_dict(result, op, provenance)
+    cfile = out_dir / "controllers.yaml"
+    write_controller_file(cfile, data)
+    say("drawing the figures")
+    figs = plot_stage_figures(result, out_dir, pre)
+    (out_dir / "report.md").write_text(report_markdown(result, op, tables, figs, provenance, out_dir))
+    (out_dir / "design.json").write_text(json.dumps(design_json(result), indent=1) + "\n")
+    return cfile, False
+
+
+def design_json(result) -> dict:
+    """Every table of the design as data."""
+    def modes(ms):
+        return [{"freq_hz": m.imag / (2 * 3.141592653589793), "damping_ratio": -m.real / abs(m),
+                 "real": m.real, "imag": m.imag} for m in ms]
+
+    return {
+        "open_loop": {"pre_fault": modes(result.open_modes_pre), "post_fault": modes(result.open_modes_post),
+                      "descriptions": result.mode_descriptions},
+        "stages": [{"device": s.device, "signal": s.signal, "target_mode": s.target_mode,
+                    "gamma": s.gamma_opt, "hinf_norm": s.hinf_norm, "unit_norm_scale": s.unit_norm_scale,
+                    "plant_order": s.plant_order, "plant_band_error": s.plant_band_error,
+                    "controller_order_lmi": s.controller_order_lmi, "controller_order": s.controller_order,
+                    "gain": s.gain, "target_damping": s.target_damping, "damping_reached": s.damping_reached,
+                    "pre_fault": modes(s.modes_pre), "post_fault": modes(s.modes_post), "notes": s.notes}
+                   for s in result.stages],
+        "seconds": result.seconds,
+    }
