@@ -19,8 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "the closed loop by continuation (all controllers scaled by k from 0 to 1, nearest "
                     "eigenvalue tracked), so mode 1 is the same swing in both columns.",
         epilog="Exit status: 0; 1 when a row failed (power flow, linearization) or, with --check, when a "
-               "row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its damping, stable); 2 for "
-               "bad input.")
+               "row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its damping, stable, also "
+               "sampled at --step); 2 for bad input.")
     p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
                    help="controller file (default: out/design/controllers.yaml if it exists, else the "
                         "shipped PLACEHOLDER file)")
@@ -31,6 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="only this row (e.g. '700 MW', 'CP', 'outage 8-9'); repeatable")
     p.add_argument("--devices", default=None, metavar="LIST",
                    help="close only these loops, e.g. csc or csc,svc (default: every entry of the file)")
+    p.add_argument("--step", type=float, default=0.01, metavar="S",
+                   help="also check the loop sampled at this co-simulation step, as the nodes and the "
+                        "bridge run it (default 0.01 s; 0 = skip)")
     p.add_argument("--check", action="store_true",
                    help="exit 1 when a row misses the criteria of issue 7")
     p.set_defaults(func=run)
@@ -65,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         for d in devices:
             cfile.spec(d)
     rows = select_rows(args.tables, args.scenario)
+    if not (args.step >= 0 and args.step <= 1.0):
+        raise UserError(f"--step {args.step}: must be between 0 (skip) and 1 s")
     if args.json is not None and not (args.json.parent if str(args.json.parent) else Path(".")).is_dir():
         raise UserError(f"--json {args.json}: folder {args.json.parent} does not exist")
     if cfile.is_placeholder:
@@ -82,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"[{i + 1}/{n}]   {res.seconds:.1f} s, closed-loop zeta {z}"
                   f"{'' if res.stable else ', UNSTABLE'}", file=sys.stderr, flush=True)
 
-    ev = evaluate(cfile, rows, devices=devices, progress=progress)
+    ev = evaluate(cfile, rows, devices=devices, progress=progress, step=args.step or None)
     print(format_tables(ev))
     if args.json is not None:
         write_json(args.json, ev.to_json())

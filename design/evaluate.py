@@ -23,6 +23,17 @@ tables' precision), the closed loop is stable.
 
 The controllers are the file's continuous-time state-space models as they
 are (the design); their limits do not enter a linear analysis.
+
+**Sampled at the co-simulation step.** The nodes run the controllers in
+discrete time: at t_k the bridge samples y_k, the node answers u_k (Tustin,
+:mod:`interarea.controllers.discrete`) and u_k is held over the step
+(``doStep``). A loop that is stable in continuous time can be unstable
+sampled -- a controller with a large high-frequency gain rings near the
+Nyquist rate. :func:`sampled_loop_eigenvalues` builds that discrete loop
+exactly (plant by zero-order hold, each controller as the node runs it,
+residualized at the step when the file says so) and the row checks that
+every eigenvalue but the common-speed mode's (z = 1) lies inside the unit
+circle (``step=None`` skips it).
 """
 
 from __future__ import annotations
@@ -45,6 +56,8 @@ METHOD = ("continuation: all controllers scaled by k from 0 (open loop) to 1, ea
           "inter-area eigenvalue followed to the nearest eigenvalue of the closed-loop matrix "
           "(linear prediction, step 0.02 growing to 0.05, halved until the match is unambiguous: "
           "nearest < 0.5 x second nearest)")
+#: Step of the sampled-loop check (the paper scenario's co-simulation step), s.
+SAMPLED_STEP = 0.01
 #: Outputs linearized besides the controllers' inputs (the tie 8-9 power of the figures).
 EXTRA_OUTPUTS = ("line_8_9.P",)
 
@@ -194,6 +207,90 @@ def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
                      forced=tr.forced, n_states=len(tr.eigenvalues))
 
 
+def sampled_loop_eigenvalues(lin, controllers: dict, h: float) -> np.ndarray:
+    """Eigenvalues (z) of the loop as the co-simulation runs it at step ``h``.
+
+    State ``[x_p(t_k), x_c,k (every controller), e_k (every measured signal)]``::
+
+        u_k      = C_c x_c,k + D_c e_k                  (held over [t_k, t_k + h])
+        x_p,k+1  = Ad x_p,k + Bd u_k                    (zero-order hold of the plant)
+        e_k+1    = c_s x_p,k+1                          (the next sample; D of the plant is zero)
+        x_c,k+1  = P x_c,k + q (e_k + e_k+1)            (Tustin, as the node integrates)
+
+    Parameters
+    ----------
+    lin : LinearModel
+        Plant (relative angles) with the controllers' signals among its outputs.
+    controllers : dict
+        ``device -> (signal, LoopController)`` as the nodes run them
+        (:func:`loop_controllers` with ``step=h``).
+    h : float
+        Step, s.
+    """
+    import scipy.linalg as sla
+
+    n, m = lin.n_states, lin.b.shape[1]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = lin.a * h, lin.b * h
+    e = sla.expm(big)
+    ad, bd = e[:n, :n], e[:n, n:]
+    devs = list(controllers)
+    nks = [controllers[d][1].A.shape[0] for d in devs]
+    nc, nd = sum(nks), len(devs)
+    size = n + nc + nd
+    u = np.zeros((m, size))
+    offs = np.cumsum([n] + nks[:-1]) if devs else []
+    for i, d in enumerate(devs):
+        sig, c = controllers[d]
+        j = lin.input_names.index(f"{d}.u_ss")
+        u[j, offs[i]:offs[i] + nks[i]] += c.C[0] if nks[i] else 0.0
+        u[j, n + nc + i] += c.D[0, 0]
+    xp_next = np.hstack([ad, np.zeros((n, nc + nd))]) + bd @ u
+    cs = np.vstack([lin.c[lin.output_names.index(controllers[d][0])] for d in devs]) if devs else np.zeros((0, n))
+    e_next = cs @ xp_next
+    z = np.zeros((size, size))
+    z[:n] = xp_next
+    z[n + nc:] = e_next
+    for i, d in enumerate(devs):
+        c = controllers[d][1]
+        nk = nks[i]
+        if nk == 0:
+            continue
+        eye = np.eye(nk)
+        left = eye - c.A * (h / 2)
+        pmat = np.linalg.solve(left, eye + c.A * (h / 2))
+        q = np.linalg.solve(left, c.B * (h / 2))
+        rows = q @ (np.eye(size)[[n + nc + i]] + e_next[[i]])
+        rows[:, offs[i]:offs[i] + nk] += pmat
+        z[offs[i]:offs[i] + nk] = rows
+    return np.linalg.eigvals(z)
+
+
+@dataclass
+class SampledCheck:
+    """The loop sampled at the co-simulation step: largest |z| but the common-speed mode's."""
+
+    step: float
+    max_abs: float
+    worst: complex
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.max_abs < 1.0)
+
+    @property
+    def worst_freq_hz(self) -> float:
+        return float(abs(np.angle(self.worst)) / (2 * np.pi * self.step))
+
+
+def sampled_check(lin, controllers: dict, h: float) -> SampledCheck:
+    """:func:`sampled_loop_eigenvalues` with the common-speed eigenvalue (nearest z = 1) left out."""
+    z = sampled_loop_eigenvalues(lin, controllers, h)
+    z = np.delete(z, np.argmin(np.abs(z - 1.0)))
+    k = int(np.argmax(np.abs(z)))
+    return SampledCheck(step=h, max_abs=float(np.abs(z[k])), worst=complex(z[k]))
+
+
 @dataclass
 class EvalRow:
     """One evaluated row of a table."""
@@ -205,6 +302,7 @@ class EvalRow:
     nets_to_nyps_mw: float | None = None
     n_states: int | None = None
     steps: int | None = None
+    sampled: SampledCheck | None = None
     notes: list = field(default_factory=list)
     error: str | None = None
     seconds: float = 0.0
@@ -220,6 +318,8 @@ class EvalRow:
             m = self.modes[3]
             out["mode 4 keeps its damping"] = m.closed_zeta >= m.open_zeta - MODE4_TOLERANCE
         out["closed loop stable"] = bool(self.stable)
+        if self.sampled is not None:
+            out[f"stable sampled at {self.sampled.step:g} s"] = self.sampled.stable
         return out
 
     def passed(self) -> bool:
@@ -244,7 +344,11 @@ class EvalRow:
                                 for i, (z, f) in enumerate(self.row.paper)],
                 "stable": self.stable, "max_real_part": self.max_real,
                 "nets_to_nyps_mw": self.nets_to_nyps_mw, "n_states": self.n_states,
-                "continuation_steps": self.steps, "checks": self.checks(), "passed": self.passed(),
+                "continuation_steps": self.steps,
+                "sampled": None if self.sampled is None else {
+                    "step_s": self.sampled.step, "max_abs_z": self.sampled.max_abs, "stable": self.sampled.stable,
+                    "worst_freq_hz": self.sampled.worst_freq_hz},
+                "checks": self.checks(), "passed": self.passed(),
                 "notes": list(self.notes), "error": self.error, "seconds": round(self.seconds, 2)}
 
 
@@ -277,7 +381,8 @@ def operating_point_of(row: TableRow, cache: _OpCache | None = None):
     return post_fault_point(base, row.outage) if row.outage else base
 
 
-def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None, say=None) -> EvalRow:
+def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None, say=None,
+                 sampled: tuple | None = None) -> EvalRow:
     """Evaluate one row; a failure at any stage becomes the row's ``error`` (one line).
 
     Parameters
@@ -289,6 +394,9 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
         Shares power-flow solutions between rows.
     say : callable, optional
         Stage messages.
+    sampled : (float, dict), optional
+        Step and the controllers as the nodes run them at that step: adds the
+        sampled-loop check (:func:`sampled_check`).
     """
     from .linplant import plant_model
 
@@ -313,6 +421,12 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
             bad = [lam for lam in lm.eigenvalues if lam.real >= 0 and lam != lm.common_mode and lam.imag >= 0]
             out.notes.append("UNSTABLE closed loop: " + ", ".join(f"{lam.real:.4g}{lam.imag:+.4g}j"
                                                                for lam in bad[:4]))
+        if sampled is not None:
+            stage = "sampled loop"
+            out.sampled = sampled_check(lin, sampled[1], sampled[0])
+            if not out.sampled.stable:
+                out.notes.append(f"UNSTABLE when sampled at {sampled[0]:g} s: |z| = {out.sampled.max_abs:.3f} "
+                                 f"at {out.sampled.worst_freq_hz:.1f} Hz (the co-simulation would ring there)")
     except (UserError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         out.error = f"{stage} failed: {msg}"
@@ -327,13 +441,15 @@ class Evaluation:
     rows: list
     controllers: dict  # path, sha256, placeholder, provenance, devices
     seconds: float
+    step: float | None = None  # of the sampled-loop check
 
     def passed(self) -> bool:
         return all(r.passed() for r in self.rows)
 
     def to_json(self) -> dict:
         return {"format": "interarea-evaluation", "version": 1, "source": SOURCE, "method": METHOD,
-                "criteria": {"min_damping_modes_1_3": MIN_DAMPING, "mode4_tolerance": MODE4_TOLERANCE},
+                "criteria": {"min_damping_modes_1_3": MIN_DAMPING, "mode4_tolerance": MODE4_TOLERANCE,
+                             "sampled_step_s": self.step},
                 "controllers": self.controllers, "seconds": round(self.seconds, 2),
                 "passed": self.passed(), "rows": [r.to_json() for r in self.rows]}
 
@@ -356,7 +472,7 @@ def select_rows(tables: str | None = None, scenarios: list[str] | None = None) -
     return rows
 
 
-def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None) -> Evaluation:
+def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None, step: float | None = SAMPLED_STEP) -> Evaluation:
     """Evaluate a controller file on the rows of the paper's tables.
 
     Parameters
@@ -367,18 +483,22 @@ def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None) -> Evaluation:
         Devices whose loops are closed (default: every entry of the file).
     progress : callable, optional
         ``progress(i, n, row, result_or_None)`` before (None) and after each row.
+    step : float or None
+        Co-simulation step of the sampled-loop check (default 0.01 s, the
+        paper scenario's); None skips it.
     """
     from .blas import single_blas_thread
 
     t0 = time.perf_counter()
     ctrls = loop_controllers(cfile, devices)
+    smp = (step, loop_controllers(cfile, devices, step=step)) if step else None
     cache = _OpCache()
     results = []
     with single_blas_thread():  # many ~140 x 140 eigenproblems: threads only cost here
         for i, row in enumerate(rows):
             if progress:
                 progress(i, len(rows), row, None)
-            res = evaluate_row(row, ctrls, cache)
+            res = evaluate_row(row, ctrls, cache, sampled=smp)
             results.append(res)
             if progress:
                 progress(i, len(rows), row, res)
@@ -386,7 +506,7 @@ def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None) -> Evaluation:
             "devices": list(ctrls), "signals": {d: s for d, (s, _) in ctrls.items()},
             "orders": {d: int(c.A.shape[0]) for d, (_, c) in ctrls.items()},
             "provenance": _jsonable(cfile.provenance)}
-    return Evaluation(rows=results, controllers=info, seconds=time.perf_counter() - t0)
+    return Evaluation(rows=results, controllers=info, seconds=time.perf_counter() - t0, step=step)
 
 
 def _jsonable(obj):
@@ -433,6 +553,9 @@ def format_tables(ev: Evaluation) -> str:
             lines.append(f"{label if i == 0 else '':<16}{i + 1:>4}  {ol}  {cl}{flag:<5}{pp}  "
                          f"{(m.description if m else '')[:44]}")
         verdict = "stable" if r.stable else "UNSTABLE"
+        if r.sampled is not None:
+            verdict += (f"; sampled at {r.sampled.step:g} s " + ("stable" if r.sampled.stable else "UNSTABLE")
+                        + f" (max |z| {r.sampled.max_abs:.4f})")
         lines.append(f"{'':16}      {verdict}, max Re {r.max_real:.4f} (common-speed mode excluded); "
                      f"{'meets' if r.passed() else 'MISSES'} the criteria; NETS->NYPS "
                      f"{r.nets_to_nyps_mw:.0f} MW; {r.n_states} states; {r.seconds:.1f} s")
@@ -440,5 +563,6 @@ def format_tables(ev: Evaluation) -> str:
             lines.append(f"{'':16}      note: {note}")
     n_ok = sum(r.passed() for r in ev.rows)
     lines += ["", f"{n_ok} of {len(ev.rows)} operating points meet the criteria (modes 1-3 zeta >= "
-                  f"{MIN_DAMPING:g}, mode 4 keeps its damping, closed loop stable); {ev.seconds:.1f} s"]
+                  f"{MIN_DAMPING:g}, mode 4 keeps its damping, closed loop stable, also sampled at the "
+                  f"co-simulation step); {ev.seconds:.1f} s"]
     return "\n".join(lines)

@@ -147,6 +147,32 @@ def test_tracked_end_values_are_eigenvalues_of_the_loop_built_by_python_control(
     assert np.allclose(tr.end, cur, atol=1e-8)
 
 
+def test_sampled_loop_equals_python_control_discretization():
+    """The loop as the co-simulation runs it: ZOH plant, Tustin controllers, u_k from y_k held over
+    the step -- against python-control's c2d (zoh, tustin) and discrete feedback."""
+    from interarea.design.evaluate import LoopController, sampled_loop_eigenvalues
+
+    rng = np.random.default_rng(11)
+    lin = small_plant(rng, n=6)
+    k1 = LoopController(np.array([[-30.0, 80.0], [-80.0, -30.0]]), np.array([[1.0], [0.5]]),
+                        np.array([[2.0, -1.0]]), np.array([[-0.4]]))
+    k2 = LoopController(np.array([[-2.0]]), np.array([[1.0]]), np.array([[0.7]]), np.array([[0.1]]))
+    ctrls = {"csc": ("y0", k1), "cps": ("y2", k2)}
+    h = 0.01
+    z = sampled_loop_eigenvalues(lin, ctrls, h)
+    pd = ct.c2d(ct.ss(lin.a, lin.b, lin.c, lin.d), h, method="zoh")
+    kk = ct.append(ct.c2d(ct.ss(k1.A, k1.B, k1.C, k1.D), h, method="tustin"),
+                   ct.c2d(ct.ss(k2.A, k2.B, k2.C, k2.D), h, method="tustin"))
+    route_in = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    route_out = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    kbig = ct.ss(kk.A, kk.B @ route_in, route_out @ kk.C, route_out @ kk.D @ route_in, h)
+    ref = ct.feedback(pd, kbig, sign=+1).poles()
+    for p in ref:
+        assert np.min(np.abs(z - p)) < 1e-8
+    # the sampled measurements are extra states: one eigenvalue at 0 per measured signal
+    assert len(z) == len(ref) + 2 and np.sum(np.abs(z) < 1e-9) >= 2
+
+
 def test_zero_gain_controllers_leave_the_open_loop_modes(tmp_path):
     from interarea.controllers.spec import load_controller_file
     from interarea.design.evaluate import evaluate
@@ -191,7 +217,8 @@ def test_json_has_the_documented_shape(ev_json):
         assert f_open == sorted(f_open)
         assert [(p["damping_ratio"], p["freq_hz"]) for p in r["paper_modes"]] == list(tr.paper)
         assert r["stable"] is (r["max_real_part"] < 0)
-        assert r["passed"] is all(r["checks"].values()) and len(r["checks"]) == 5
+        assert r["passed"] is all(r["checks"].values()) and len(r["checks"]) == 6
+        assert r["sampled"]["step_s"] == 0.01 and r["sampled"]["stable"] is (r["sampled"]["max_abs_z"] < 1)
     # the paper's table values in the data module, spot-checked against the printed tables
     assert TABLE_V[0].paper[0] == (0.3362, 0.2610) and TABLE_VI[2].paper[1] == (0.1858, 0.4214)
     assert TABLE_VII[0].paper_label == "60-61" and TABLE_VII[0].outage == "8-9"
