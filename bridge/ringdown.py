@@ -32,7 +32,8 @@ What :func:`ringdown_report` does with one MCAP recording:
    fitted by two close exponentials), the most energetic one is that mode's
    estimate and the others are listed as secondary. Agreement (issue 7):
    frequency within 5 %, damping ratio within 0.02, for every estimate that
-   is not secondary.
+   is not secondary and is paired with an inter-area mode (the others --
+   slow exciter or controller modes -- are listed for information).
 """
 
 from __future__ import annotations
@@ -126,6 +127,11 @@ class RingdownReport:
     placeholder: bool = False
     notes: list = field(default_factory=list)
 
+    def inter_area_agreement(self) -> tuple[int, int]:
+        """(agreeing, total) over the estimates paired with a tracked inter-area mode (not secondary)."""
+        prim = [m for m in self.matches if m.mode_number is not None and not m.secondary]
+        return sum(bool(m.agrees) for m in prim), len(prim)
+
     def to_json(self) -> dict:
         def cz(lam):
             return None if lam is None else {"real": float(lam.real), "imag": float(lam.imag),
@@ -148,6 +154,7 @@ class RingdownReport:
                 "linear_inter_area_modes": [{"mode": m.number, "open_loop": cz(m.open_loop),
                                              "closed_loop": cz(m.closed_loop), "description": m.description}
                                             for m in self.linear_modes],
+                "inter_area_agreement": list(self.inter_area_agreement()),
                 "linear_error": self.linear_error, "notes": self.notes}
 
 
@@ -388,6 +395,9 @@ def format_report(r: RingdownReport) -> str:
         lines.append("linear inter-area modes (open -> " + ("closed" if r.devices else "open") + " loop): " +
                      "; ".join(f"{m.number}: {m.open_freq:.4f} Hz {m.open_zeta:.4f} -> {m.closed_freq:.4f} Hz "
                                f"{m.closed_zeta:.4f}" for m in r.linear_modes))
+    if r.matches:
+        ok, n = r.inter_area_agreement()
+        lines.append(f"inter-area modes: {ok} of {n} estimates agree with their eigenvalue")
     lines.append(f"agreement asked for: frequency within {FREQ_TOL:.0%}, damping ratio within {ZETA_TOL:g}; "
                  f"spread = largest change of zeta over model orders (sv thresholds {', '.join(map(str, SPREAD_TOLS))})")
     lines += [f"note: {n}" for n in r.notes]

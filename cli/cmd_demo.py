@@ -280,7 +280,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"\n== ringdown, {key.replace('_', ' ')}")
         print(format_report(r))
     write_json(out / "ringdown.json", {k: r.to_json() for k, r in ring.items()})
-    summary["ringdown"] = {k: {"agrees": all(m.agrees for m in r.matches if not m.secondary) and bool(r.matches),
+    summary["ringdown"] = {k: {"inter_area_agreeing": r.inter_area_agreement()[0],
+                               "inter_area_estimates": r.inter_area_agreement()[1],
                                "linear_error": r.linear_error} for k, r in ring.items()}
     st.done()
 

@@ -18,8 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "(the scenario's point with the opened circuits out, same dispatch), with the loops of "
                     "the run closed by the recorded controller file. Agreement: frequency within 5 %, "
                     "damping ratio within 0.02.",
-        epilog="Exit status: 0; 1 with --check when an estimate disagrees with its eigenvalue or the fit "
-               "is unreliable; 2 for bad input.")
+        epilog="Exit status: 0; 1 with --check when an estimate paired with an inter-area mode disagrees "
+               "with its eigenvalue, none is paired, or the fit is unreliable; 2 for bad input.")
     p.add_argument("file", type=Path, nargs="+", metavar="FILE", help="MCAP recording(s) of interarea run")
     p.add_argument("--start", type=float, default=None, metavar="S",
                    help="start of the window, s (default: 1 s after the last scenario event)")
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.json, reports[0].to_json() if len(reports) == 1 else [r.to_json() for r in reports])
         print(f"wrote {args.json}", file=sys.stderr)
     if args.check:
-        bad = any((not r.reliable) or r.linear_error or any(m.agrees is not True for m in r.matches if not m.secondary)
-                  for r in reports)
+        bad = any((not r.reliable) or r.linear_error or r.inter_area_agreement()[1] == 0
+                  or r.inter_area_agreement()[0] < r.inter_area_agreement()[1] for r in reports)
         return 1 if bad else 0
     return 0
