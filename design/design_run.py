@@ -32,7 +32,7 @@ COMMITTED_DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design"
 #: Sources whose change invalidates a design.
 _DESIGN_SOURCES = ("analysis.py", "closedloop.py", "ctrlreduce.py", "design_run.py", "linearize.py",
                    "lmi_hinf.py", "mixsens.py", "modal.py", "reduction.py", "report.py", "residues.py",
-                   "sequential.py", "tracking.py", "network.py", "powerflow.py", "case.py")
+                   "sequential.py", "continuation.py", "evaluate.py", "network.py", "powerflow.py", "case.py")
 
 
 def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:

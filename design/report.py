@@ -126,6 +126,16 @@ def transfer_function_text(K: ct.StateSpace) -> str:
     return f"N(s) = {poly(num)}\n\nD(s) = {poly(den)}"
 
 
+def other_modes(lin, tracked, band_hz=(0.1, 1.0), below: float = 0.1) -> list[complex]:
+    """Closed-loop poles in the band with damping below ``below`` that are not the tracked modes."""
+    out = []
+    for lam in np.linalg.eigvals(lin.a):
+        if band_hz[0] <= _hz(lam) <= band_hz[1] and _zeta(lam) < below and \
+                min([abs(lam - t) for t in tracked] + [math.inf]) > 1e-6 * abs(lam):
+            out.append(complex(lam))
+    return sorted(out, key=lambda z: z.imag)
+
+
 def stage_table(result: DesignResult, index: int) -> str:
     """The paper's Table II/III/IV for stage ``index``: modes before and after, pre and post fault."""
     st = result.stages[index]
@@ -189,9 +199,11 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
          f"signal on the current closed-loop model; balanced truncation to {o.plant_order} states; "
          f"LMI S/KS H∞ synthesis with the paper's weights (20)-(21) plus an input disturbance of weight "
          f"{o.input_disturbance:g} (see below), γ by bisection, controller at {1 + o.backoff:.2f}·γ; "
-         f"reduction to {o.controller_order} states (raised if needed); modes too fast for the "
-         f"{o.step_size * 1e3:.0f} ms step residualized; gain scaled for a {o.settling_time:g} s settling of "
-         f"the target mode; loop closed on the full-order pre- and post-fault models.", "",
+         f"W2 scaled by each of {list(o.effort_scales)} and the best kept; reduction to "
+         f"{o.controller_order} states (raised if needed); modes too fast for the {o.step_size * 1e3:.0f} ms "
+         f"step residualized; gain scaled to minimize the damping shortfall of every closed-loop pole in "
+         f"0.1-2 Hz below the damping that settles it in {o.settling_time:g} s; loop closed on the "
+         f"full-order pre- and post-fault models.", "",
          "**Departure from the paper.** With the output disturbance alone, the S/KS optimum with these "
          "weights is fixed at DC (W2's integrator forces K(0) = 0, so S(0) = 1 and γ_opt = W1(0) = 0.773 "
          "whatever K does in the inter-area band) and the optimal controllers cancel the lightly damped "
@@ -209,23 +221,28 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
             L.append(f"| {name} | " + " | ".join(f"{x:.2f}" for x in norm) + " |")
         L.append("")
     L += ["## Synthesis per device", "",
-          "| device | signal | target mode | plant order | band error (0.1-2 Hz) | γ (bisection) | ‖T_zd‖∞ | "
-          "scale for ‖T_zd‖ = 1 | LMI controller order | final order | gain | target ζ | reached ζ |",
-          "| --- " * 13 + "|"]
+          "| device | signal | target mode | plant order | band error (0.1-2 Hz) | W2 scale | γ (bisection) | "
+          "‖T_zd‖∞ | scale for ‖T_zd‖ = 1 | LMI controller order | final order | gain |",
+          "| --- " * 12 + "|"]
     for st in result.stages:
         L.append(f"| {st.device.upper()} | {st.signal} | {st.target_mode} | {st.plant_order_full} → "
-                 f"{st.plant_order} | {st.plant_band_error:.1%} | {st.gamma_opt:.4g} | {st.hinf_norm:.4g} | "
-                 f"{st.unit_norm_scale:.4g} | {st.controller_order_lmi} | {st.controller_order} "
-                 f"({st.reduction_method}) | {st.gain:.4g} | {st.target_damping:.3f} | {st.damping_reached:.3f} |")
+                 f"{st.plant_order} | {st.plant_band_error:.1%} | {st.effort_scale:g} | {st.gamma_opt:.4g} | "
+                 f"{st.hinf_norm:.4g} | {st.unit_norm_scale:.4g} | {st.controller_order_lmi} | "
+                 f"{st.controller_order} ({st.reduction_method}) | {st.gain:.4g} |")
     L.append("")
     L.append("The paper's scale factor 0.8475 multiplies both weights; it does not change the controller "
              "(‖s·T‖ = s‖T‖), so the column gives the factor that would make the achieved ‖T_zd‖∞ equal "
              "to 1, the paper's design requirement (1), in this model's per-unit scaling.")
     L.append("")
+    L.append("W2 scale: the factor on W2 chosen per device among the candidates (the per-unit scaling "
+             "of the device input relative to the paper's: an input in degrees rather than radians, or in "
+             "percent rather than per unit, scales the weight on K·S by that factor), by the smallest "
+             "damping shortfall of the closed loops.")
+    L.append("")
     for st in result.stages:
         if st.notes:
             L.append(f"Notes, {st.device.upper()}:")
-            L += [f"- {n}" for n in st.notes]
+            L += [f"- {n}" for n in dict.fromkeys(st.notes)]  # each note once, in order
             L.append("")
     names = {"csc": "II (CSC)", "svc": "III (CSC and SVC)", "cps": "IV (CSC, SVC and CPS)"}
     for i, st in enumerate(result.stages):
@@ -233,6 +250,17 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
               f"{st.device.upper()} loop", "",
               "Modes are numbered by frequency in the open loop and followed by continuation as the loops "
               "close; the target mode of the stage is in bold.", "", stage_table(result, i), ""]
+    L += ["## Other lightly damped closed-loop modes", "",
+          "Closed-loop poles of the final design in the inter-area band 0.1-1 Hz with ζ below 0.1 that are "
+          "not the four followed inter-area modes (field/exciter or controller modes); the local modes at "
+          "1-2 Hz (ζ 0.04-0.08 open loop) are left as they are by the three loops:", ""]
+    rows = []
+    if result.stages:
+        last = result.stages[-1]
+        for label, lin, tracked in (("pre-fault", result.closed_pre, last.modes_pre),
+                                    ("post-fault", result.closed_post, last.modes_post)):
+            rows += [f"| {label} | {_hz(lam):.4f} | {_zeta(lam):.4f} |" for lam in other_modes(lin, tracked)]
+    L += ["| point | f (Hz) | ζ |", "| --- | --- | --- |"] + (rows or ["| - | - | - |"]) + [""]
     L += ["## Figures", ""]
     for dev, paths in figs.items():
         for p in paths:

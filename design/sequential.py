@@ -63,7 +63,7 @@ from .closedloop import close_loop
 from .linearize import LinearModel
 from .mixsens import PAPER_SCALE, mixsens_plant, paper_weights
 from .reduction import balanced_truncation
-from .tracking import track_modes, track_siso_modes
+from .continuation import track_eigenvalues
 
 #: A reduced controller must keep this share of the full controller's damping
 #: gain on its target mode, and keep the full-plant loop stable.
@@ -89,7 +89,7 @@ class DesignOptions:
     backoff: float = 0.1
     settling_time: float = 12.0
     step_size: float = 0.01
-    gain_range: tuple[float, float] = (0.2, 5.0)
+    gain_range: tuple[float, float] = (0.05, 5.0)
     input_disturbance: float = 1.0
     effort_scales: tuple[float, ...] = (1.0, 10.0, 100.0)
 
@@ -157,6 +157,29 @@ def _loop_eigs(G: ct.StateSpace, K: ct.StateSpace) -> np.ndarray:
     return np.linalg.eigvals(np.asarray(ct.feedback(G, K, sign=+1).A))
 
 
+def track_siso_modes(G: ct.StateSpace, K: ct.StateSpace, start) -> np.ndarray:
+    """Eigenvalues of G followed into the positive-feedback loop with K by continuation in the gain
+    (:func:`interarea.design.continuation.track_eigenvalues`)."""
+    res = track_eigenvalues(lambda k: np.asarray(ct.feedback(G, k * K, sign=+1).A), np.asarray(start))
+    return res.end
+
+
+def _sampled_stable(G: ct.StateSpace, K: ct.StateSpace, device: str, signal: str, step: float) -> bool:
+    """The loop as the co-simulation runs it — plant held over each step (ZOH), controller by
+    Tustin — is stable (:func:`interarea.design.evaluate.sampled_check`, the common-speed
+    eigenvalue left out)."""
+    from .evaluate import LoopController, sampled_check
+
+    lin = LinearModel(a=np.asarray(G.A), b=np.asarray(G.B), c=np.asarray(G.C), d=np.asarray(G.D),
+                      state_names=[f"x{i}" for i in range(G.nstates)], input_names=[DEVICE_INPUT[device]],
+                      output_names=[signal], x0=np.zeros(G.nstates), u0=np.zeros(1), y0=np.zeros(1))
+    if K.nstates:
+        c = LoopController(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
+    else:
+        c = LoopController(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.asarray(K.D))
+    return sampled_check(lin, {device: (signal, c)}, step).stable
+
+
 def _follow(G: ct.StateSpace, K: ct.StateSpace, lam0: complex) -> complex:
     """Where the plant eigenvalue lam0 goes when the SISO loop with K closes (continuation)."""
     return complex(track_siso_modes(G, K, np.array([lam0]))[0])
@@ -167,7 +190,7 @@ def _stable(G: ct.StateSpace, K: ct.StateSpace) -> bool:
 
 
 def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int, step: float,
-            notes: list[str]):
+            notes: list[str], device: str, signal: str):
     """Lowest order >= ``order`` whose controller, fast modes residualized, keeps every loop in
     ``plants`` stable and at least ``REDUCTION_KEEP`` of the full controller's damping gain on
     the target mode of the first plant.
@@ -189,7 +212,7 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
                 Kr, n_res = _residualize(Kr, step, bound)
             except (UserError, ValueError):
                 continue
-            if not all(_stable(P, Kr) for P in plants):
+            if not all(_stable(P, Kr) and _sampled_stable(P, Kr, device, signal, step) for P in plants):
                 continue
             gain = _zeta(_follow(G, Kr, lam0)) - _zeta(lam0)
             if full_gain <= 0 or gain >= REDUCTION_KEEP * full_gain:
@@ -251,7 +274,8 @@ def damping_shortfall(modes: np.ndarray, settling_time: float) -> float:
 
 
 def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: list[int],
-                settling_time: float, gain_range, notes) -> tuple[float, float]:
+                settling_time: float, gain_range, notes, device: str, signal: str,
+                step: float) -> tuple[float, float, float]:
     """Scale the controller's gain (step 5 of the module docstring).
 
     For each gain k of a logarithmic grid over ``gain_range`` (k = 1 included), every pole of
@@ -259,7 +283,8 @@ def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: 
     controller modes alike, since any of them can ring (no mode tracking: the criterion does
     not depend on which mode is which) — and the *shortfall*
     ``sum max(0, zeta_i* - zeta_i)`` with ``zeta_i* = 4 / (T_s |lambda_i|)`` (settling in
-    ``settling_time``) is computed. The gain with the smallest shortfall, both loops stable,
+    ``settling_time``) is computed. The gain with the smallest shortfall, both loops stable
+    (continuous and sampled at the co-simulation step),
     is taken; gains within 1e-3 of the best count as equal and the one nearest 1 wins (the
     paper: "the change of gain required was small").
 
@@ -272,7 +297,8 @@ def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: 
     scores = []
     for k in grid:
         loops = [np.asarray(ct.feedback(P, k * K, sign=+1).A) for P in (G, Gpost)]
-        if any(np.max(np.linalg.eigvals(A).real) > 1e-9 for A in loops):
+        if any(np.max(np.linalg.eigvals(A).real) > 1e-9 for A in loops) or not all(
+                _sampled_stable(P, k * K, device, signal, step) for P in (G, Gpost)):
             scores.append(math.inf)
             continue
         scores.append(sum(damping_shortfall(band_poles(A), settling_time) for A in loops))
@@ -288,12 +314,6 @@ def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: 
     pre_modes = electromechanical_band_modes(np.asarray(ct.feedback(G, k * K, sign=+1).A), mech)
     zmin = float(min(_zeta(m) for m in pre_modes)) if pre_modes.size else 1.0
     return k, zmin, float(scores[int(np.flatnonzero(grid == k)[0])])
-
-
-def track_siso_modes_between(G, K, cur, k_from: float, k_to: float) -> np.ndarray:
-    """Continue eigenvalues of the loop (G, k K) from k_from to k_to."""
-    return track_modes(lambda t: np.asarray(ct.feedback(G, (k_from + (k_to - k_from) * t) * K,
-                                                          sign=+1).A), np.asarray(cur), steps=8)
 
 
 def synthesize(Gr: ct.StateSpace, opts: DesignOptions, effort: float = 1.0, progress=None):
@@ -345,8 +365,9 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
         notes: list[str] = []
         try:
             Kr, method, n_res = _reduce(K, [G, Gpost], modes_pre, target, opts.controller_order,
-                                        opts.step_size, notes)
-            k, zeta_k, score = _scale_gain(G, Gpost, Kr, mech, opts.settling_time, opts.gain_range, notes)
+                                        opts.step_size, notes, dev, signal)
+            k, zeta_k, score = _scale_gain(G, Gpost, Kr, mech, opts.settling_time, opts.gain_range,
+                                           notes, dev, signal, opts.step_size)
         except UserError as exc:
             failures.append(f"W2 x {effort:g}: {exc}")
             continue
