@@ -266,13 +266,24 @@ def sampled_loop_eigenvalues(lin, controllers: dict, h: float) -> np.ndarray:
     return np.linalg.eigvals(z)
 
 
+#: |z| above which a sampled-loop eigenvalue beyond a quarter of the sampling rate counts as a thin margin.
+NYQUIST_MARGIN = 0.95
+
+
 @dataclass
 class SampledCheck:
-    """The loop sampled at the co-simulation step: largest |z| but the common-speed mode's."""
+    """The loop sampled at the co-simulation step: largest |z| but the common-speed mode's.
+
+    ``fast_abs`` is the largest |z| among the eigenvalues beyond a quarter of
+    the sampling rate (|arg z| > pi/2: 25 Hz at 10 ms), which no physical mode
+    of interest has; close to 1 it means the loop is near a Nyquist-rate
+    instability that the continuous-time analysis cannot see.
+    """
 
     step: float
     max_abs: float
     worst: complex
+    fast_abs: float = 0.0
 
     @property
     def stable(self) -> bool:
@@ -288,7 +299,9 @@ def sampled_check(lin, controllers: dict, h: float) -> SampledCheck:
     z = sampled_loop_eigenvalues(lin, controllers, h)
     z = np.delete(z, np.argmin(np.abs(z - 1.0)))
     k = int(np.argmax(np.abs(z)))
-    return SampledCheck(step=h, max_abs=float(np.abs(z[k])), worst=complex(z[k]))
+    fast = z[np.abs(np.angle(z)) > np.pi / 2]
+    return SampledCheck(step=h, max_abs=float(np.abs(z[k])), worst=complex(z[k]),
+                        fast_abs=float(np.abs(fast).max()) if fast.size else 0.0)
 
 
 @dataclass
@@ -347,7 +360,7 @@ class EvalRow:
                 "continuation_steps": self.steps,
                 "sampled": None if self.sampled is None else {
                     "step_s": self.sampled.step, "max_abs_z": self.sampled.max_abs, "stable": self.sampled.stable,
-                    "worst_freq_hz": self.sampled.worst_freq_hz},
+                    "worst_freq_hz": self.sampled.worst_freq_hz, "max_abs_z_above_quarter_rate": self.sampled.fast_abs},
                 "checks": self.checks(), "passed": self.passed(),
                 "notes": list(self.notes), "error": self.error, "seconds": round(self.seconds, 2)}
 
@@ -427,6 +440,10 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
             if not out.sampled.stable:
                 out.notes.append(f"UNSTABLE when sampled at {sampled[0]:g} s: |z| = {out.sampled.max_abs:.3f} "
                                  f"at {out.sampled.worst_freq_hz:.1f} Hz (the co-simulation would ring there)")
+            elif out.sampled.fast_abs > NYQUIST_MARGIN:
+                out.notes.append(f"thin margin when sampled at {sampled[0]:g} s: an eigenvalue above "
+                                 f"{0.25 / sampled[0]:g} Hz at |z| = {out.sampled.fast_abs:.4f} (a Nyquist-rate "
+                                 f"ringing is near; the nonlinear run may show it)")
     except (UserError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         out.error = f"{stage} failed: {msg}"
