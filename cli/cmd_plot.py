@@ -43,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="draw the device limits of the case file on csc.kc, svc.B, cps.phi and the "
                         "recorded controller file's limits on /plant/<dev>/u_ss and /<dev>/command")
     p.add_argument("--title", default=None, help="figure title (default: scenario and link)")
+    p.add_argument("--dpi", type=int, default=120, help="resolution of PNG output (default 120)")
     p.set_defaults(func=run)
 
 
@@ -127,7 +128,7 @@ def _default_label(rec, path: Path) -> str:
 
 
 def plot_recordings(files, signals: list[str], output: Path, *, labels=None, limits=None,
-                    device_lims: bool = False, t0=None, t1=None, title=None) -> Path:
+                    device_lims: bool = False, t0=None, t1=None, title=None, dpi: int = 120) -> Path:
     """Draw ``signals`` of one or more recordings, one panel per signal.
 
     Parameters
@@ -146,6 +147,8 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     t0, t1 : float, optional
         Time-axis range, s.
     title : str, optional
+    dpi : int
+        Resolution of a PNG.
 
     Raises
     ------
@@ -169,6 +172,8 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
 
     if not signals:
         raise UserError("--signals: give at least one signal")
+    if not 20 <= dpi <= 600:
+        raise UserError(f"--dpi {dpi}: must be between 20 and 600")
     fmt = output.suffix.lstrip(".").lower() or "png"
     if fmt not in ("png", "pdf", "svg"):
         raise UserError(f"-o {output}: the figure format must be png, pdf or svg")
@@ -222,7 +227,7 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=120)
+    fig.savefig(buf, format=fmt, dpi=dpi)
     plt.close(fig)
     write_atomic(output, buf.getvalue())
     return output
@@ -234,6 +239,6 @@ def run(args: argparse.Namespace) -> int:
     names = [s.strip() for s in args.signals.split(",") if s.strip()]
     labels = [s.strip() for s in args.labels.split(",")] if args.labels else None
     plot_recordings(args.file, names, args.output, labels=labels, limits=parse_limits(args.limit),
-                    device_lims=args.device_limits, t0=args.t0, t1=args.t1, title=args.title)
+                    device_lims=args.device_limits, t0=args.t0, t1=args.t1, title=args.title, dpi=args.dpi)
     print(f"wrote {args.output}", file=sys.stderr)
     return 0
