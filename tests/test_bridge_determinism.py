@@ -5,6 +5,8 @@ Also: what the bridge and the nodes publish is what the recording holds.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from interarea.bridge.recording import read_recording
@@ -14,6 +16,7 @@ from ros_helpers import domain_id, interarea, ros_node, start_interarea, write_s
 
 WATCH = {"/plant/line_50_51/P": "f64", "/plant/csc/u_ss": "f64", "/clock": "clock",
          "/csc/measurement": "arr", "/svc/command_stamped": "arr", "/cps/command": "f64"}
+NODE_TOPICS = ("/svc/command_stamped", "/cps/command")   # published by the controller nodes
 
 
 def _signal_topics(rec):
@@ -35,8 +38,19 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
         subs = {node.create_subscription(types[k], t, lambda m: None, reliable_qos(1000), raw=True): t
                 for t, k in WATCH.items()}
         waiter = SubscriptionWaiter(node, list(subs))
-        run = start_interarea("run", sc, "-o", tmp_path / "ros.mcap", "--domain-id", dom, "--no-progress", dom=dom)
+        # The nodes first, and the run only once this listener has discovered their publishers: a
+        # subscriber that joins late (volatile durability) misses the first messages by design, and on
+        # a loaded machine discovery can take longer than this 1.2 s run.
+        nodes = start_interarea("launch", "--devices", "csc,svc,cps", "--domain-id", dom, dom=dom)
+        run = None
         try:
+            nodes.wait_for(r"\[launch\] running", timeout=90)
+            t_end = time.monotonic() + 30
+            while not all(node.count_publishers(t) for t in NODE_TOPICS):
+                assert time.monotonic() < t_end, "the listener did not discover the nodes' publishers"
+                time.sleep(0.1)
+            run = start_interarea("run", sc, "--no-launch", "-o", tmp_path / "ros.mcap", "--domain-id", dom,
+                                  "--no-progress", dom=dom)
             while run.p.poll() is None:
                 for s, raw in waiter.wait(0.1):
                     heard[subs[s]].append(raw)
@@ -45,7 +59,9 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
             assert run.wait() == 0, run.text()
         finally:
             waiter.destroy()
-            run.kill_all()
+            if run is not None:
+                run.kill_all()
+            nodes.kill_all()
     ref = interarea("run", sc, "--no-ros", "-o", tmp_path / "ref.mcap", "--no-progress", dom=dom)
     assert ref.returncode == 0, ref.stderr
 
