@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from interarea.controllers.spec import load_controller_file
-from interarea.design.analysis import modes_of
+from interarea.design.analysis import linear_plant, modes_of
 from interarea.design.blas import single_blas_thread
 from interarea.design.closedloop import close_loops
 from interarea.design.continuation import track_eigenvalues
 from interarea.design.evaluate import EXTRA_OUTPUTS, evaluate, loop_controllers, operating_point_of
-from interarea.design.linplant import plant_model
 from interarea.design.paper_tables import ALL_ROWS, TABLE_V
 
 GOAL_S = 180.0
@@ -47,7 +46,7 @@ def main() -> int:
     ctrls = loop_controllers(cfile)
     op = operating_point_of(TABLE_V[2])
     with single_blas_thread():
-        lin = plant_model(op, list(dict.fromkeys([s for s, _ in ctrls.values()] + list(EXTRA_OUTPUTS))))
+        lin = linear_plant(op, list(dict.fromkeys([s for s, _ in ctrls.values()] + list(EXTRA_OUTPUTS))))
         start = np.array([m.eigenvalue for m in modes_of(lin, op.case).inter_area_modes()])
 
         def a_of_k(k):

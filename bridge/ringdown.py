@@ -337,7 +337,7 @@ def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> Ringdown
 def _linear_side(rec, run, events, t_start, devices, ests, say):
     from interarea.controllers.spec import parse_controller_text
     from interarea.design.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
-    from interarea.design.linplant import plant_model
+    from interarea.design.analysis import linear_plant
 
     op_spec = {k: json.loads(v) for k, v in rec.metadata.get("operating_point", {}).items()}
     if not rec.metadata.get("operating_point") and "operating_point" not in rec.metadata:
@@ -356,7 +356,7 @@ def _linear_side(rec, run, events, t_start, devices, ests, say):
     if say:
         say(f"linear model: {op_spec}, {', '.join(specs) or 'no outage'}, loops: {', '.join(devices) or 'none'}")
     outputs = list(dict.fromkeys([s for s, _ in ctrls.values()] + list(EXTRA_OUTPUTS)))
-    lin = plant_model(op, outputs)
+    lin = linear_plant(op, outputs)
     loop = closed_loop_modes(lin, op.case, ctrls)
     return match_estimates(ests, loop), loop.modes, specs, placeholder
 

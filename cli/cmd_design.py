@@ -21,8 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "the ROS 2 nodes read, a Markdown report with figures, and design.json. Reuses a "
                     "previous design (in the output folder or the committed docs/design/) whose inputs "
                     "are unchanged, unless --force.")
-    add_operating_point_args(p)
-    p.set_defaults(tie_flow=700.0)
+    add_operating_point_args(p, default_tie_flow=700.0)
     p.add_argument("--out-dir", type=Path, default=Path("out/design"), metavar="DIR",
                    help="output folder (default: out/design)")
     p.add_argument("--signals", choices=("paper", "residues"), default="paper",

@@ -13,14 +13,22 @@ from interarea.design.case import LOAD_MODELS, Case, load_case
 from interarea.design.powerflow import FlowTargets, PowerFlowResult, solve_operating_point
 
 
-def add_operating_point_args(parser: argparse.ArgumentParser) -> None:
-    """Add --case, --tie-flow, --outage, --load-model, --motor, --csc-flow, --cps-flow."""
+def add_operating_point_args(parser: argparse.ArgumentParser, default_tie_flow: float | None = None) -> None:
+    """Add --case, --tie-flow, --outage, --load-model, --motor, --csc-flow, --cps-flow.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    default_tie_flow : float, optional
+        Default of --tie-flow in MW (None: the scheduled generation unchanged).
+    """
+    tie_default = ("default: the scheduled generation unchanged (about 100 MW)" if default_tie_flow is None
+                   else f"default: {default_tie_flow:g} MW, the paper's base case")
     g = parser.add_argument_group("operating point")
     g.add_argument("--case", type=Path, default=None, metavar="FILE",
                    help="case file (TOML); default: the shipped 68-bus case")
-    g.add_argument("--tie-flow", type=float, default=None, metavar="MW",
-                   help="NETS->NYPS interchange to reach by scaling G1..G9 (G13 balances); "
-                        "default: the scheduled generation unchanged (about 100 MW)")
+    g.add_argument("--tie-flow", type=float, default=default_tie_flow, metavar="MW",
+                   help=f"NETS->NYPS interchange to reach by scaling G1..G9 (G13 balances); {tie_default}")
     g.add_argument("--outage", action="append", default=[], metavar="BR",
                    help="take a branch out of service before solving: 8-9 (all circuits), "
                         "1-2:1 (one circuit); repeatable")

@@ -15,6 +15,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from interarea.errors import UserError
@@ -33,6 +34,15 @@ COMMITTED_DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design"
 _DESIGN_SOURCES = ("analysis.py", "closedloop.py", "ctrlreduce.py", "design_run.py", "linearize.py",
                    "lmi_hinf.py", "mixsens.py", "modal.py", "reduction.py", "report.py", "residues.py",
                    "sequential.py", "continuation.py", "evaluate.py", "network.py", "powerflow.py", "case.py")
+
+
+def _tf_coefficients(w) -> dict:
+    """A SISO transfer function as {num, den}: coefficients, highest power of s first."""
+    import control as ct
+
+    tf = ct.tf(w)
+    return {"num": [float(x) for x in np.atleast_1d(np.squeeze(tf.num[0][0]))],
+            "den": [float(x) for x in np.atleast_1d(np.squeeze(tf.den[0][0]))]}
 
 
 def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
@@ -115,7 +125,7 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
         "operating_point": {"nets_to_nyps_mw": round(op.nets_to_nyps_mw, 3),
                             "dispatch_scale": op.dispatch_scale, "notes": op.case.notes},
         "options": options.to_json(),
-        "weights": {"W1": str(W1).strip().replace("\n", " "), "W2": str(W2).strip().replace("\n", " ")},
+        "weights": {name: _tf_coefficients(w) for name, w in (("W1", W1), ("W2", W2))},
         "gamma": {s.device: s.hinf_norm for s in result.stages},
         "orders": {s.device: {"plant": s.plant_order, "lmi_controller": s.controller_order_lmi,
                               "controller": s.controller_order} for s in result.stages},

@@ -2,7 +2,7 @@
 
 For every row (:data:`interarea.design.paper_tables.ALL_ROWS`): solve the
 operating point, build and linearize the plant FMU there
-(:func:`interarea.design.linplant.plant_model`), find the open-loop inter-area
+(:func:`interarea.design.analysis.linear_plant`), find the open-loop inter-area
 modes (:func:`interarea.design.analysis.modes_of`), close every loop of the
 controller file (:func:`interarea.design.closedloop.close_loops`, positive
 feedback ``u = +K y``) and follow each open-loop inter-area mode into the
@@ -411,7 +411,7 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
         Step and the controllers as the nodes run them at that step: adds the
         sampled-loop check (:func:`sampled_check`).
     """
-    from .linplant import plant_model
+    from .analysis import linear_plant
 
     t0 = time.perf_counter()
     out = EvalRow(row=row)
@@ -421,7 +421,7 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
         out.nets_to_nyps_mw = float(op.nets_to_nyps_mw)
         stage = "linearization"
         outputs = list(dict.fromkeys([sig for sig, _ in controllers.values()] + list(EXTRA_OUTPUTS)))
-        lin = plant_model(op, outputs)
+        lin = linear_plant(op, outputs)
         stage = "closed loop"
         lm = closed_loop_modes(lin, op.case, controllers)
         out.modes, out.stable, out.max_real = lm.modes, lm.stable, lm.max_real

@@ -12,12 +12,20 @@ and likewise B, D for the inputs. Steps are scaled per state,
 ``fmi2GetFMUstate`` and restored with ``fmi2SetFMUstate`` after every
 perturbation, so no re-instantiation is needed. The derivative is checked by
 step halving: the Jacobians at h and h/2 must agree to ``STEP_CHECK_TOL``
-relative to the largest entry of each block, or the linearization says so.
+relative to the largest entry of each block, or the linearization says so. A
+block below ``ZERO_BLOCK`` (absolute) at both steps is zero: with constant-
+current or constant-power loads the FMU solves its load buses by a converged
+iteration (1e-12 pu), so a block that is zero in the model -- ``D``, the
+supplementary inputs reach no output directly -- comes out as rounding noise
+of ~1e-8, and comparing noise with noise says nothing.
 
 Angle reference: the machine rotor angles enter the equations only as
-differences, so the absolute-angle direction is an exact zero eigenvalue.
-:func:`relative_angle_model` removes it explicitly: the reference machine's
-angle state is dropped and the other angles become angles relative to it.
+differences, so a common rotation of the whole system is an exact zero
+eigenvalue. :func:`relative_angle_model` removes it explicitly: the reference
+machine's angle state is dropped and the other angles become angles relative
+to it. With the induction-motor load the rotation also turns the motor's
+internal EMF (``motor.E_re``, ``motor.E_im``, in the network's synchronous
+frame): ``dE = j E eps``, and :func:`common_rotation` includes it.
 """
 
 from __future__ import annotations
@@ -37,6 +45,10 @@ from interarea.errors import UserError
 REL_STEP = 1e-5
 #: Relative agreement required between the Jacobians at h and h/2.
 STEP_CHECK_TOL = 1e-5
+#: A Jacobian block whose entries stay below this (absolute) at both steps is zero.
+ZERO_BLOCK = 1e-6
+#: Largest |A s| / max|A| (and likewise for C) accepted for the common-rotation symmetry s.
+SYMMETRY_TOL = 1e-6
 
 DEVICE_INPUTS = ("csc.u_ss", "svc.u_ss", "cps.u_ss")
 
@@ -249,8 +261,11 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
         if check:
             halves = jacobians(rel_step / 2)
             for name, full, half in zip("ABCD", (a, b, c, d), halves):
-                top = np.max(np.abs(half)) if half.size else 0.0
-                step_check[name] = float(np.max(np.abs(full - half)) / top) if top > 0 else 0.0
+                top = float(np.max(np.abs(half))) if half.size else 0.0
+                if half.size == 0 or max(top, float(np.max(np.abs(full)))) < ZERO_BLOCK:
+                    step_check[name] = 0.0
+                    continue
+                step_check[name] = float(np.max(np.abs(full - half)) / top)
             a, b, c, d = halves
             bad = {k: v for k, v in step_check.items() if v > STEP_CHECK_TOL}
             if bad:
@@ -266,51 +281,73 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
         inst.close()
 
 
-def relative_angle_model(lin: LinearModel, reference: str = "G13",
-                         angle_pattern: str = r"(G\d+)\.delta_abs") -> LinearModel:
-    """Remove the absolute-angle zero mode: angles relative to one machine.
+def common_rotation(lin: LinearModel, angle_pattern: str = r"G\d+\.delta_abs") -> np.ndarray:
+    """The state direction of a common rotation of the whole system.
 
-    New states: for every machine k other than the reference,
-    ``z_k = delta_k - delta_ref``; the reference angle is dropped. With the
-    full state ``x = T z`` (reference angle set to 0) and ``dz/dt = S dx/dt``
-    (``S`` subtracts the reference angle's derivative from the other angle
-    rows and drops the reference row), ``A_r = S A T``, ``B_r = S B``,
-    ``C_r = C T``. This is exact because a common shift of all angles changes
-    neither the derivatives nor the outputs; the function checks that
-    property (``A`` and ``C`` times the common-shift vector vanish) and says
-    so if it does not hold.
+    Ones on the rotor angles; with the induction motor, ``(-E_im, E_re)`` on
+    its internal EMF, since ``d(E_re + j E_im) = j (E_re + j E_im) eps``.
 
     Parameters
     ----------
     lin : LinearModel
+        In the FMU's absolute angles.
+    angle_pattern : str
+        Regular expression matching the angle states.
+    """
+    s = np.zeros(lin.n_states)
+    for k, n in enumerate(lin.state_names):
+        if re.fullmatch(angle_pattern, n):
+            s[k] = 1.0
+    names = lin.state_names
+    if "motor.E_re" in names and "motor.E_im" in names:
+        i, j = names.index("motor.E_re"), names.index("motor.E_im")
+        s[i], s[j] = -lin.x0[j], lin.x0[i]
+    return s
+
+
+def relative_angle_model(lin: LinearModel, reference: str = "G13") -> LinearModel:
+    """Remove the common-rotation zero mode: angles relative to one machine.
+
+    With ``s`` the common-rotation direction (:func:`common_rotation`) and
+    ``r`` the reference machine's angle state, the new states are
+    ``z_k = x_k - s_k x_r`` for every k but r: angles relative to the
+    reference (and, with the motor, its EMF in the reference's frame). With
+    ``x = T z + s x_r`` (``T`` = identity without column r) and ``z = S x``
+    (``S = (I - s e_r^T)`` without row r), ``A_r = S A T``, ``B_r = S B``,
+    ``C_r = C T``. This is exact because the rotation changes neither the
+    derivatives nor the outputs (``A s = 0``, ``C s = 0``); the function
+    checks that property and says so if it does not hold.
+
+    Parameters
+    ----------
+    lin : LinearModel
+        In the FMU's absolute angles.
     reference : str
         Reference machine name (G13, the NYPS swing machine, by default).
-    angle_pattern : str
-        Regular expression matching angle states, group 1 = machine name.
+
+    Raises
+    ------
+    UserError
+        No angle state for the reference, or a model that is not invariant
+        under the common rotation.
     """
-    angles = {m.group(1): k for k, n in enumerate(lin.state_names)
-              if (m := re.fullmatch(angle_pattern, n))}
-    if reference not in angles:
-        raise UserError(f"no angle state for reference machine {reference} (pattern {angle_pattern})")
-    n = lin.n_states
-    shift = np.zeros(n)
-    shift[list(angles.values())] = 1.0
-    scale = max(np.max(np.abs(lin.a)), 1.0)
-    leak = max(np.max(np.abs(lin.a @ shift)) / scale,
-               np.max(np.abs(lin.c @ shift)) / max(np.max(np.abs(lin.c)), 1.0) if lin.c.size else 0.0)
-    if leak > 1e-6:
+    ref = f"{reference}.delta_abs"
+    if ref not in lin.state_names:
+        raise UserError(f"no angle state for reference machine {reference}")
+    s = common_rotation(lin)
+    leak = max(np.max(np.abs(lin.a @ s)) / max(np.max(np.abs(lin.a)), 1.0),
+               np.max(np.abs(lin.c @ s)) / max(np.max(np.abs(lin.c)), 1.0) if lin.c.size else 0.0)
+    if leak > SYMMETRY_TOL:
         raise UserError(f"the model depends on the absolute rotor angle (relative residue {leak:.1e}); "
                         f"cannot remove the angle reference")
-    r = angles[reference]
+    n = lin.n_states
+    r = lin.state_names.index(ref)
     keep = [k for k in range(n) if k != r]
-    t = np.eye(n)[:, keep]                        # x = T z, reference angle = 0
-    s = np.eye(n)
-    for k in angles.values():
-        s[k, r] -= 1.0                            # d(delta_k - delta_ref)/dt
-    s = s[keep, :]
-    names = [(re.sub(r"\.delta_abs$", f".delta_rel_{reference}", lin.state_names[k])
-              if k in angles.values() else lin.state_names[k]) for k in keep]
-    x0 = s @ lin.x0
-    return replace(lin, a=s @ lin.a @ t, b=s @ lin.b, c=lin.c @ t, state_names=names, x0=x0,
+    t = np.eye(n)[:, keep]
+    proj = np.eye(n)
+    proj[:, r] -= s
+    sel = proj[keep, :]
+    names = [re.sub(r"\.delta_abs$", f".delta_rel_{reference}", lin.state_names[k]) for k in keep]
+    return replace(lin, a=sel @ lin.a @ t, b=sel @ lin.b, c=lin.c @ t, state_names=names, x0=sel @ lin.x0,
                    notes=lin.notes + [f"angles relative to {reference}: its angle state removed "
-                                      f"(absolute-angle zero mode; common-shift residue {leak:.1e})"])
+                                      f"(common-rotation zero mode; residue {leak:.1e})"])

@@ -19,11 +19,14 @@ For each device in turn (the paper's Section V):
 4. modes faster than the co-simulation step can represent (|p| h above
    ``RESIDUALIZE_PH`` at ``step_size``) are residualized (singular
    perturbation), so that the controller in the file is the one the ROS 2
-   nodes run;
+   nodes run; "stable" in 3 and 5 also means stable when sampled as the
+   co-simulation runs the loop (plant by zero-order hold, controller by
+   Tustin, at ``step_size``) with every eigenvalue beyond a quarter of the
+   sampling rate inside ``|z| <= NYQUIST_MARGIN`` (0.95);
 5. the controller's gain (not its structure) is scaled (the paper: to settle
    the oscillations in 10-12 s): the gain in ``gain_range`` with stable pre-
-   and post-fault loops that minimizes the inter-area modes' total damping
-   shortfall below ``4 / (settling_time |lambda|)``, nearest 1 among equals;
+   and post-fault loops that minimizes the damping shortfall of every pole
+   of 0.1-2 Hz below ``4 / (settling_time |lambda|)``, nearest 1 among equals;
 6. the loop is closed on the full-order models (pre- and post-fault) and the
    next device is designed on the result.
 
@@ -166,9 +169,10 @@ def track_siso_modes(G: ct.StateSpace, K: ct.StateSpace, start) -> np.ndarray:
 
 def _sampled_stable(G: ct.StateSpace, K: ct.StateSpace, device: str, signal: str, step: float) -> bool:
     """The loop as the co-simulation runs it — plant held over each step (ZOH), controller by
-    Tustin — is stable (:func:`interarea.design.evaluate.sampled_check`, the common-speed
+    Tustin — is stable, with every eigenvalue beyond a quarter of the sampling rate inside
+    |z| <= ``NYQUIST_MARGIN`` (:func:`interarea.design.evaluate.sampled_check`, the common-speed
     eigenvalue left out)."""
-    from .evaluate import LoopController, sampled_check
+    from .evaluate import NYQUIST_MARGIN, LoopController, sampled_check
 
     lin = LinearModel(a=np.asarray(G.A), b=np.asarray(G.B), c=np.asarray(G.C), d=np.asarray(G.D),
                       state_names=[f"x{i}" for i in range(G.nstates)], input_names=[DEVICE_INPUT[device]],
@@ -177,7 +181,11 @@ def _sampled_stable(G: ct.StateSpace, K: ct.StateSpace, device: str, signal: str
         c = LoopController(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
     else:
         c = LoopController(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.asarray(K.D))
-    return sampled_check(lin, {device: (signal, c)}, step).stable
+    # A margin, not just |z| < 1: a loop at |z| ~ 0.99 near the Nyquist rate turns into a limit
+    # cycle of the device output once its limits and the plant's nonlinearity act (seen in the
+    # fault run with kc chattering at 50 Hz).
+    chk = sampled_check(lin, {device: (signal, c)}, step)
+    return chk.stable and chk.fast_abs <= NYQUIST_MARGIN
 
 
 def _follow(G: ct.StateSpace, K: ct.StateSpace, lam0: complex) -> complex:

@@ -2,9 +2,9 @@
 
 Expected values are computed independently of the code under test: the
 closed-loop eigenvalues by python-control's ``feedback`` (not
-:func:`close_loops`), the open-loop modes by the analysis package's own
-linearization path (``analysis.linear_plant``, not ``linplant``), crossing
-eigenvalue paths analytically.
+:func:`close_loops`), crossing eigenvalue paths analytically, the reduced
+(relative-angle) models of the motor and constant-current points against the
+eigenvalues of the absolute-angle model.
 """
 
 from __future__ import annotations
@@ -225,7 +225,7 @@ def test_json_has_the_documented_shape(ev_json):
 
 
 def test_closed_loop_modes_are_eigenvalues_of_the_loop_computed_another_way(ev_json):
-    """700 MW row: the plant from the analysis package's own path, the loop by python-control."""
+    """700 MW row: the loop closed by python-control instead of close_loops and continuation."""
     from interarea.design.analysis import linear_plant, modes_of
     from interarea.design.case import load_case
     from interarea.design.powerflow import FlowTargets, solve_operating_point
@@ -285,10 +285,10 @@ def test_a_failing_operating_point_is_a_row_message():
 
 
 def test_motor_and_constant_current_plants_linearize():
-    """The two points analysis.linear_plant refuses: the motor's EMF rotates with the angles; CC loads'
-    D block is rounding noise. The reduced model keeps every eigenvalue but the common-rotation zero."""
+    """The two points a plain angle shift cannot handle: the motor's EMF rotates with the angles; CC
+    loads' D block is rounding noise. The reduced model keeps every eigenvalue but the common-rotation zero."""
     from interarea.design.case import load_case
-    from interarea.design.linplant import common_rotation, linearize_checked, relative_angles
+    from interarea.design.linearize import common_rotation, linearize_fmu, relative_angle_model
     from interarea.design.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
@@ -298,10 +298,10 @@ def test_motor_and_constant_current_plants_linearize():
     for case in (load_case().with_motor(True), load_case().with_load_model("cc")):
         op = solve_operating_point(case, FlowTargets(tie_flow_mw=700))
         with tempfile.TemporaryDirectory() as tmp:
-            full = linearize_checked(build_fmu(op, Path(tmp) / "p.fmu"), ["line_8_9.P"])
+            full = linearize_fmu(build_fmu(op, Path(tmp) / "p.fmu"), ["line_8_9.P"])
         s = common_rotation(full)
         assert np.max(np.abs(full.a @ s)) < 1e-6 * np.max(np.abs(full.a))
-        red = relative_angles(full)
+        red = relative_angle_model(full)
         assert red.n_states == full.n_states - 1
         ev_full = np.linalg.eigvals(full.a)
         ev_red = np.linalg.eigvals(red.a)
