@@ -73,3 +73,40 @@ def signal_stats(t, y, fraction: float = 0.02, tail_s: float = 1.0) -> SignalSta
         last = int(outside[-1])
         settle = None if last == y.size - 1 else float(t[last + 1])
     return SignalStats(int(y.size), float(t[0]), float(t[-1]), float(y.min()), float(y.max()), final, settle, band)
+
+
+#: Corner (Hz) below which a signal counts as trend, not oscillation: under the slowest
+#: inter-area mode (0.3-0.5 Hz here), above the field-flux decays of the machines on constant
+#: field voltage (G10-G16: real modes of 5-15 s that no damping controller moves).
+TREND_CORNER_HZ = 0.15
+#: Odd-extension padding of the trend filter at each end, s.
+PAD_S = 10.0
+
+
+def oscillation(t, y, corner_hz: float = TREND_CORNER_HZ) -> np.ndarray:
+    """The signal minus its slow trend: ``y - lowpass(y)``.
+
+    The trend is a zero-phase 4th-order Butterworth low-pass at ``corner_hz``
+    (scipy ``butter`` + ``filtfilt``, so the oscillation is not shifted in
+    time), the ends padded by odd extension over ``PAD_S`` (10 s): with
+    scipy's default of 15 samples a trend that starts with a jump (the fault
+    clearing) leaks ~2 % of the swing's amplitude into the oscillation near
+    the ends; with 10 s, 0.2 % (tests/test_oscillation.py). Needs a uniformly
+    sampled signal.
+
+    Parameters
+    ----------
+    t, y : array_like
+        Uniform times (s) and values.
+    corner_hz : float
+    """
+    from scipy.signal import butter, filtfilt
+
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    dt = np.diff(t)
+    if y.size < 30 or np.max(np.abs(dt - dt.mean())) > 1e-6 * max(dt.mean(), 1e-12):
+        raise ValueError("oscillation() needs at least 30 uniformly spaced samples")
+    nyq = 0.5 / dt.mean()
+    b, a = butter(4, corner_hz / nyq)
+    return y - filtfilt(b, a, y, padlen=min(y.size - 1, int(round(PAD_S / dt.mean()))))

@@ -114,16 +114,21 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
     """2 % settling of one recorded signal, measured over t >= t_clear (s after the clearing)."""
     import numpy as np
 
-    from interarea.bridge.analysis import signal_stats
+    from interarea.bridge.analysis import TREND_CORNER_HZ, oscillation, signal_stats
     from interarea.controllers.topics import signal_topic
 
     t, y = rec.series(signal_topic(name))
     sel = t >= t_clear - 1e-9
     s = signal_stats(t[sel], y[sel])
     after = None if s.settling_time is None else float(s.settling_time - t_clear)
+    # The same 2 % rule on the oscillation alone (the slow field-flux trend removed).
+    so = signal_stats(t[sel], oscillation(t[sel], y[sel]))
+    osc_after = None if so.settling_time is None else float(so.settling_time - t_clear)
     return {"signal": name, "settling_after_clearing_s": after, "band": s.band, "final": s.final,
             "peak_deviation": float(np.max(np.abs(y[sel] - s.final))),
-            "within_limit": after is not None and after <= SETTLING_LIMIT_S}
+            "within_limit": after is not None and after <= SETTLING_LIMIT_S,
+            "oscillation_settling_after_clearing_s": osc_after, "trend_corner_hz": TREND_CORNER_HZ,
+            "oscillation_within_limit": osc_after is not None and osc_after <= SETTLING_LIMIT_S}
 
 
 def device_ranges(rec) -> list[dict]:
@@ -292,25 +297,34 @@ def run(args: argparse.Namespace) -> int:
     settle = {k: [settling_after(rec, s, t_clear) for s in SETTLING_SIGNALS] for k, rec in recs.items()}
     ranges = {k: device_ranges(rec) for k, rec in recs.items()}
     lines = [f"2 % settling after the fault clearing at t = {t_clear:g} s (band: 2 % of the largest deviation "
-             f"from the final value; asked for: within {SETTLING_LIMIT_S:g} s with control, not without)",
-             f"{'signal':<14}{'with control':>16}{'without':>16}"]
+             f"from the final value; asked for: within {SETTLING_LIMIT_S:g} s with control, not without); "
+             f"'oscillation': the same on the signal minus its trend below "
+             f"{settle['with_control'][0]['trend_corner_hz']:g} Hz (the slow field-flux decay removed)",
+             f"{'signal':<14}{'with control':>16}{'without':>16}{'oscillation, with':>20}{'without':>12}"]
     for a, b in zip(settle["with_control"], settle["without_control"]):
         lines.append(f"{a['signal']:<14}{_fmt_s(a['settling_after_clearing_s']):>16}"
-                     f"{_fmt_s(b['settling_after_clearing_s']):>16}")
+                     f"{_fmt_s(b['settling_after_clearing_s']):>16}"
+                     f"{_fmt_s(a['oscillation_settling_after_clearing_s']):>20}"
+                     f"{_fmt_s(b['oscillation_settling_after_clearing_s']):>12}")
     lines.append("device outputs with control (range; limits):")
     for d in ranges["with_control"]:
         lines.append(f"  {d['signal']:<8} [{d['min']:.4g}, {d['max']:.4g}]  limits [{d['limit_min']:.4g}, "
                      f"{d['limit_max']:.4g}]  {'within' if d['within_limits'] else 'AT A LIMIT'}")
     ok_with = all(s["within_limit"] for s in settle["with_control"])
     ok_without = not any(s["within_limit"] for s in settle["without_control"])
+    osc_with = all(s["oscillation_within_limit"] for s in settle["with_control"])
+    osc_without = not any(s["oscillation_within_limit"] for s in settle["without_control"])
     ok_dev = all(d["within_limits"] for d in ranges["with_control"])
     lines.append(f"with control every signal settles within {SETTLING_LIMIT_S:g} s: {'yes' if ok_with else 'NO'}; "
-                 f"without control none does: {'yes' if ok_without else 'NO'}; device outputs within their "
-                 f"limits: {'yes' if ok_dev else 'NO'}")
+                 f"without control none does: {'yes' if ok_without else 'NO'}; the oscillation alone: "
+                 f"{'yes' if osc_with else 'NO'} / {'yes' if osc_without else 'NO'}; device outputs within "
+                 f"their limits: {'yes' if ok_dev else 'NO'}")
     print("\n" + "\n".join(lines))
     summary["settling"] = settle
     summary["device_ranges"] = ranges
     summary["checks"] = {"settles_with_control": ok_with, "does_not_settle_without": ok_without,
+                         "oscillation_settles_with_control": osc_with,
+                         "oscillation_does_not_settle_without": osc_without,
                          "device_outputs_within_limits": ok_dev}
     summary["recordings"] = {k: str(p) for k, p in runs.items()}
     summary["wall_s"] = round(time.perf_counter() - t_start, 1)

@@ -33,7 +33,8 @@ COMMITTED_DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design"
 #: Sources whose change invalidates a design.
 _DESIGN_SOURCES = ("analysis.py", "closedloop.py", "ctrlreduce.py", "design_run.py", "linearize.py",
                    "lmi_hinf.py", "mixsens.py", "modal.py", "reduction.py", "report.py", "residues.py",
-                   "sequential.py", "continuation.py", "evaluate.py", "network.py", "powerflow.py", "case.py")
+                   "sequential.py", "continuation.py", "evaluate.py", "network.py", "powerflow.py", "case.py",
+                   "retune.py", "paper_tables.py", "blas.py")
 
 
 def _tf_coefficients(w) -> dict:
@@ -112,6 +113,7 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     post = linear_plant(post_fault_point(op), outputs)
     tables = residue_tables(pre, modes_of(pre, op.case), cands)
     result = sequential_design(pre, post, op.case, options, progress=say)
+    rt = run_retune(result, op, progress=say) if options.retune else None
     from interarea import __version__
     from interarea.plant_fmu.builder import source_hash
 
@@ -130,26 +132,83 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
         "orders": {s.device: {"plant": s.plant_order, "lmi_controller": s.controller_order_lmi,
                               "controller": s.controller_order} for s in result.stages},
         "gains": {s.device: s.gain for s in result.stages},
+        "retune": None if rt is None else {
+            "options": rt.options.to_json(), "parameters": rt.parameters, "objective": [rt.objective_start,
+                                                                                        rt.objective_end],
+            "evaluations": rt.evaluations, "converged": rt.converged,
+            "model_set": [p.name for p in rt.points if p.in_model_set]},
         "project_version": __version__,
     }
     # Plain Python types only (numpy scalars do not serialize to YAML).
     provenance = json.loads(json.dumps(provenance, default=float))
-    data = controller_file_dict(result, op, provenance)
+    data = controller_file_dict(result, op, provenance, rt)
     cfile = out_dir / "controllers.yaml"
     write_controller_file(cfile, data)
     say("drawing the figures")
     figs = plot_stage_figures(result, out_dir, pre)
-    (out_dir / "report.md").write_text(report_markdown(result, op, tables, figs, provenance, out_dir))
-    (out_dir / "design.json").write_text(json.dumps(design_json(result), indent=1) + "\n")
+    (out_dir / "report.md").write_text(report_markdown(result, op, tables, figs, provenance, out_dir, rt))
+    (out_dir / "design.json").write_text(json.dumps(design_json(result, rt), indent=1) + "\n")
     return cfile, False
 
 
-def design_json(result) -> dict:
-    """Every table of the design as data."""
+def run_retune(result, op: PowerFlowResult, progress=None):
+    """The multi-model retuning of the sequential design's controllers (:mod:`.retune`).
+
+    Linearizes the model set (the distinct operating points of Tables V-VII)
+    and the validation set, retunes, and checks every point.
+
+    Returns
+    -------
+    RetuneResult
+        With ``points`` filled: the model set, then the validation set.
+    """
+    from .blas import single_blas_thread
+    from .evaluate import _OpCache, operating_point_of
+    from .retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
+
+    say = progress or (lambda m: None)
+    o = RetuneOptions(step_size=result.options.step_size)
+    signals = sorted({sig for sig, _ in result.controllers().values()})
+    cache = _OpCache()
+
+    def linearized(rows):
+        out = []
+        for row in rows:
+            say(f"retuning: linearizing {row.describe()}")
+            op_r = operating_point_of(row, cache)
+            out.append((row.scenario, linear_plant(op_r, signals), op_r.case))
+        return out
+
+    models = linearized(model_set_rows())
+    with single_blas_thread():
+        rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say)
+        validation = linearized(VALIDATION_ROWS)
+        rt.points = ([check_point(n, lin, case, rt.controllers, True, o) for n, lin, case in models]
+                     + [check_point(n, lin, case, rt.controllers, False, o) for n, lin, case in validation])
+    for p in rt.points:
+        z = [m[1] for m in p.modes]
+        say(f"retuning: {p.name}{'' if p.in_model_set else ' (validation)'}: "
+            f"{'stable' if p.stable else 'UNSTABLE'}, sampled {'ok' if p.sampled_ok else 'NOT ok'}, inter-area zeta "
+            + ", ".join(f"{-x.real / abs(x):.3f}" for x in z))
+    return rt
+
+
+def design_json(result, rt=None) -> dict:
+    """Every table of the design as data (``rt``: the retuning, if any)."""
     def modes(ms):
         return [{"freq_hz": m.imag / (2 * 3.141592653589793), "damping_ratio": -m.real / abs(m),
                  "real": m.real, "imag": m.imag} for m in ms]
 
+    retune = None if rt is None else {
+        "parameters": rt.parameters, "objective_start": rt.objective_start, "objective_end": rt.objective_end,
+        "evaluations": rt.evaluations, "converged": rt.converged, "message": rt.message,
+        "seconds": rt.seconds, "options": rt.options.to_json(),
+        "points": [{"scenario": p.name, "in_model_set": p.in_model_set, "stable": p.stable,
+                    "max_real_part": p.max_real, "sampled_max_abs_z": p.sampled_max_abs,
+                    "sampled_max_abs_z_above_quarter_rate": p.sampled_fast_abs,
+                    "lowest_band_damping_ratio": p.lowest_band_zeta,
+                    "open_loop_modes": modes([m[0] for m in p.modes]),
+                    "modes": modes([m[1] for m in p.modes])} for p in rt.points]}
     return {
         "open_loop": {"pre_fault": modes(result.open_modes_pre), "post_fault": modes(result.open_modes_post),
                       "descriptions": result.mode_descriptions},
@@ -160,5 +219,6 @@ def design_json(result) -> dict:
                     "gain": s.gain, "target_damping": s.target_damping, "damping_reached": s.damping_reached,
                     "pre_fault": modes(s.modes_pre), "post_fault": modes(s.modes_post), "notes": s.notes}
                    for s in result.stages],
+        "retune": retune,
         "seconds": result.seconds,
     }

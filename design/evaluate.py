@@ -207,7 +207,18 @@ def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
                      forced=tr.forced, n_states=len(tr.eigenvalues))
 
 
-def sampled_loop_eigenvalues(lin, controllers: dict, h: float) -> np.ndarray:
+def zoh_plant(lin, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretization (Ad, Bd) of the plant at step ``h`` (one expm)."""
+    import scipy.linalg as sla
+
+    n, m = lin.n_states, lin.b.shape[1]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = lin.a * h, lin.b * h
+    e = sla.expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+def sampled_loop_eigenvalues(lin, controllers: dict, h: float, zoh: tuple | None = None) -> np.ndarray:
     """Eigenvalues (z) of the loop as the co-simulation runs it at step ``h``.
 
     State ``[x_p(t_k), x_c,k (every controller), e_k (every measured signal)]``::
@@ -226,14 +237,11 @@ def sampled_loop_eigenvalues(lin, controllers: dict, h: float) -> np.ndarray:
         (:func:`loop_controllers` with ``step=h``).
     h : float
         Step, s.
+    zoh : (Ad, Bd), optional
+        :func:`zoh_plant` of ``lin`` at ``h``, when the caller reuses it.
     """
-    import scipy.linalg as sla
-
     n, m = lin.n_states, lin.b.shape[1]
-    big = np.zeros((n + m, n + m))
-    big[:n, :n], big[:n, n:] = lin.a * h, lin.b * h
-    e = sla.expm(big)
-    ad, bd = e[:n, :n], e[:n, n:]
+    ad, bd = zoh if zoh is not None else zoh_plant(lin, h)
     devs = list(controllers)
     nks = [controllers[d][1].A.shape[0] for d in devs]
     nc, nd = sum(nks), len(devs)
@@ -294,9 +302,9 @@ class SampledCheck:
         return float(abs(np.angle(self.worst)) / (2 * np.pi * self.step))
 
 
-def sampled_check(lin, controllers: dict, h: float) -> SampledCheck:
+def sampled_check(lin, controllers: dict, h: float, zoh: tuple | None = None) -> SampledCheck:
     """:func:`sampled_loop_eigenvalues` with the common-speed eigenvalue (nearest z = 1) left out."""
-    z = sampled_loop_eigenvalues(lin, controllers, h)
+    z = sampled_loop_eigenvalues(lin, controllers, h, zoh)
     z = np.delete(z, np.argmin(np.abs(z - 1.0)))
     k = int(np.argmax(np.abs(z)))
     fast = z[np.abs(np.angle(z)) > np.pi / 2]

@@ -64,11 +64,15 @@ def _mat(m) -> list:
     return [[float(x) for x in row] for row in m]
 
 
-def controller_file_dict(result: DesignResult, op, provenance: dict) -> dict:
-    """The controller file (format ``interarea-controllers`` version 1) as a mapping."""
+def controller_file_dict(result: DesignResult, op, provenance: dict, retuned=None) -> dict:
+    """The controller file (format ``interarea-controllers`` version 1) as a mapping.
+
+    ``retuned`` (a :class:`~interarea.design.retune.RetuneResult`): its controllers replace the
+    sequential design's.
+    """
     entries = {}
     for st in result.stages:
-        K = st.controller
+        K = retuned.controllers[st.device][1] if retuned is not None else st.controller
         n = K.nstates
         lo, hi = output_limits(op.case, st.device, op)
         entries[st.device] = {
@@ -85,11 +89,18 @@ def controller_file_dict(result: DesignResult, op, provenance: dict) -> dict:
                         f"{result.options.input_disturbance:g}), gamma {st.hinf_norm:.4g}; plant "
                         f"{st.plant_order_full} -> {st.plant_order} states; controller "
                         f"{st.controller_order_lmi} -> {st.controller_order} ({st.reduction_method}); "
-                        f"gain x{st.gain:.4g}; target mode {st.target_mode}"),
+                        f"gain x{st.gain:.4g}; target mode {st.target_mode}"
+                        + ("" if retuned is None else "; then " + retune_text(retuned.parameters[st.device]))),
         }
     return {"format": "interarea-controllers", "version": 1,
             "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "provenance": provenance, "controllers": entries}
+
+
+def retune_text(p: dict) -> str:
+    """One line on a device's retuning parameters."""
+    return (f"retuned over the model set: gain x{p['gain']:.4g}, lead-lag (1 + {p['t_lead']:.3g} s)/"
+            f"(1 + {p['t_lag']:.3g} s), washout {p['washout']:g} s")
 
 
 def write_controller_file(path: Path, data: dict) -> str:
@@ -188,8 +199,8 @@ def plot_stage_figures(result: DesignResult, out_dir: Path, pre_open) -> dict[st
 
 
 def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, provenance: dict,
-                    out_dir: Path) -> str:
-    """The design report (Markdown)."""
+                    out_dir: Path, retuned=None) -> str:
+    """The design report (Markdown); ``retuned``: the multi-model retuning, if it ran."""
     o = result.options
     L = [f"# interarea design report", "",
          f"Operating point: NETS→NYPS {op.nets_to_nyps_mw:.1f} MW ({', '.join(op.case.notes) or 'as scheduled'}); "
@@ -250,6 +261,8 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
               f"{st.device.upper()} loop", "",
               "Modes are numbered by frequency in the open loop and followed by continuation as the loops "
               "close; the target mode of the stage is in bold.", "", stage_table(result, i), ""]
+    if retuned is not None:
+        L += retune_section(retuned)
     L += ["## Other lightly damped closed-loop modes", "",
           "Closed-loop poles of the final design in the inter-area band 0.1-1 Hz with ζ below 0.1 that are "
           "not the four followed inter-area modes (field/exciter or controller modes); the local modes at "
@@ -267,11 +280,43 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
             L.append(f"![{p.stem}]({p.name})")
         L.append("")
     L += ["## Final transfer functions", ""]
+    if retuned is not None:
+        L += ["The controllers of the controller file: the sequential design's, retuned (see above).", ""]
     for st in result.stages:
-        L += [f"**K_{st.device.upper()}(s)** ({st.controller_order} states, input {st.signal} in pu, "
-              f"output {DEVICE_INPUT[st.device]}):", "", "```", transfer_function_text(st.controller), "```", ""]
+        K = retuned.controllers[st.device][1] if retuned is not None else st.controller
+        L += [f"**K_{st.device.upper()}(s)** ({K.nstates} states, input {st.signal} in pu, "
+              f"output {DEVICE_INPUT[st.device]}):", "", "```", transfer_function_text(K), "```", ""]
     L += ["## Provenance", "", "```", yaml.safe_dump(provenance, sort_keys=False).strip(), "```", ""]
     return "\n".join(L)
+
+
+def retune_section(rt) -> list[str]:
+    """The report's section on the multi-model retuning (:mod:`interarea.design.retune`)."""
+    o = rt.options
+    L = ["## Multi-model retuning (beyond the paper)", "",
+         "The sequential design sees one operating point. Each controller above is kept and given, in "
+         f"series, a gain, a lead-lag and a washout of {o.washout:g} s, tuned together over the model set "
+         f"(every distinct operating point of Tables V-VII) to push every pole of {o.band_hz[0]:g}-"
+         f"{o.band_hz[1]:g} Hz to a damping ratio of {o.zeta_target:g} (harder below {o.zeta_floor:g}) and "
+         f"left of -{o.sigma_osc:g} 1/s, every other pole left of -{o.sigma_min:g} 1/s, and the sampled "
+         f"loop's eigenvalues beyond a quarter of the sampling rate inside |z| = {o.sampled_fast_max:g} "
+         "(design/retune.py; Powell's method from several starts). The points marked *validation* are not "
+         "in the model set. Sampled: the loop at the co-simulation step (ZOH plant, Tustin controllers), "
+         "largest |z| and largest |z| beyond a quarter of the sampling rate.", "",
+         f"Objective {rt.objective_start:.4g} → {rt.objective_end:.4g} in {rt.evaluations} evaluations "
+         f"({rt.seconds:.0f} s); " + ("converged: " if rt.converged else "**NOT converged**: ") + rt.message,
+         "", "| device | gain | T1 (s) | T2 (s) | washout (s) |", "| --- | --- | --- | --- | --- |"]
+    for d, p in rt.parameters.items():
+        L.append(f"| {d.upper()} | {p['gain']:.4g} | {p['t_lead']:.3g} | {p['t_lag']:.3g} | {p['washout']:g} |")
+    L += ["", r"| point | set | stable | sampled max \|z\| / above f_s/4 | inter-area modes, closed loop ζ / f (Hz) "
+          "| lowest ζ in band |", "| --- | --- | --- | --- | --- | --- |"]
+    for p in rt.points:
+        modes = "; ".join(f"{_zeta(c):.3f} / {_hz(c):.3f}" for _, c in p.modes)
+        L.append(f"| {p.name} | {'model' if p.in_model_set else 'validation'} | "
+                 f"{'yes' if p.stable else '**no**'} | {p.sampled_max_abs:.4f} / {p.sampled_fast_abs:.3f}"
+                 f"{'' if p.sampled_ok else ' **(fails)**'} | {modes} | {p.lowest_band_zeta:.3f} |")
+    L.append("")
+    return L
 
 
 def input_hash(parts: dict) -> str:

@@ -95,6 +95,9 @@ class DesignOptions:
     gain_range: tuple[float, float] = (0.05, 5.0)
     input_disturbance: float = 1.0
     effort_scales: tuple[float, ...] = (1.0, 10.0, 100.0)
+    #: Follow the sequential design by the multi-model retuning of :mod:`.retune` (beyond the
+    #: paper; experimental, off by default: see that module).
+    retune: bool = False
 
     def to_json(self) -> dict:
         return {"sequence": list(self.sequence), "signals": dict(self.signals),
@@ -104,7 +107,7 @@ class DesignOptions:
                 "backoff": self.backoff, "settling_time": self.settling_time,
                 "step_size": self.step_size, "gain_range": list(self.gain_range),
                 "input_disturbance": self.input_disturbance,
-                "effort_scales": list(self.effort_scales)}
+                "effort_scales": list(self.effort_scales), "retune": self.retune}
 
 
 @dataclass

@@ -148,11 +148,16 @@ def test_committed_design_is_current_and_its_claims_hold():
     ev = np.linalg.eigvals(cl.a)
     assert np.max(ev.real) < 1e-8
     rec = json.loads((COMMITTED_DESIGN / "design.json").read_text())
-    for m in rec["stages"][-1]["pre_fault"]:
+    # The file holds the retuned controllers when the design retuned, else the last stage's.
+    if rec.get("retune"):
+        final = next(p for p in rec["retune"]["points"] if p["scenario"] == "700 MW")["modes"]
+    else:
+        final = rec["stages"][-1]["pre_fault"]
+    for m in final:
         lam = complex(m["real"], m["imag"])
         assert np.min(np.abs(ev - lam)) < 1e-5 * abs(lam)
-    # And the damping the design claims: every reported inter-area mode after the last stage
+    # And the damping the design claims: every reported inter-area mode of the final loop
     # better damped than the least damped open-loop inter-area mode.
     worst_open = min(x["damping_ratio"] for x in rec["open_loop"]["pre_fault"])
-    assert min(m["damping_ratio"] for m in rec["stages"][-1]["pre_fault"]) > worst_open
+    assert min(m["damping_ratio"] for m in final) > worst_open
     assert math.isfinite(rec["seconds"])

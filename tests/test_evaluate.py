@@ -15,45 +15,15 @@ import control as ct
 import numpy as np
 import pytest
 
+from controller_files import write_washout_lag_file
 from interarea.design.continuation import track_eigenvalues
 from interarea.design.paper_tables import ALL_ROWS, TABLE_V, TABLE_VI, TABLE_VII
 
-#: A controller file of simple transfer functions (not the placeholder): the SVC on P 52-68,
-#: washout 10 s and lag 0.05 s, K = 0.05 (it raises the damping of mode 2 at 700 MW).
-SVC_FILE = """\
-format: interarea-controllers
-version: 1
-created: "2026-12-13T00:00:00Z"
-provenance: {method: "test: washout 10 s + lag 0.05 s"}
-controllers:
-  svc:
-    input: line_52_68.P
-    output: svc.u_ss
-    A: [[-0.1, 0.0], [-20.0, -20.0]]
-    B: [[0.1], [20.0]]
-    C: [[0.0, %(k)s]]
-    D: [[0.0]]
-    input_bias: first
-    limits: {min: -0.05, max: 0.05}
-    sample_time: 0.01
-    made_by: "test"
-  csc:
-    input: line_50_51.P
-    output: csc.u_ss
-    A: [[-0.1, 0.0], [-20.0, -20.0]]
-    B: [[0.1], [20.0]]
-    C: [[0.0, %(kc)s]]
-    D: [[0.0]]
-    input_bias: first
-    limits: {min: -0.1, max: 0.1}
-    sample_time: 0.01
-    made_by: "test"
-"""
-
 
 def write_controllers(path, k=0.05, kc=-0.05):
-    path.write_text(SVC_FILE % {"k": k, "kc": kc})
-    return path
+    """A controller file of simple transfer functions (not the placeholder): washout-lag entries
+    for the SVC on P 52-68 (K = 0.05 raises the damping of mode 2 at 700 MW) and the CSC."""
+    return write_washout_lag_file(path, {"svc": k, "csc": kc}, limits={"svc": 0.05, "csc": 0.1})
 
 
 def rot(lam: complex) -> np.ndarray:

@@ -22,29 +22,13 @@ import json
 import numpy as np
 import pytest
 
+from controller_files import washout_lag_file
 from ros_helpers import plant_fmu, write_scenario
 
 FREQ_TOL = 0.01
 ZETA_TOL = 0.005
 
-SVC_FILE = """\
-format: interarea-controllers
-version: 1
-created: "2026-12-13T00:00:00Z"
-provenance: {method: "test: washout 10 s + lag 0.05 s, K = 0.05"}
-controllers:
-  svc:
-    input: line_52_68.P
-    output: svc.u_ss
-    A: [[-0.1, 0.0], [-20.0, -20.0]]
-    B: [[0.1], [20.0]]
-    C: [[0.0, 0.05]]
-    D: [[0.0]]
-    input_bias: first
-    limits: {min: -0.05, max: 0.05}
-    sample_time: 0.01
-    made_by: "test"
-"""
+SVC_FILE = washout_lag_file({"svc": 0.05}, method="test: washout 10 s + lag 0.05 s, K = 0.05")
 
 RECORD = ["G1.delta", "G14.delta", "G15.delta", "G16.delta", "line_8_9.P"]
 

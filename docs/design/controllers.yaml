@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T13:05:18Z'
+created: '2026-12-13T14:09:22Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 51c5d45755e0fe71abdc9b5bb71ca5aca0f996ffcf30dfa22cd7cc826fad0663
+  input_hash: 28bff550f12e92a9ca1c145f3cb3af297b05973df1cdb0e3044a9b2485a7cabd
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
@@ -28,6 +28,7 @@ provenance:
     gain_range: [0.05, 5.0]
     input_disturbance: 1.0
     effort_scales: [1.0, 10.0, 100.0]
+    retune: false
   weights:
     W1:
       num: [83.9025, 9661.5]
@@ -35,29 +36,30 @@ provenance:
     W2:
       num: [0.08941125, 0.031357499999999996, 0.007966500000000001]
       den: [1.0, 0.004, 4.0e-06, 0.0]
-  gamma: {csc: 1.2864102468633383, svc: 3.583138111117674, cps: 13.538651740233226}
+  gamma: {csc: 1.286436150829674, svc: 3.5831207259904163, cps: 4.35017059671467}
   orders:
     csc: {plant: 10, lmi_controller: 14, controller: 3}
     svc: {plant: 10, lmi_controller: 14, controller: 2}
     cps: {plant: 10, lmi_controller: 14, controller: 2}
-  gains: {csc: 2.233417960754816, svc: 0.2505936168136361, cps: 0.19905358527674863}
+  gains: {csc: 2.233417960754816, svc: 0.2505936168136361, cps: 1.11936056928417}
+  retune: null
   project_version: 0.1.0
 controllers:
   csc:
     input: line_50_51.P
     output: csc.u_ss
     A:
-    - [-1.7228480257510506, 1.5810686545605124, 0.019465411631581803]
-    - [0.0, -0.6230232022082789, 3.15079357007238]
-    - [0.0, -2.6662619615961023, -0.6230232022082789]
+    - [-1.7225860736711838, 1.5798967827733896, 0.0199403375200432]
+    - [0.0, -0.622649868072163, 3.149900988477144]
+    - [0.0, -2.665748132229359, -0.622649868072163]
     B:
-    - [-1.2909662132069148]
-    - [0.6657892073247187]
-    - [-1.4725905477835415]
+    - [-1.291001866051504]
+    - [0.6653900826122429]
+    - [-1.4718918420959013]
     C:
-    - [-0.8535543217466719, -0.06638480255598221, 0.350062672618073]
+    - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234]
     D:
-    - [-0.9437667313305088]
+    - [-0.9436784949337839]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
@@ -67,15 +69,15 @@ controllers:
     input: line_52_68.P
     output: svc.u_ss
     A:
-    - [-0.27163053722412905, -2.8292214218731124]
-    - [2.4990724847306622, -0.27163053722412905]
+    - [-0.27163955765242753, -2.82925996958815]
+    - [2.4990674258158334, -0.27163955765242753]
     B:
-    - [0.037672765067733115]
-    - [0.10722195822149677]
+    - [0.037678155913973076]
+    - [0.10722183028590829]
     C:
-    - [0.42439996599376867, 0.15754381660788894]
+    - [0.42440391650366893, 0.1575503811921693]
     D:
-    - [0.014695089242972453]
+    - [0.01469476265361021]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
@@ -85,17 +87,17 @@ controllers:
     input: line_37_65.P
     output: cps.u_ss
     A:
-    - [-0.15472541812594598, -0.3431219068086459]
-    - [0.5406939103141476, -0.15472541812594598]
+    - [-0.2130516998093856, -0.5828922615777797]
+    - [0.21866142376890552, -0.2130516998093856]
     B:
-    - [0.039479356707143386]
-    - [-0.009801422501296356]
+    - [-0.1955528653668353]
+    - [-0.4066301354401091]
     C:
-    - [0.049492707996436514, -0.19809003686121535]
+    - [-0.36249126291395634, -0.16809671659674838]
     D:
-    - [0.010503666129801898]
+    - [0.07732906611315243]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
-    made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 13.54; plant 133 -> 10
-      states; controller 14 -> 2 (truncate); gain x0.1991; target mode 3'
+    made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 4.35; plant 133 -> 10 states;
+      controller 14 -> 2 (truncate); gain x1.119; target mode 3'

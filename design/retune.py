@@ -1,0 +1,328 @@
+"""Multi-model retuning of the decentralized controllers (beyond the paper; experimental).
+
+Status: off by default (``interarea design --retune``). Exploratory runs of
+this objective family, on the committed sequential design, moved ``interarea
+evaluate`` from 0 to 8 of the 11 rows meeting the criteria, but the same
+controllers left a slow 0.07 Hz swing (the CPS controller's own pole pair near
+-0.15 +- 0.43j, which the series compensation cannot move) that rings in the
+nonlinear fault run; adding ``sigma_osc`` trades that against the damping
+targets, and no setting tried so far wins on both. Kept, with its tests, as
+the starting point of that work.
+
+The sequential H-infinity design (:mod:`.sequential`) sees one operating point,
+the 700 MW base case (and checks the post-fault one). On this model its
+controllers do not hold the damping over the operating points of the paper's
+Tables V-VII: at constant-power loads and with the tie 8-9 out the closed loop
+is unstable (``interarea design --no-retune`` then ``interarea evaluate``).
+This stage keeps each H-infinity controller's dynamics and adds, per device,
+a gain, one lead-lag and a washout in series::
+
+    K_i'(s) = g_i * (1 + s T1_i) / (1 + s T2_i) * (s Tw / (1 + s Tw)) * K_i(s)
+
+The washout (``Tw``, fixed) makes every controller's DC gain exactly zero: a
+damping controller must not move the steady state, and the CPS on 37-65, the
+only branch of the swing bus, would otherwise turn every relative angle. The
+3 x 3 parameters minimize, over a set of linearized operating points (the
+*model set*),
+
+    J = sum_points [ sum_{lambda: f in band} (max(0, zeta_t - zeta(lambda))^2
+                                              + w_f max(0, zeta_f - zeta(lambda))^2)
+                     + w_s * sum_lambda max(0, Re(lambda) + sigma_min)^2
+                     + w_s * sum_{lambda: f in band} max(0, Re(lambda) + sigma_osc)^2
+                     + w_s * max(0, |z|_fast - z_max)^2 ]
+
+(the common-speed eigenvalue left out): every oscillatory pole in the band
+(0.02-1 Hz: the slow swings a CPS loop can make by turning the swing bus are
+in it) is pushed to a damping of at least ``zeta_t``, harder below the floor
+``zeta_f`` (the 0.10 of the robustness criteria, with a margin), every pole to the left of
+``-sigma_min`` and every oscillatory one to the left of ``-sigma_osc`` (a 0.07 Hz swing
+with zeta 0.11 meets any damping target and still rings for a minute: settling
+within 15 s to 2 % asks for Re <= -0.26), and the loop sampled as the co-simulation runs it (zero-order-
+hold plant, Tustin controllers, :func:`~interarea.design.evaluate.sampled_check`)
+keeps its eigenvalues beyond a quarter of the sampling rate inside
+``|z| <= z_max``: a large high-frequency controller gain that continuous time
+tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
+can move (the local modes, mode 4) add a constant. The minimizer is Powell's method (scipy): derivative-free, since J
+has kinks where eigenvalues cross; its convergence is reported, and a run that
+stops on its evaluation budget says so. T1, T2 are kept inside
+``lead_lag_range`` by a smooth map, the gain is free on a log scale.
+
+Afterwards every point of the model set and every point of a *validation set*
+(operating points not in the model set) is checked: closed-loop stability,
+stability sampled at the co-simulation step with the Nyquist margin of
+:func:`interarea.design.evaluate.sampled_check`, and the tracked inter-area
+modes. The model set defaults to the distinct operating points of Tables
+V-VII, so ``interarea evaluate`` on the retuned controllers is an in-sample
+check; the validation set is the out-of-sample one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+from scipy.optimize import minimize
+
+from interarea.errors import UserError
+
+from .closedloop import close_loops
+from .evaluate import NYQUIST_MARGIN, LoopController, closed_loop_modes, sampled_check, zoh_plant
+from .paper_tables import ALL_ROWS, TableRow
+
+
+@dataclass
+class RetuneOptions:
+    """Settings of :func:`retune`."""
+
+    zeta_target: float = 0.15
+    zeta_floor: float = 0.11
+    floor_weight: float = 10.0
+    band_hz: tuple[float, float] = (0.02, 1.0)
+    sigma_min: float = 0.05
+    sigma_osc: float = 0.2
+    stability_weight: float = 100.0
+    #: Bound on |z| beyond a quarter of the sampling rate (below the evaluation's NYQUIST_MARGIN).
+    sampled_fast_max: float = 0.9
+    washout: float = 10.0
+    lead_lag_range: tuple[float, float] = (0.02, 30.0)
+    gain_range: tuple[float, float] = (1e-3, 1e4)
+    max_evaluations: int = 2500
+    #: Starting points, per device (gain, T1, T2): Powell finds local minima, so each start is
+    #: probed with ``probe_evaluations`` and the best continued. (1, 1, 1) is the sequential
+    #: design itself (the lead-lag is 1); the others add phase lag or lead in the band.
+    starts: tuple = ((1.0, 1.0, 1.0), (10.0, 0.1, 10.0), (1.0, 1.0, 0.1))
+    probe_evaluations: int = 300
+    #: Powell's stopping tolerances: on the (log) parameters and on J (relative); and J below
+    #: ``j_met`` ends the search (every target met to about 1e-3 in damping ratio).
+    xtol: float = 1e-3
+    ftol: float = 1e-6
+    j_met: float = 1e-6
+    step_size: float = 0.01
+
+    def to_json(self) -> dict:
+        return {"zeta_target": self.zeta_target, "zeta_floor": self.zeta_floor,
+                "floor_weight": self.floor_weight, "band_hz": list(self.band_hz), "sigma_min": self.sigma_min,
+                "sigma_osc": self.sigma_osc,
+                "stability_weight": self.stability_weight, "sampled_fast_max": self.sampled_fast_max,
+                "washout": self.washout,
+                "lead_lag_range": list(self.lead_lag_range), "gain_range": list(self.gain_range),
+                "max_evaluations": self.max_evaluations,
+                "starts": [list(s) for s in self.starts], "probe_evaluations": self.probe_evaluations,
+                "xtol": self.xtol, "ftol": self.ftol, "j_met": self.j_met, "step_size": self.step_size}
+
+
+#: Operating points outside the model set, for the out-of-sample check.
+VALIDATION_ROWS = (
+    TableRow("validation", "300 MW", "-", 300.0, None, False, None, ()),
+    TableRow("validation", "600 MW", "-", 600.0, None, False, None, ()),
+    TableRow("validation", "800 MW", "-", 800.0, None, False, None, ()),
+    TableRow("validation", "CP, 500 MW", "-", 500.0, "cp", False, None, ()),
+    TableRow("validation", "CC, 900 MW", "-", 900.0, "cc", False, None, ()),
+    TableRow("validation", "outage 1-27, 900 MW", "-", 900.0, None, False, "1-27", ()),
+)
+
+
+def model_set_rows(rows=ALL_ROWS) -> list[TableRow]:
+    """The distinct operating points of ``rows`` (Tables V-VII: 10 of 11; 700 MW and CI coincide)."""
+    seen, out = set(), []
+    for r in rows:
+        key = (r.tie_flow_mw, r.load_model, r.motor, r.outage)
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
+
+
+@dataclass
+class PointCheck:
+    """One operating point with the retuned controllers."""
+
+    name: str
+    in_model_set: bool
+    stable: bool
+    max_real: float
+    sampled_max_abs: float
+    sampled_fast_abs: float
+    modes: list          # tracked inter-area modes: (open-loop eigenvalue, closed-loop eigenvalue)
+    lowest_band_zeta: float
+    error: str | None = None
+
+    @property
+    def sampled_ok(self) -> bool:
+        return self.sampled_max_abs < 1.0 and self.sampled_fast_abs <= NYQUIST_MARGIN
+
+
+@dataclass
+class RetuneResult:
+    """The retuned controllers and how they were found."""
+
+    controllers: dict            # device -> (signal, StateSpace)
+    parameters: dict             # device -> {gain, t_lead, t_lag, washout}
+    objective_start: float
+    objective_end: float
+    evaluations: int
+    converged: bool
+    message: str
+    points: list = field(default_factory=list)       # PointCheck, model set then validation set
+    seconds: float = 0.0
+    options: RetuneOptions = field(default_factory=RetuneOptions)
+
+
+def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) -> ct.StateSpace:
+    return gain * ct.ss(ct.tf([t_lead, 1.0], [t_lag, 1.0])) * ct.ss(ct.tf([washout, 0.0], [washout, 1.0]))
+
+
+def _loop(controllers: dict) -> dict:
+    return {d: (sig, LoopController(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D)))
+            for d, (sig, K) in controllers.items()}
+
+
+def _band_objective(eigs: np.ndarray, o: RetuneOptions) -> float:
+    f = np.abs(eigs.imag) / (2 * math.pi)
+    z = -eigs.real / np.maximum(np.abs(eigs), 1e-300)
+    sel = (f >= o.band_hz[0]) & (f <= o.band_hz[1])
+    return float(np.sum(np.maximum(0.0, o.zeta_target - z[sel]) ** 2)
+                 + o.floor_weight * np.sum(np.maximum(0.0, o.zeta_floor - z[sel]) ** 2)
+                 + o.stability_weight * np.sum(np.maximum(0.0, eigs.real + o.sigma_min) ** 2)
+                 + o.stability_weight * np.sum(np.maximum(0.0, eigs.real[sel] + o.sigma_osc) ** 2))
+
+
+def _without_common_mode(a: np.ndarray) -> np.ndarray:
+    ev = np.linalg.eigvals(a)
+    return np.delete(ev, np.argmin(np.abs(ev)))
+
+
+class _Parametrization:
+    """x (3 per device: log gain, then T1 and T2 through a logistic map) <-> controllers."""
+
+    def __init__(self, base: dict, o: RetuneOptions):
+        self.base, self.o = base, o
+        lo, hi = o.lead_lag_range
+        if not (0 < lo < hi):
+            raise UserError(f"lead_lag_range {o.lead_lag_range}: need 0 < low < high")
+        self._lo, self._span = lo, math.log(hi / lo)
+
+    def time_constant(self, v: float) -> float:
+        return self._lo * math.exp(self._span / (1.0 + math.exp(-v)))
+
+    def variable(self, t: float) -> float:
+        """The inverse of :meth:`time_constant` (``t`` clipped into the range)."""
+        r = math.log(min(max(t, self._lo * 1.0001), self._lo * math.exp(self._span) * 0.9999) / self._lo)
+        return -math.log(self._span / r - 1.0)
+
+    def start(self, gain: float, t_lead: float, t_lag: float) -> np.ndarray:
+        """x of the same (gain, T1, T2) for every device."""
+        return np.tile([math.log(gain), self.variable(t_lead), self.variable(t_lag)], len(self.base))
+
+    def parameters(self, x: np.ndarray) -> dict:
+        return {d: {"gain": math.exp(x[3 * i]), "t_lead": self.time_constant(x[3 * i + 1]),
+                    "t_lag": self.time_constant(x[3 * i + 2]), "washout": self.o.washout}
+                for i, d in enumerate(self.base)}
+
+    def controllers(self, x: np.ndarray) -> dict:
+        out = {}
+        for d, p in self.parameters(x).items():
+            sig, K = self.base[d]
+            out[d] = (sig, _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]) * K)
+        return out
+
+
+def retune(base_controllers: dict, models: list, options: RetuneOptions | None = None,
+           progress=None) -> RetuneResult:
+    """Tune gain, lead-lag and washout of each controller over a model set.
+
+    Parameters
+    ----------
+    base_controllers : dict
+        ``device -> (signal, StateSpace)``: the sequential design's controllers.
+    models : list of (str, LinearModel)
+        The model set: linear plants (relative angles) whose outputs include
+        every controller's signal.
+    options : RetuneOptions
+    progress : callable, optional
+        ``progress(message)``.
+
+    Returns
+    -------
+    RetuneResult
+        ``points`` is left empty; see :func:`check_point`.
+    """
+    o = options or RetuneOptions()
+    say = progress or (lambda m: None)
+    if not models:
+        raise UserError("retuning needs at least one linear model")
+    par = _Parametrization(dict(base_controllers), o)
+    t0 = time.perf_counter()
+    count = [0]
+    best: dict = {}
+
+    class _TargetsMet(Exception):
+        pass
+
+    zohs = [zoh_plant(lin, o.step_size) for _, lin in models]   # the plants' part of the sampled loop
+
+    def objective(x: np.ndarray) -> float:
+        count[0] += 1
+        loops = _loop(par.controllers(x))
+        j = 0.0
+        for (_, lin), zoh in zip(models, zohs):
+            j += _band_objective(_without_common_mode(close_loops(lin, loops).a), o)
+            fast = sampled_check(lin, loops, o.step_size, zoh).fast_abs
+            j += o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2
+        if count[0] % 250 == 0:
+            say(f"retuning: {count[0]} evaluations, J = {j:.4g}")
+        if not best or j < best["j"]:
+            best.update(j=j, x=np.array(x, dtype=float))
+        if j <= o.j_met:
+            raise _TargetsMet
+        return j
+
+    # Bounds keep the line searches finite: log gain within gain_range, the logistic variables
+    # of T1 and T2 within +-12 (the time constants then lie within 1e-5 of the range ends).
+    bounds = [b for _ in base_controllers
+              for b in ((math.log(o.gain_range[0]), math.log(o.gain_range[1])), (-12.0, 12.0), (-12.0, 12.0))]
+
+    def powell(x, budget):
+        return minimize(objective, x, method="Powell", bounds=bounds,
+                        options={"maxfev": budget, "xtol": o.xtol, "ftol": o.ftol})
+
+    j0 = objective(par.start(1.0, 1.0, 1.0))      # the sequential design itself
+    say(f"retuning {', '.join(d.upper() for d in base_controllers)} over {len(models)} operating points: "
+        f"J = {j0:.4g} at the sequential design (washout {o.washout:g} s)")
+    try:
+        probes = []
+        for s in o.starts:
+            r = powell(par.start(*s), o.probe_evaluations)
+            probes.append((float(r.fun), r.x))
+            say(f"retuning: start (gain, T1, T2) = {s}: J = {r.fun:.4g} after {o.probe_evaluations} evaluations")
+        used = count[0]
+        res = powell(min(probes, key=lambda p: p[0])[1], o.max_evaluations)
+        converged = bool(res.success) and count[0] - used < o.max_evaluations
+        msg = str(res.message) if converged else (
+            f"stopped after {count[0]} evaluations without meeting the tolerances (xtol {o.xtol:g}, "
+            f"ftol {o.ftol:g}): {res.message}")
+    except _TargetsMet:
+        converged, msg = True, f"every target met (J <= {o.j_met:g})"
+    x, j = best["x"], best["j"]
+    say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)"))
+    return RetuneResult(controllers=par.controllers(x), parameters=par.parameters(x),
+                        objective_start=j0, objective_end=j, evaluations=count[0],
+                        converged=converged, message=msg, seconds=time.perf_counter() - t0, options=o)
+
+
+def check_point(name: str, lin, case, controllers: dict, in_model_set: bool, o: RetuneOptions) -> PointCheck:
+    """Stability (continuous and sampled) and the tracked inter-area modes at one point."""
+    loops = _loop(controllers)
+    lm = closed_loop_modes(lin, case, loops)
+    chk = sampled_check(lin, loops, o.step_size)
+    eigs = _without_common_mode(close_loops(lin, loops).a)
+    f = np.abs(eigs.imag) / (2 * math.pi)
+    sel = (f >= o.band_hz[0]) & (f <= o.band_hz[1])
+    zeta = -eigs.real / np.abs(eigs)
+    return PointCheck(name=name, in_model_set=in_model_set, stable=lm.stable, max_real=lm.max_real,
+                      sampled_max_abs=chk.max_abs, sampled_fast_abs=chk.fast_abs,
+                      modes=[(m.open_loop, m.closed_loop) for m in lm.modes],
+                      lowest_band_zeta=float(zeta[sel].min()) if sel.any() else math.nan)

@@ -1,0 +1,82 @@
+"""The multi-model retuning (design/retune.py) on plants whose answer can be checked by hand.
+
+Expected values are computed independently of the code under test: closed-loop poles by
+python-control's ``feedback``, the retuned controller's frequency response from the formula
+of the module docstring evaluated with complex arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from interarea.design.linearize import LinearModel
+from interarea.design.paper_tables import ALL_ROWS
+from interarea.design.retune import VALIDATION_ROWS, RetuneOptions, model_set_rows, retune
+
+
+def two_mode_plant(f1: float, z1: float, f2: float, z2: float) -> tuple[LinearModel, ct.StateSpace]:
+    """G(s) = s / (s^2 + 2 z1 w1 s + w1^2) + 0.5 s / (s^2 + 2 z2 w2 s + w2^2): two lightly damped modes
+    that velocity feedback (u = -k y) damps, from the input svc.u_ss to the output y."""
+    w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
+    g = ct.tf([1, 0], [1, 2 * z1 * w1, w1 ** 2]) + ct.tf([0.5, 0], [1, 2 * z2 * w2, w2 ** 2])
+    s = ct.ss(g)
+    n = s.nstates
+    lin = LinearModel(a=np.asarray(s.A), b=np.asarray(s.B), c=np.asarray(s.C), d=np.asarray(s.D),
+                      state_names=[f"x{i}" for i in range(n)], input_names=["svc.u_ss"], output_names=["y"],
+                      x0=np.zeros(n), u0=np.zeros(1), y0=np.zeros(1), step_check={}, notes=[])
+    return lin, s
+
+
+def band_damping(poles, band=(0.1, 1.0)):
+    f = np.abs(np.imag(poles)) / (2 * math.pi)
+    sel = (f >= band[0]) & (f <= band[1])
+    return -np.real(poles[sel]) / np.abs(poles[sel])
+
+
+@pytest.fixture(scope="module")
+def tuned():
+    models = [two_mode_plant(0.45, 0.02, 0.7, 0.03), two_mode_plant(0.5, 0.01, 0.8, 0.02)]
+    base = {"svc": ("y", ct.ss([], [], [], [[-0.05]]))}   # u = +K y: negative velocity feedback
+    o = RetuneOptions(zeta_target=0.15, washout=5.0)
+    return models, base, o, retune(base, [(f"p{i}", m[0]) for i, m in enumerate(models)], o)
+
+
+def test_retuning_reaches_the_target_damping_on_every_model(tuned):
+    models, base, o, rt = tuned
+    assert rt.converged, rt.message
+    assert rt.objective_end < 0.05 * rt.objective_start
+    K = rt.controllers["svc"][1]
+    for _, g in models:
+        poles = ct.feedback(g, K, sign=+1).poles()
+        assert np.max(poles.real) < 0
+        assert band_damping(poles).min() >= o.zeta_target - 0.01
+
+
+def test_retuned_controller_is_gain_lead_lag_washout_times_the_base(tuned):
+    models, base, o, rt = tuned
+    p = rt.parameters["svc"]
+    lo, hi = o.lead_lag_range
+    assert lo <= p["t_lead"] <= hi and lo <= p["t_lag"] <= hi and p["washout"] == o.washout
+    K = rt.controllers["svc"][1]
+    for w in (0.01, 0.5, 3.0, 30.0):
+        s = 1j * w
+        want = p["gain"] * (1 + s * p["t_lead"]) / (1 + s * p["t_lag"]) * (s * o.washout / (1 + s * o.washout)) * -0.05
+        assert complex(np.asarray(K(s)).item()) == pytest.approx(want, rel=1e-9)
+    assert abs(ct.dcgain(K)) < 1e-12                 # the washout: no steady-state action
+
+
+def test_an_evaluation_budget_stop_says_so():
+    lin, _ = two_mode_plant(0.45, 0.02, 0.7, 0.03)
+    rt = retune({"svc": ("y", ct.ss([], [], [], [[-0.05]]))}, [("p", lin)], RetuneOptions(max_evaluations=5, starts=((1.0, 1.0, 1.0),), probe_evaluations=5))
+    assert not rt.converged and "stopped after" in rt.message
+
+
+def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outside_it():
+    key = lambda r: (r.tie_flow_mw, r.load_model, r.motor, r.outage)  # noqa: E731
+    ms = model_set_rows()
+    assert len({key(r) for r in ms}) == len(ms) == len({key(r) for r in ALL_ROWS})
+    assert not {key(r) for r in VALIDATION_ROWS} & {key(r) for r in ms}
