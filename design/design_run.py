@@ -112,7 +112,13 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     say("linearizing the plant FMU post-fault (circuit 1-2:1 out)")
     post = linear_plant(post_fault_point(op), outputs)
     tables = residue_tables(pre, modes_of(pre, op.case), cands)
-    result = sequential_design(pre, post, op.case, options, progress=say)
+    # One BLAS thread: faster for these small dense problems on a shared machine, and the
+    # design's path (which W2 scale and reduction pass the checks) depends on rounding: measured,
+    # the CPS stage chose W2 x 100 with OpenBLAS's two threads and W2 x 10 with one.
+    from .blas import single_blas_thread
+
+    with single_blas_thread():
+        result = sequential_design(pre, post, op.case, options, progress=say)
     rt = run_retune(result, op, progress=say) if options.retune else None
     from interarea import __version__
     from interarea.plant_fmu.builder import source_hash
