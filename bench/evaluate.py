@@ -30,11 +30,12 @@ from interarea.design.evaluate import EXTRA_OUTPUTS, evaluate, loop_controllers,
 from interarea.design.paper_tables import ALL_ROWS, TABLE_V
 
 GOAL_S = 180.0
-DESIGN = Path("out/design/controllers.yaml")
+#: The design's controllers: a fresh `interarea design`, else the committed design.
+DESIGNS = (Path("out/design/controllers.yaml"), Path(__file__).resolve().parents[1] / "docs/design/controllers.yaml")
 
 
 def main() -> int:
-    cfile = load_controller_file(DESIGN if DESIGN.is_file() else None)
+    cfile = load_controller_file(next((p for p in DESIGNS if p.is_file()), None))
     print(f"controllers: {cfile.path}{' (PLACEHOLDER)' if cfile.is_placeholder else ''}")
     t0 = time.perf_counter()
     ev = evaluate(cfile, ALL_ROWS)
