@@ -1,7 +1,8 @@
 """Multi-model retuning of the decentralized controllers (beyond the paper; experimental).
 
 Status: off by default (``interarea design --retune``). Exploratory runs of
-this objective family, on the committed sequential design, moved ``interarea
+this objective family, on an earlier sequential design (the one of two BLAS
+threads, 0.126 / 0.140 / 0.076 on modes 1-3 at 700 MW), moved ``interarea
 evaluate`` from 0 to 8 of the 11 rows meeting the criteria, but the same
 controllers left a slow 0.07 Hz swing (the CPS controller's own pole pair near
 -0.15 +- 0.43j, which the series compensation cannot move) that rings in the

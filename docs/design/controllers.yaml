@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T14:14:33Z'
+created: '2026-12-13T14:24:24Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: d7ad3f63867e2b347ffe828883b39de442ec83555c6153149fa40dbd2cda03ed
+  input_hash: 3a8dfbf2c64e33f02a45bfc3bfd76bfdaa9f7721152ebaf4351d480059df6413
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
