@@ -17,8 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "(default: the 700 MW base case), then for the CSC, the SVC and the CPS in turn: "
                     "reduce the device's plant by balanced truncation, synthesize an LMI mixed-"
                     "sensitivity H-infinity controller with the paper's weights, reduce it, scale its "
-                    "gain for the target damping, close the loop and go on. With --retune (experimental, "
-                    "beyond the paper) retune each controller's gain, a lead-lag and a washout together "
+                    "gain for the target damping, close the loop and go on. Then (beyond the paper; "
+                    "--no-retune skips it) retune each controller's gain, a lead-lag and a washout together "
                     "over the operating points of Tables V-VII. Writes the controller file "
                     "the ROS 2 nodes read, a Markdown report with figures, and design.json. Reuses a "
                     "previous design (in the output folder or the committed docs/design/) whose inputs "
@@ -40,10 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also impose a conic pole region on the LMI design (slow: about 1 min per solve)")
     p.add_argument("--step-size", type=float, default=0.01, metavar="S",
                    help="co-simulation step the controllers must run at (default 0.01 s)")
-    p.add_argument("--retune", action="store_true",
-                   help="experimental, beyond the paper: after the sequential design, retune each "
-                        "controller's gain, a lead-lag and a washout together over the operating points "
-                        "of Tables V-VII (about 10 more minutes; see design/retune.py)")
+    p.add_argument("--no-retune", action="store_true",
+                   help="stop after the paper's sequential design: no multi-model retuning of each "
+                        "controller's gain, lead-lag and washout over the operating points of Tables V-VII "
+                        "(beyond the paper; about 10 minutes; see design/retune.py)")
     p.add_argument("--force", action="store_true", help="design again even if a matching design exists")
     p.set_defaults(func=run)
 
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     opts = DesignOptions(plant_order=args.plant_order, plant_order_max=max(args.plant_order, 12),
                          controller_order=args.controller_order, input_disturbance=args.input_disturbance,
                          settling_time=args.settling_time, min_damping=args.min_damping,
-                         step_size=args.step_size, retune=args.retune)
+                         step_size=args.step_size, retune=not args.no_retune)
     cfile, reused = run_design(op, opts, args.out_dir, signals=args.signals, force=args.force, progress=say)
     print(f"controller file: {cfile}" + (" (reused)" if reused else ""))
     print(f"report: {args.out_dir / 'report.md'}")

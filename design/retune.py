@@ -1,20 +1,16 @@
-"""Multi-model retuning of the decentralized controllers (beyond the paper; experimental).
+"""Multi-model retuning of the decentralized controllers (beyond the paper).
 
-Status: off by default (``interarea design --retune``). Exploratory runs of
-this objective family, on an earlier sequential design (the one of two BLAS
-threads, 0.126 / 0.140 / 0.076 on modes 1-3 at 700 MW), moved ``interarea
-evaluate`` from 0 to 8 of the 11 rows meeting the criteria, but the same
-controllers left a slow 0.07 Hz swing (the CPS controller's own pole pair near
--0.15 +- 0.43j, which the series compensation cannot move) that rings in the
-nonlinear fault run; adding ``sigma_osc`` trades that against the damping
-targets, and no setting tried so far wins on both. Kept, with its tests, as
-the starting point of that work.
+Status: on by default (``interarea design --no-retune`` skips it). On the
+committed design it moves ``interarea evaluate`` from 2 to 8 of the 11 rows
+meeting the robustness criteria, every row stable; what it costs and what it
+does not reach is in the README (*The sequential decentralized design*).
 
 The sequential H-infinity design (:mod:`.sequential`) sees one operating point,
 the 700 MW base case (and checks the post-fault one). On this model its
 controllers do not hold the damping over the operating points of the paper's
-Tables V-VII: at constant-power loads and with the tie 8-9 out the closed loop
-is unstable (``interarea design --no-retune`` then ``interarea evaluate``).
+Tables V-VII: mode 3 ends just below 0.10 at six of them, mode 2 well below at
+constant-current and constant-power loads (``interarea design --no-retune``
+then ``interarea evaluate``).
 This stage keeps each H-infinity controller's dynamics and adds, per device,
 a gain, one lead-lag and a washout in series::
 
@@ -83,7 +79,7 @@ class RetuneOptions:
     floor_weight: float = 10.0
     band_hz: tuple[float, float] = (0.02, 1.0)
     sigma_min: float = 0.05
-    sigma_osc: float = 0.2
+    sigma_osc: float = 0.1
     stability_weight: float = 100.0
     #: Bound on |z| beyond a quarter of the sampling rate (below the evaluation's NYQUIST_MARGIN).
     sampled_fast_max: float = 0.9
@@ -99,7 +95,7 @@ class RetuneOptions:
     #: Powell's stopping tolerances: on the (log) parameters and on J (relative); and J below
     #: ``j_met`` ends the search (every target met to about 1e-3 in damping ratio).
     xtol: float = 1e-3
-    ftol: float = 1e-6
+    ftol: float = 3e-3
     j_met: float = 1e-6
     step_size: float = 0.01
 

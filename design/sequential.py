@@ -95,9 +95,8 @@ class DesignOptions:
     gain_range: tuple[float, float] = (0.05, 5.0)
     input_disturbance: float = 1.0
     effort_scales: tuple[float, ...] = (1.0, 10.0, 100.0)
-    #: Follow the sequential design by the multi-model retuning of :mod:`.retune` (beyond the
-    #: paper; experimental, off by default: see that module).
-    retune: bool = False
+    #: Follow the sequential design by the multi-model retuning of :mod:`.retune` (beyond the paper).
+    retune: bool = True
 
     def to_json(self) -> dict:
         return {"sequence": list(self.sequence), "signals": dict(self.signals),

@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T14:24:24Z'
+created: '2026-12-13T14:52:01Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 3a8dfbf2c64e33f02a45bfc3bfd76bfdaa9f7721152ebaf4351d480059df6413
+  input_hash: 620bff5d5a29b4cdef4e3d09ba24a3f24fb2aceb7c4b347d26edf59f05f460fa
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
@@ -28,7 +28,7 @@ provenance:
     gain_range: [0.05, 5.0]
     input_disturbance: 1.0
     effort_scales: [1.0, 10.0, 100.0]
-    retune: false
+    retune: true
   weights:
     W1:
       num: [83.9025, 9661.5]
@@ -42,62 +42,107 @@ provenance:
     svc: {plant: 10, lmi_controller: 14, controller: 2}
     cps: {plant: 10, lmi_controller: 14, controller: 2}
   gains: {csc: 2.233417960754816, svc: 0.2505936168136361, cps: 1.11936056928417}
-  retune: null
+  retune:
+    options:
+      zeta_target: 0.15
+      zeta_floor: 0.11
+      floor_weight: 10.0
+      band_hz: [0.02, 1.0]
+      sigma_min: 0.05
+      sigma_osc: 0.1
+      stability_weight: 100.0
+      sampled_fast_max: 0.9
+      washout: 10.0
+      lead_lag_range: [0.02, 30.0]
+      gain_range: [0.001, 10000.0]
+      max_evaluations: 2500
+      starts:
+      - [1.0, 1.0, 1.0]
+      - [10.0, 0.1, 10.0]
+      - [1.0, 1.0, 0.1]
+      probe_evaluations: 300
+      xtol: 0.001
+      ftol: 0.003
+      j_met: 1.0e-06
+      step_size: 0.01
+    parameters:
+      csc: {gain: 4.533993944796756, t_lead: 0.10652090724633433, t_lag: 9.338114628253871, washout: 10.0}
+      svc: {gain: 194.2088770401752, t_lead: 0.02000089920921127, t_lag: 8.843325261645072, washout: 10.0}
+      cps: {gain: 9.156084803339617, t_lead: 0.02002804572439049, t_lag: 10.022956377428232, washout: 10.0}
+    objective: [4.425260609658629, 1.0697954121208166]
+    evaluations: 1237
+    converged: true
+    model_set: [100 MW, 500 MW, 700 MW, 900 MW, CI, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
 controllers:
   csc:
     input: line_50_51.P
     output: csc.u_ss
     A:
-    - [-1.7225860736711838, 1.5798967827733896, 0.0199403375200432]
-    - [0.0, -0.622649868072163, 3.149900988477144]
-    - [0.0, -2.665748132229359, -0.622649868072163]
+    - [-1.7225860736711838, 1.5798967827733896, 0.0199403375200432, 0.0, 0.0]
+    - [0.0, -0.622649868072163, 3.149900988477144, 0.0, 0.0]
+    - [0.0, -2.665748132229359, -0.622649868072163, 0.0, 0.0]
+    - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234, -0.1, 0.0]
+    - [-3.8689305827272737, -0.3029271173256168, 1.5861515303472273, -0.45339939447967564, -0.10708799793208251]
     B:
     - [-1.291001866051504]
     - [0.6653900826122429]
     - [-1.4718918420959013]
-    C:
-    - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234]
-    D:
     - [-0.9436784949337839]
+    - [-4.278632581864692]
+    C:
+    - [-0.04413331942812749, -0.0034555231598260264, 0.018093406085586, -0.0051719770818389075, 0.10586643328557399]
+    D:
+    - [-0.04880683548421763]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 1.286; plant 128 -> 10
-      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1'
+      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x4.534, lead-lag
+      (1 + 0.107 s)/(1 + 9.34 s), washout 10 s'
   svc:
     input: line_52_68.P
     output: svc.u_ss
     A:
-    - [-0.27163955765242753, -2.82925996958815]
-    - [2.4990674258158334, -0.27163955765242753]
+    - [-0.27163955765242753, -2.82925996958815, 0.0, 0.0]
+    - [2.4990674258158334, -0.27163955765242753, 0.0, 0.0]
+    - [0.42440391650366893, 0.1575503811921693, -0.1, 0.0]
+    - [82.42300803562982, 30.597682608582737, -19.42088770401752, -0.11307963581721474]
     B:
     - [0.037678155913973076]
     - [0.10722183028590829]
-    C:
-    - [0.42440391650366893, 0.1575503811921693]
-    D:
     - [0.01469476265361021]
+    - [2.853853353329544]
+    C:
+    - [0.18641565558948756, 0.06920260736580175, -0.04392411293590784, 0.11282388423829184]
+    D:
+    - [0.006454544143635356]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 3.583; plant 131 -> 10
-      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2'
+      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x194.2, lead-lag
+      (1 + 0.02 s)/(1 + 8.84 s), washout 10 s'
   cps:
     input: line_37_65.P
     output: cps.u_ss
     A:
-    - [-0.2130516998093856, -0.5828922615777797]
-    - [0.21866142376890552, -0.2130516998093856]
+    - [-0.2130516998093856, -0.5828922615777797, 0.0, 0.0]
+    - [0.21866142376890552, -0.2130516998093856, 0.0, 0.0]
+    - [-0.36249126291395634, -0.16809671659674838, -0.1, 0.0]
+    - [-3.319000743709861, -1.5391077923227743, -0.9156084803339617, -0.09977096201396297]
     B:
     - [-0.1955528653668353]
     - [-0.4066301354401091]
-    C:
-    - [-0.36249126291395634, -0.16809671659674838]
-    D:
     - [0.07732906611315243]
+    - [0.7080314870950796]
+    C:
+    - [-0.006632085000789292, -0.0030754719544450046, -0.0018295847870858984, 0.09957159794273125]
+    D:
+    - [0.0014148008296018335]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 4.35; plant 133 -> 10 states;
-      controller 14 -> 2 (truncate); gain x1.119; target mode 3'
+      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.156, lead-lag (1
+      + 0.02 s)/(1 + 10 s), washout 10 s'
