@@ -114,7 +114,7 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
     """2 % settling of one recorded signal, measured over t >= t_clear (s after the clearing)."""
     import numpy as np
 
-    from interarea.bridge.analysis import TREND_CORNER_HZ, oscillation, signal_stats
+    from interarea.bridge.analysis import oscillation, signal_stats
     from interarea.controllers.topics import signal_topic
 
     t, y = rec.series(signal_topic(name))
@@ -127,7 +127,7 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
     return {"signal": name, "settling_after_clearing_s": after, "band": s.band, "final": s.final,
             "peak_deviation": float(np.max(np.abs(y[sel] - s.final))),
             "within_limit": after is not None and after <= SETTLING_LIMIT_S,
-            "oscillation_settling_after_clearing_s": osc_after, "trend_corner_hz": TREND_CORNER_HZ,
+            "oscillation_settling_after_clearing_s": osc_after,
             "oscillation_within_limit": osc_after is not None and osc_after <= SETTLING_LIMIT_S}
 
 
@@ -171,6 +171,7 @@ def _fmt_s(x) -> str:
 def run(args: argparse.Namespace) -> int:
     import signal as _signal
 
+    from interarea.bridge.analysis import TREND_CORNER_HZ
     from interarea.bridge.recording import read_recording
     from interarea.bridge.ringdown import format_report, ringdown_report
     from interarea.bridge.run import report_line, run_scenario
@@ -299,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
     lines = [f"2 % settling after the fault clearing at t = {t_clear:g} s (band: 2 % of the largest deviation "
              f"from the final value; asked for: within {SETTLING_LIMIT_S:g} s with control, not without); "
              f"'oscillation': the same on the signal minus its trend below "
-             f"{settle['with_control'][0]['trend_corner_hz']:g} Hz (the slow field-flux decay removed)",
+             f"{TREND_CORNER_HZ:g} Hz (the slow field-flux decay removed)",
              f"{'signal':<14}{'with control':>16}{'without':>16}{'oscillation, with':>20}{'without':>12}"]
     for a, b in zip(settle["with_control"], settle["without_control"]):
         lines.append(f"{a['signal']:<14}{_fmt_s(a['settling_after_clearing_s']):>16}"

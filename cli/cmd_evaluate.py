@@ -52,19 +52,15 @@ def resolve_controllers(path: Path | None) -> Path | None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.controllers.spec import load_controller_file
-    from interarea.controllers.topics import parse_devices
+    from .devices import devices_option
     from interarea.design.evaluate import evaluate, format_tables, select_rows
     from interarea.errors import UserError
 
     from .fileio import write_json
 
     cfile = load_controller_file(resolve_controllers(args.controllers))
-    devices = None
-    if args.devices:
-        try:
-            devices = parse_devices(args.devices)
-        except ValueError as exc:
-            raise UserError(f"--devices: {exc}") from None
+    devices = devices_option(args.devices or None)
+    if devices:
         for d in devices:
             cfile.spec(d)
     rows = select_rows(args.tables, args.scenario)

@@ -28,13 +28,9 @@ def run(args: argparse.Namespace) -> int:
     from interarea.controllers.launcher import launch_and_wait
     from interarea.controllers.rosenv import choose_domain_id
     from interarea.controllers.spec import load_controller_file
-    from interarea.controllers.topics import parse_devices
-    from interarea.errors import UserError
+    from .devices import devices_option
 
-    try:
-        devices = parse_devices(args.devices)
-    except ValueError as exc:
-        raise UserError(f"--devices: {exc}") from None
+    devices = devices_option(args.devices)
     if args.controllers is not None:
         load_controller_file(args.controllers)  # refuse a bad file before any process starts
     return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=args.controllers,

@@ -26,15 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.bridge.replay import replay
-    from interarea.controllers.topics import parse_devices
+    from .devices import devices_option
     from interarea.errors import UserError
 
-    devices = None
-    if args.devices:
-        try:
-            devices = parse_devices(args.devices)
-        except ValueError as exc:
-            raise UserError(f"--devices: {exc}") from None
+    devices = devices_option(args.devices or None)
     if not args.tolerance >= 0:
         raise UserError(f"--tolerance {args.tolerance} must be >= 0")
     res = replay(args.file, devices=devices, controllers=args.controllers, tolerance=args.tolerance,

@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def apply_overrides(sc, args):
     """The scenario with the command line's overrides."""
-    from interarea.controllers.topics import parse_devices
+    from .devices import devices_option
     from interarea.errors import UserError
 
     kw = {}
@@ -60,10 +60,7 @@ def apply_overrides(sc, args):
             raise UserError(f"--step-size {args.step_size} must be positive")
         kw["step_ns"] = int(round(args.step_size * 1e9))
     if args.devices is not None:
-        try:
-            kw["devices"] = () if args.devices.strip() == "none" else tuple(parse_devices(args.devices))
-        except ValueError as exc:
-            raise UserError(f"--devices: {exc}") from None
+        kw["devices"] = tuple(devices_option(args.devices, allow_none=True))
     return sc.with_changes(**kw) if kw else sc
 
 

@@ -119,7 +119,7 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
 
     with single_blas_thread():
         result = sequential_design(pre, post, op.case, options, progress=say)
-    rt = run_retune(result, op, progress=say) if options.retune else None
+        rt = run_retune(result, op, progress=say) if options.retune else None
     from interarea import __version__
     from interarea.plant_fmu.builder import source_hash
 
@@ -168,14 +168,13 @@ def run_retune(result, op: PowerFlowResult, progress=None):
     RetuneResult
         With ``points`` filled: the model set, then the validation set.
     """
-    from .blas import single_blas_thread
-    from .evaluate import _OpCache, operating_point_of
+    from .evaluate import OperatingPointCache, operating_point_of
     from .retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
 
     say = progress or (lambda m: None)
     o = RetuneOptions(step_size=result.options.step_size)
     signals = sorted({sig for sig, _ in result.controllers().values()})
-    cache = _OpCache()
+    cache = OperatingPointCache()
 
     def linearized(rows):
         out = []
@@ -186,15 +185,15 @@ def run_retune(result, op: PowerFlowResult, progress=None):
         return out
 
     models = linearized(model_set_rows())
-    with single_blas_thread():
-        rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say)
-        validation = linearized(VALIDATION_ROWS)
-        rt.points = ([check_point(n, lin, case, rt.controllers, True, o) for n, lin, case in models]
-                     + [check_point(n, lin, case, rt.controllers, False, o) for n, lin, case in validation])
+    rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say)
+    validation = linearized(VALIDATION_ROWS)
+    rt.points = ([check_point(n, lin, case, rt.controllers, True, o) for n, lin, case in models]
+                 + [check_point(n, lin, case, rt.controllers, False, o) for n, lin, case in validation])
     for p in rt.points:
         z = [m[1] for m in p.modes]
         say(f"retuning: {p.name}{'' if p.in_model_set else ' (validation)'}: "
-            f"{'stable' if p.stable else 'UNSTABLE'}, sampled {'ok' if p.sampled_ok else 'NOT ok'}, inter-area zeta "
+            f"{'stable' if p.stable else 'UNSTABLE'}, sampled {'ok' if p.sampled.within_margin else 'NOT ok'}, "
+            "inter-area zeta "
             + ", ".join(f"{-x.real / abs(x):.3f}" for x in z))
     return rt
 
@@ -210,8 +209,8 @@ def design_json(result, rt=None) -> dict:
         "evaluations": rt.evaluations, "converged": rt.converged, "message": rt.message,
         "seconds": rt.seconds, "options": rt.options.to_json(),
         "points": [{"scenario": p.name, "in_model_set": p.in_model_set, "stable": p.stable,
-                    "max_real_part": p.max_real, "sampled_max_abs_z": p.sampled_max_abs,
-                    "sampled_max_abs_z_above_quarter_rate": p.sampled_fast_abs,
+                    "max_real_part": p.max_real, "sampled_max_abs_z": p.sampled.max_abs,
+                    "sampled_max_abs_z_above_quarter_rate": p.sampled.fast_abs,
                     "lowest_band_damping_ratio": p.lowest_band_zeta,
                     "open_loop_modes": modes([m[0] for m in p.modes]),
                     "modes": modes([m[1] for m in p.modes])} for p in rt.points]}

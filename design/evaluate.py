@@ -75,6 +75,11 @@ class LoopController:
         """The controller times k (output matrices scaled)."""
         return LoopController(self.A, self.B, k * self.C, k * self.D)
 
+    @classmethod
+    def of(cls, k_ss) -> "LoopController":
+        """From anything with A, B, C, D (a control.StateSpace, a ControllerSpec)."""
+        return cls(*(np.asarray(m, dtype=float) for m in (k_ss.A, k_ss.B, k_ss.C, k_ss.D)))
+
 
 def loop_controllers(cfile, devices=None, step: float | None = None) -> dict:
     """``device -> (signal, LoopController)`` for :func:`close_loops`.
@@ -233,8 +238,9 @@ def sampled_loop_eigenvalues(lin, controllers: dict, h: float, zoh: tuple | None
     lin : LinearModel
         Plant (relative angles) with the controllers' signals among its outputs.
     controllers : dict
-        ``device -> (signal, LoopController)`` as the nodes run them
-        (:func:`loop_controllers` with ``step=h``).
+        ``device -> (signal, controller)`` as the nodes run them
+        (:func:`loop_controllers` with ``step=h``); a controller is anything
+        with A, B, C, D arrays (LoopController, control.StateSpace).
     h : float
         Step, s.
     zoh : (Ad, Bd), optional
@@ -296,6 +302,11 @@ class SampledCheck:
     @property
     def stable(self) -> bool:
         return bool(self.max_abs < 1.0)
+
+    @property
+    def within_margin(self) -> bool:
+        """Stable, and nothing beyond a quarter of the sampling rate above ``NYQUIST_MARGIN``."""
+        return self.stable and self.fast_abs <= NYQUIST_MARGIN
 
     @property
     def worst_freq_hz(self) -> float:
@@ -373,7 +384,7 @@ class EvalRow:
                 "notes": list(self.notes), "error": self.error, "seconds": round(self.seconds, 2)}
 
 
-class _OpCache:
+class OperatingPointCache:
     """Dispatches shared by several rows (the 700 MW CI point serves five of them)."""
 
     def __init__(self):
@@ -394,15 +405,15 @@ class _OpCache:
         return self._ops[key]
 
 
-def operating_point_of(row: TableRow, cache: _OpCache | None = None):
+def operating_point_of(row: TableRow, cache: OperatingPointCache | None = None):
     """The solved operating point of a row (outage rows: the 700 MW dispatch, then the outage)."""
     from .analysis import post_fault_point
 
-    base = (cache or _OpCache()).base(row)
+    base = (cache or OperatingPointCache()).base(row)
     return post_fault_point(base, row.outage) if row.outage else base
 
 
-def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None, say=None,
+def evaluate_row(row: TableRow, controllers: dict, cache: OperatingPointCache | None = None, say=None,
                  sampled: tuple | None = None) -> EvalRow:
     """Evaluate one row; a failure at any stage becomes the row's ``error`` (one line).
 
@@ -448,7 +459,7 @@ def evaluate_row(row: TableRow, controllers: dict, cache: _OpCache | None = None
             if not out.sampled.stable:
                 out.notes.append(f"UNSTABLE when sampled at {sampled[0]:g} s: |z| = {out.sampled.max_abs:.3f} "
                                  f"at {out.sampled.worst_freq_hz:.1f} Hz (the co-simulation would ring there)")
-            elif out.sampled.fast_abs > NYQUIST_MARGIN:
+            elif not out.sampled.within_margin:
                 out.notes.append(f"thin margin when sampled at {sampled[0]:g} s: an eigenvalue above "
                                  f"{0.25 / sampled[0]:g} Hz at |z| = {out.sampled.fast_abs:.4f} (a Nyquist-rate "
                                  f"ringing is near; the nonlinear run may show it)")
@@ -517,7 +528,7 @@ def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None, step: float | No
     t0 = time.perf_counter()
     ctrls = loop_controllers(cfile, devices)
     smp = (step, loop_controllers(cfile, devices, step=step)) if step else None
-    cache = _OpCache()
+    cache = OperatingPointCache()
     results = []
     with single_blas_thread():  # many ~140 x 140 eigenproblems: threads only cost here
         for i, row in enumerate(rows):

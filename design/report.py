@@ -313,8 +313,8 @@ def retune_section(rt) -> list[str]:
     for p in rt.points:
         modes = "; ".join(f"{_zeta(c):.3f} / {_hz(c):.3f}" for _, c in p.modes)
         L.append(f"| {p.name} | {'model' if p.in_model_set else 'validation'} | "
-                 f"{'yes' if p.stable else '**no**'} | {p.sampled_max_abs:.4f} / {p.sampled_fast_abs:.3f}"
-                 f"{'' if p.sampled_ok else ' **(fails)**'} | {modes} | {p.lowest_band_zeta:.3f} |")
+                 f"{'yes' if p.stable else '**no**'} | {p.sampled.max_abs:.4f} / {p.sampled.fast_abs:.3f}"
+                 f"{'' if p.sampled.within_margin else ' **(fails)**'} | {modes} | {p.lowest_band_zeta:.3f} |")
     L.append("")
     return L
 

@@ -66,7 +66,7 @@ from scipy.optimize import minimize
 from interarea.errors import UserError
 
 from .closedloop import close_loops
-from .evaluate import NYQUIST_MARGIN, LoopController, closed_loop_modes, sampled_check, zoh_plant
+from .evaluate import LoopController, SampledCheck, closed_loop_modes, sampled_check, zoh_plant
 from .paper_tables import ALL_ROWS, TableRow
 
 
@@ -141,15 +141,9 @@ class PointCheck:
     in_model_set: bool
     stable: bool
     max_real: float
-    sampled_max_abs: float
-    sampled_fast_abs: float
+    sampled: SampledCheck
     modes: list          # tracked inter-area modes: (open-loop eigenvalue, closed-loop eigenvalue)
     lowest_band_zeta: float
-    error: str | None = None
-
-    @property
-    def sampled_ok(self) -> bool:
-        return self.sampled_max_abs < 1.0 and self.sampled_fast_abs <= NYQUIST_MARGIN
 
 
 @dataclass
@@ -172,15 +166,15 @@ def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) 
     return gain * ct.ss(ct.tf([t_lead, 1.0], [t_lag, 1.0])) * ct.ss(ct.tf([washout, 0.0], [washout, 1.0]))
 
 
-def _loop(controllers: dict) -> dict:
-    return {d: (sig, LoopController(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D)))
-            for d, (sig, K) in controllers.items()}
+def _band(eigs: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray]:
+    """Damping ratios of ``eigs`` and the mask of those whose frequency lies in the band."""
+    f = np.abs(eigs.imag) / (2 * math.pi)
+    z = -eigs.real / np.maximum(np.abs(eigs), 1e-300)
+    return z, (f >= band_hz[0]) & (f <= band_hz[1])
 
 
 def _band_objective(eigs: np.ndarray, o: RetuneOptions) -> float:
-    f = np.abs(eigs.imag) / (2 * math.pi)
-    z = -eigs.real / np.maximum(np.abs(eigs), 1e-300)
-    sel = (f >= o.band_hz[0]) & (f <= o.band_hz[1])
+    z, sel = _band(eigs, o.band_hz)
     return float(np.sum(np.maximum(0.0, o.zeta_target - z[sel]) ** 2)
                  + o.floor_weight * np.sum(np.maximum(0.0, o.zeta_floor - z[sel]) ** 2)
                  + o.stability_weight * np.sum(np.maximum(0.0, eigs.real + o.sigma_min) ** 2)
@@ -263,7 +257,7 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
 
     def objective(x: np.ndarray) -> float:
         count[0] += 1
-        loops = _loop(par.controllers(x))
+        loops = par.controllers(x)      # close_loops and sampled_check take the StateSpace as is
         j = 0.0
         for (_, lin), zoh in zip(models, zohs):
             j += _band_objective(_without_common_mode(close_loops(lin, loops).a), o)
@@ -312,14 +306,10 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
 
 def check_point(name: str, lin, case, controllers: dict, in_model_set: bool, o: RetuneOptions) -> PointCheck:
     """Stability (continuous and sampled) and the tracked inter-area modes at one point."""
-    loops = _loop(controllers)
-    lm = closed_loop_modes(lin, case, loops)
-    chk = sampled_check(lin, loops, o.step_size)
-    eigs = _without_common_mode(close_loops(lin, loops).a)
-    f = np.abs(eigs.imag) / (2 * math.pi)
-    sel = (f >= o.band_hz[0]) & (f <= o.band_hz[1])
-    zeta = -eigs.real / np.abs(eigs)
+    lm = closed_loop_modes(lin, case, {d: (sig, LoopController.of(K)) for d, (sig, K) in controllers.items()})
+    eigs = np.delete(lm.eigenvalues, np.argmin(np.abs(lm.eigenvalues - lm.common_mode)))
+    zeta, sel = _band(eigs, o.band_hz)
     return PointCheck(name=name, in_model_set=in_model_set, stable=lm.stable, max_real=lm.max_real,
-                      sampled_max_abs=chk.max_abs, sampled_fast_abs=chk.fast_abs,
+                      sampled=sampled_check(lin, controllers, o.step_size),
                       modes=[(m.open_loop, m.closed_loop) for m in lm.modes],
                       lowest_band_zeta=float(zeta[sel].min()) if sel.any() else math.nan)

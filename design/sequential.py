@@ -174,20 +174,15 @@ def _sampled_stable(G: ct.StateSpace, K: ct.StateSpace, device: str, signal: str
     Tustin — is stable, with every eigenvalue beyond a quarter of the sampling rate inside
     |z| <= ``NYQUIST_MARGIN`` (:func:`interarea.design.evaluate.sampled_check`, the common-speed
     eigenvalue left out)."""
-    from .evaluate import NYQUIST_MARGIN, LoopController, sampled_check
+    from .evaluate import sampled_check
 
     lin = LinearModel(a=np.asarray(G.A), b=np.asarray(G.B), c=np.asarray(G.C), d=np.asarray(G.D),
                       state_names=[f"x{i}" for i in range(G.nstates)], input_names=[DEVICE_INPUT[device]],
                       output_names=[signal], x0=np.zeros(G.nstates), u0=np.zeros(1), y0=np.zeros(1))
-    if K.nstates:
-        c = LoopController(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D))
-    else:
-        c = LoopController(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.asarray(K.D))
     # A margin, not just |z| < 1: a loop at |z| ~ 0.99 near the Nyquist rate turns into a limit
     # cycle of the device output once its limits and the plant's nonlinearity act (seen in the
     # fault run with kc chattering at 50 Hz).
-    chk = sampled_check(lin, {device: (signal, c)}, step)
-    return chk.stable and chk.fast_abs <= NYQUIST_MARGIN
+    return sampled_check(lin, {device: (signal, K)}, step).within_margin
 
 
 def _follow(G: ct.StateSpace, K: ct.StateSpace, lam0: complex) -> complex:

@@ -54,6 +54,19 @@ def settling(t, y, t_clear):
     return None if out[-1] == len(y) - 1 else t[out[-1] + 1] - t_clear
 
 
+def oscillation_settling(t, y, t_clear):
+    """The same after removing the trend below 0.15 Hz: zero-phase 4th-order Butterworth, ends
+    padded by odd extension over 10 s or the whole record if shorter (bridge/analysis.py's
+    definition), from scipy directly."""
+    from scipy.signal import butter, filtfilt
+
+    m = t >= t_clear - 1e-9
+    t, y = t[m], y[m]
+    dt = t[1] - t[0]
+    b, a = butter(4, 0.15 / (0.5 / dt))
+    return settling(t, y - filtfilt(b, a, y, padlen=min(len(y) - 1, int(round(10.0 / dt)))), t_clear)
+
+
 def test_demo_writes_everything_through_ros(demo):
     out, p = demo
     for name in ("with_control.mcap", "without_control.mcap", "fig10_angles.png", "fig11_tie_and_devices.png",
@@ -86,6 +99,11 @@ def test_demo_settling_and_ranges_agree_with_the_recordings(demo):
             t, y = series(out / f"{key}.mcap", topic)
             want = settling(t, y, t_clear)
             got = entry["settling_after_clearing_s"]
+            assert (got is None) == (want is None), (key, entry)
+            if want is not None:
+                assert got == pytest.approx(want, abs=1e-9)
+            want = oscillation_settling(t, y, t_clear)
+            got = entry["oscillation_settling_after_clearing_s"]
             assert (got is None) == (want is None), (key, entry)
             if want is not None:
                 assert got == pytest.approx(want, abs=1e-9)

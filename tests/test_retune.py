@@ -80,3 +80,23 @@ def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outsid
     ms = model_set_rows()
     assert len({key(r) for r in ms}) == len(ms) == len({key(r) for r in ALL_ROWS})
     assert not {key(r) for r in VALIDATION_ROWS} & {key(r) for r in ms}
+
+
+def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
+    """check_point's lowest band damping and stability against the loop closed by python-control."""
+    from interarea.design.analysis import linear_plant
+    from interarea.design.case import load_case
+    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.retune import check_point
+
+    op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
+    lin = linear_plant(op, ["line_52_68.P"], check=False)
+    # washout 10 s, lag 0.05 s, K = 0.05 on the SVC (raises mode 2's damping at 700 MW)
+    K = 0.05 * ct.ss(ct.tf([10.0, 0.0], [10.0, 1.0])) * ct.ss(ct.tf([1.0], [0.05, 1.0]))
+    o = RetuneOptions()
+    p = check_point("700 MW", lin, op.case, {"svc": ("line_52_68.P", K)}, True, o)
+    poles = ct.feedback(lin.state_space(["svc.u_ss"], ["line_52_68.P"]), K, sign=+1).poles()
+    poles = np.delete(poles, np.argmin(np.abs(poles)))           # the common-speed mode
+    assert p.stable == bool(np.max(poles.real) < 0)
+    assert p.lowest_band_zeta == pytest.approx(band_damping(poles, o.band_hz).min(), abs=1e-9)
+    assert p.sampled.within_margin and len(p.modes) == 4
