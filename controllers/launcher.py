@@ -164,6 +164,11 @@ class Launcher:
                 except ProcessLookupError:
                     pass
             t_end = time.monotonic() + 2.0
+        for n in self.nodes:                 # reap what the last signal stopped, so its status is known
+            try:
+                n.proc.wait(timeout=max(0.0, t_end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
         for n in self.nodes:
             for th in n.threads:
                 th.join(timeout=2)
