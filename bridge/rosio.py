@@ -159,6 +159,45 @@ class RosLink:
                                 f"{timeout:g} s (is the node running, in ROS_DOMAIN_ID "
                                 f"{self.node.context.get_domain_id()}?)")
 
+    def wait_subscribers(self, topics, timeout: float = 30.0, log=None) -> None:
+        """Block until each of ``topics`` has a matched subscriber besides the controller nodes.
+
+        A plotter or recorder started before the run then receives the first
+        step: with volatile durability a subscriber misses what was published
+        before it matched, and a lockstep run can be over in a fraction of a
+        second. On a measurement topic the device's node is one subscriber,
+        so two are needed.
+
+        Parameters
+        ----------
+        topics : list of str
+            Topics this bridge publishes (``/clock``, ``/plant/...``, ``/<dev>/measurement``, ...).
+
+        Raises
+        ------
+        UserError
+            A topic this bridge does not publish, or topics still without a
+            listener after ``timeout`` s.
+        """
+        pubs = {p.topic_name: (p, 1) for p in [self.pub_clock, self.pub_diag, *self.pub_sig,
+                                               *self.pub_u.values(), *self.pub_text.values()]}
+        pubs.update({p.topic_name: (p, 2) for p in self.pub_meas.values()})
+        unknown = [t for t in topics if t not in pubs]
+        if unknown:
+            raise UserError(f"--wait-for-subscribers: this run does not publish {', '.join(unknown)} "
+                            f"(it publishes {', '.join(sorted(pubs))})")
+        want = [pubs[t] + (t,) for t in topics]
+        t_end = time.monotonic() + timeout
+        while True:
+            short = [t for p, n, t in want if p.get_subscription_count() < n]
+            if not short:
+                if topics and log is not None:
+                    log(f"[bridge] subscribers matched on {', '.join(topics)}")
+                return
+            if time.monotonic() >= t_end:
+                raise UserError(f"no subscriber within {timeout:g} s on {', '.join(short)}")
+            self._take(0.05)   # keep the nodes' answers and diagnostics flowing meanwhile
+
     def start(self) -> None:
         self._t_start = time.perf_counter()
         self._check_listeners()

@@ -50,7 +50,8 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None) -> d
 
 
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
-                 launch: bool = True, progress: bool = False, log=None, on_started=None):
+                 launch: bool = True, progress: bool = False, log=None, on_started=None,
+                 wait_subscribers=()):
     """Run a scenario and record it.
 
     Parameters
@@ -72,6 +73,9 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         Receives status lines (default: stderr).
     on_started : callable, optional
         Called with the launcher once the nodes are up (tests use it).
+    wait_subscribers : list of str
+        Before the first step, wait until each of these topics has a
+        subscriber besides the nodes (:meth:`RosLink.wait_subscribers`).
 
     Returns
     -------
@@ -105,7 +109,8 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         if link == "local":
             lk = LocalLink(refs)
         else:
-            lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log)
+            lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
+                                                                wait_subscribers)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
@@ -132,7 +137,8 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             rec.close(summary)
 
 
-def _start_ros(scenario, cfile, domain_id, launch, log):
+def _start_ros(scenario, cfile, domain_id, launch, log,
+                                                                wait_subscribers):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain)."""
     from interarea.controllers.launcher import Launcher
     from interarea.controllers.rosenv import apply_to_this_process, choose_domain_id
@@ -168,6 +174,7 @@ def _start_ros(scenario, cfile, domain_id, launch, log):
                      on_timeout=sc.on_timeout)
         lk.wait_ready()
         log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")
+        lk.wait_subscribers(list(wait_subscribers), log=log)
     except BaseException:
         close()
         if launcher is not None:

@@ -33,6 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-launch", action="store_true",
                    help="do not start nodes: use nodes already running in the domain")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--wait-for-subscribers", default="", metavar="TOPICS",
+                   help="comma-separated topics the bridge publishes (e.g. /clock,/plant/line_50_51/P): before "
+                        "the first step, wait up to 30 s until each has a subscriber besides the controller "
+                        "nodes, so a plotter or recorder started first hears the whole run (default: no wait)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -74,13 +78,21 @@ def run(args: argparse.Namespace) -> int:
 
     from interarea.bridge.run import report_line, run_scenario
     from interarea.bridge.scenario import load_scenario
+    from interarea.errors import UserError
 
+    wait_topics = [t.strip() for t in args.wait_for_subscribers.split(",") if t.strip()]
+    if wait_topics and args.no_ros:
+        raise UserError("--wait-for-subscribers needs ROS 2 (not with --no-ros)")
+    bad = [t for t in wait_topics if not t.startswith("/")]
+    if bad:
+        raise UserError(f"--wait-for-subscribers: {', '.join(bad)}: a topic name starts with '/'")
     sc = apply_overrides(load_scenario(args.scenario), args)
     # SIGTERM as Ctrl-C: the recording is closed (status "interrupted") and the nodes are stopped.
     signal.signal(signal.SIGTERM, _interrupt)
     result, out = run_scenario(sc, out_path=args.output, link="local" if args.no_ros else "ros",
                                controllers=args.controllers, domain_id=args.domain_id,
-                               launch=not args.no_launch, progress=not args.no_progress)
+                               launch=not args.no_launch, progress=not args.no_progress,
+                               wait_subscribers=wait_topics)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):

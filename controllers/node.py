@@ -19,7 +19,8 @@ A non-finite measurement holds the last command and is reported on
 ``diagnostics_period`` seconds of wall time. A controller file that does not
 validate, or a pole the step cannot represent, stops the node at start-up,
 before it subscribes or publishes anything: one line per problem on stderr,
-exit status 2.
+exit status 2. SIGINT or SIGTERM (once or repeatedly) stops it with exit
+status 0 (:mod:`interarea.controllers.stopsignals`).
 """
 
 from __future__ import annotations
@@ -203,20 +204,22 @@ class ControllerNode:
         self._next_diag = time.monotonic() + self.diag_period
 
     # -- loop --------------------------------------------------------------------------------
-    def spin(self) -> None:
-        """Serve measurements until shutdown (SIGINT/SIGTERM): the lean lockstep loop."""
-        import rclpy
+    def spin(self, stop) -> None:
+        """Serve measurements until ``stop`` (a :class:`StopSignals`) is requested: the lean lockstep loop."""
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.guard_condition import GuardCondition
 
         from .waitset import SubscriptionWaiter
 
-        executor = SingleThreadedExecutor()
+        executor = SingleThreadedExecutor(context=self._node.context)
         executor.add_node(self._node)
-        waiter = SubscriptionWaiter(self._node, [self.sub])
+        stop_guard = GuardCondition(None, None, context=self._node.context)
+        stop.wake(stop_guard)
+        waiter = SubscriptionWaiter(self._node, [self.sub], guards=[stop_guard])
         handler = self._on_stamped if self.input_mode == "stamped" else self._on_plain
         next_house = time.monotonic()
         try:
-            while rclpy.ok():
+            while not stop.requested and self._node.context.ok():
                 now = time.monotonic()
                 timeout = max(0.0, min(self._next_diag, next_house) - now)
                 for _sub, msg in waiter.wait(timeout):
@@ -230,7 +233,9 @@ class ControllerNode:
                     self._plain_listeners = self.pub_plain.get_subscription_count() > 0
                     next_house = now + HOUSEKEEPING_PERIOD
         finally:
+            stop.forget(stop_guard)
             waiter.destroy()
+            stop_guard.destroy()
             executor.remove_node(self._node)
 
     def destroy(self) -> None:
@@ -263,24 +268,28 @@ def main(argv: list[str] | None = None, device: str | None = None) -> int:
         0 after a clean shutdown, 2 when the node refused to start.
     """
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
+
+    from .stopsignals import StopSignals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     defaults = _parse_cli(remove_ros_args(["prog"] + argv)[1:], device)
     defaults.ros_argv = argv
     prog = f"{device or defaults.device or 'interarea'}_controller"
-    rclpy.init(args=["prog"] + argv)
+    # The node takes SIGINT/SIGTERM itself (see interarea.controllers.stopsignals for why), so the
+    # signals are blocked before rclpy starts the middleware's threads.
+    stop = StopSignals()
+    rclpy.init(args=["prog"] + argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = ControllerNode(defaults, device)
-        node.spin()
+        node.spin(stop)
         return 0
     except UserError as exc:
         for line in str(exc).splitlines():
             print(f"{prog}: error: {line}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 0
     finally:
         if node is not None:
             node.destroy()

@@ -9,7 +9,9 @@ that with rclpy's own wait-set primitive (the one ``rclpy.wait_for_message``
 uses), keeping the executor for everything else (parameter services), which
 callers spin when the hot path is idle.
 
-The SIGINT guard condition is in the set, so Ctrl-C wakes a waiting loop.
+The SIGINT guard condition of rclpy's signal handler is in the set, so
+Ctrl-C wakes a waiting loop; so are the caller's own guard conditions
+(``guards``), e.g. the stop guard of :mod:`interarea.controllers.stopsignals`.
 """
 
 from __future__ import annotations
@@ -26,13 +28,16 @@ class SubscriptionWaiter:
     node : rclpy.node.Node
     subscriptions : list of rclpy.subscription.Subscription
         Their callbacks are not called; :meth:`wait` returns the messages.
+    guards : list of rclpy.guard_condition.GuardCondition, optional
+        More conditions that end a wait when triggered.
     """
 
-    def __init__(self, node, subscriptions):
+    def __init__(self, node, subscriptions, guards=()):
         self._subs = list(subscriptions)
         self._by_ptr = {s.handle.pointer: s for s in self._subs}
         self._sigint = SignalHandlerGuardCondition(context=node.context)
-        self._ws = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, node.context.handle)
+        self._guards = [self._sigint] + list(guards)
+        self._ws = _rclpy.WaitSet(len(self._subs), len(self._guards), 0, 0, 0, 0, node.context.handle)
 
     def wait(self, timeout_s: float | None) -> list:
         """Wait up to ``timeout_s`` (None: forever) and take every ready message.
@@ -46,7 +51,8 @@ class SubscriptionWaiter:
         ws.clear_entities()
         for s in self._subs:
             ws.add_subscription(s.handle)
-        ws.add_guard_condition(self._sigint.handle)
+        for g in self._guards:
+            ws.add_guard_condition(g.handle)
         ws.wait(-1 if timeout_s is None else max(0, int(timeout_s * 1e9)))
         out = []
         for ptr in ws.get_ready_entities("subscription"):

@@ -17,6 +17,7 @@ from ros_helpers import domain_id, interarea, ros_node, start_interarea, write_s
 WATCH = {"/plant/line_50_51/P": "f64", "/plant/csc/u_ss": "f64", "/clock": "clock",
          "/csc/measurement": "arr", "/svc/command_stamped": "arr", "/cps/command": "f64"}
 NODE_TOPICS = ("/svc/command_stamped", "/cps/command")   # published by the controller nodes
+BRIDGE_TOPICS = [t for t in WATCH if t not in NODE_TOPICS]
 
 
 def _signal_topics(rec):
@@ -49,14 +50,16 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
             while not all(node.count_publishers(t) for t in NODE_TOPICS):
                 assert time.monotonic() < t_end, "the listener did not discover the nodes' publishers"
                 time.sleep(0.1)
+            # ... and the bridge, a process of its own, waits until it has matched this listener.
             run = start_interarea("run", sc, "--no-launch", "-o", tmp_path / "ros.mcap", "--domain-id", dom,
-                                  "--no-progress", dom=dom)
+                                  "--no-progress", "--wait-for-subscribers", ",".join(BRIDGE_TOPICS), dom=dom)
             while run.p.poll() is None:
                 for s, raw in waiter.wait(0.1):
                     heard[subs[s]].append(raw)
             for s, raw in waiter.wait(0.5):
                 heard[subs[s]].append(raw)
             assert run.wait() == 0, run.text()
+            assert "subscribers matched on /plant/line_50_51/P" in run.text()
         finally:
             waiter.destroy()
             if run is not None:
@@ -108,3 +111,15 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
         else:
             want = [(m.clock.sec, m.clock.nanosec) for _, m in a.of(t)]
         assert got == want, t
+
+
+def test_wait_for_subscribers_is_refused_where_it_cannot_apply(tmp_path):
+    sc = write_scenario(tmp_path / "w.yaml", duration=0.5)
+    dom = domain_id()
+    for extra, msg in ((["--no-ros", "--wait-for-subscribers", "/clock"], "--wait-for-subscribers needs ROS 2"),
+                       (["--wait-for-subscribers", "clock"], "clock: a topic name starts with '/'"),
+                       (["--wait-for-subscribers", "/plant/nope"],
+                        "--wait-for-subscribers: this run does not publish /plant/nope (it publishes /bridge/faults, /clock, ")):
+        r = interarea("run", sc, *extra, "-o", tmp_path / "w.mcap", "--no-progress", dom=dom, timeout=90)
+        assert r.returncode == 2 and msg in r.stderr, r.stderr
+        assert not (tmp_path / "w.mcap").exists()

@@ -130,3 +130,28 @@ def test_plain_input_mode_for_other_adapters():
     finally:
         node_proc.p.send_signal(2)
         assert node_proc.wait(timeout=20) == 0
+
+
+def test_stop_signals_in_quick_succession_stop_cleanly():
+    """SIGINT, SIGTERM or both, a few ms apart, the second one during the cleanup: exit 0 every time.
+
+    With rclpy's own handlers a second SIGINT 2-20 ms after the first ended the node by
+    KeyboardInterrupt inside ``destroy_node`` (exit -2), which the launcher reports as not clean.
+    """
+    import signal
+
+    dom = domain_id()
+    for first, second, gap in ((signal.SIGINT, None, 0), (signal.SIGTERM, None, 0),
+                               (signal.SIGINT, signal.SIGINT, 0.002), (signal.SIGINT, signal.SIGINT, 0.02),
+                               (signal.SIGTERM, signal.SIGINT, 0.005)):
+        p = start_node("svc", dom=dom)
+        try:
+            p.wait_for(r"svc: order 2", timeout=60)
+            p.p.send_signal(first)
+            if second is not None:
+                time.sleep(gap)
+                p.p.send_signal(second)
+            rc = p.wait(timeout=20)
+            assert rc == 0, (first, second, gap, p.text()[-2000:])
+        finally:
+            p.kill_all()

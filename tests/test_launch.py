@@ -41,7 +41,7 @@ def test_launch_and_clean_shutdown(tmp_path):
         one, two = (read_recording(tmp_path / f"r{i}.mcap") for i in (1, 2))
         assert one.arrays("/cps/command_stamped").tolist() == two.arrays("/cps/command_stamped").tolist()
         p.p.send_signal(signal.SIGINT)
-        assert p.wait(timeout=30) == 0
+        assert p.wait(timeout=30) == 0, p.text()
         assert "stopped all nodes cleanly" in p.text()
         assert not any(pid_alive(pid) for pid in pids.values())
     finally:
