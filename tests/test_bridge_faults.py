@@ -15,7 +15,9 @@ from ros_helpers import domain_id, pid_alive, start_interarea, write_scenario
 
 def test_node_killed_mid_run_is_a_recorded_fault(tmp_path):
     """Lockstep paced at real time so the kill lands mid-run: the bridge holds the signal and finishes."""
-    sc = write_scenario(tmp_path / "kill.yaml", duration=3.0, realtime_factor=1.0, command_timeout=0.3)
+    # command_timeout 0.8 s: well above a stall of this 2-core machine under load (~0.3 s seen), which
+    # must not make the nodes that are alive look lost.
+    sc = write_scenario(tmp_path / "kill.yaml", duration=4.0, realtime_factor=1.0, command_timeout=0.8)
     dom = domain_id()
     out = tmp_path / "kill.mcap"
     run = start_interarea("run", sc, "-o", out, "--domain-id", dom, "--no-progress", dom=dom)
@@ -41,13 +43,13 @@ def test_node_killed_mid_run_is_a_recorded_fault(tmp_path):
     kinds = [(f["device"], f["kind"]) for f in faults]
     assert ("svc", "timeout") in kinds and all(d == "svc" for d, _ in kinds)
     t_fault = next(f["t"] for f in faults if f["kind"] == "timeout")
-    assert 0.5 < t_fault < 2.9
+    assert 0.5 < t_fault < 3.9
     # the run went on to the end, the other devices answering every step
     t_clock = [t for t, _ in rec.of("/clock")]
-    assert t_clock[-1] == 3_000_000_000
-    assert len(rec.of("/csc/command_stamped")) == len(rec.of("/csc/measurement")) == 300
+    assert t_clock[-1] == 4_000_000_000
+    assert len(rec.of("/csc/command_stamped")) == len(rec.of("/csc/measurement")) == 400
     n_svc = len(rec.of("/svc/command_stamped"))
-    assert 30 < n_svc < 300
+    assert 30 < n_svc < 400
     # svc's input is held at its last command from the fault on
     t, u = rec.series("/plant/svc/u_ss")
     last_cmd = rec.arrays("/svc/command_stamped")[-1, 2]
