@@ -141,6 +141,7 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
         "retune": None if rt is None else {
             "options": rt.options.to_json(), "parameters": rt.parameters, "objective": [rt.objective_start,
                                                                                         rt.objective_end],
+            "objective_full_models": rt.objective_end_full,
             "evaluations": rt.evaluations, "converged": rt.converged,
             "model_set": [p.name for p in rt.points if p.in_model_set]},
         "project_version": __version__,
@@ -206,6 +207,7 @@ def design_json(result, rt=None) -> dict:
 
     retune = None if rt is None else {
         "parameters": rt.parameters, "objective_start": rt.objective_start, "objective_end": rt.objective_end,
+        "objective_end_full_models": rt.objective_end_full,
         "evaluations": rt.evaluations, "converged": rt.converged, "message": rt.message,
         "seconds": rt.seconds, "options": rt.options.to_json(),
         "points": [{"scenario": p.name, "in_model_set": p.in_model_set, "stable": p.stable,

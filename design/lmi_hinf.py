@@ -447,6 +447,7 @@ def lmi_hinf(
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
     verify_tol: float = DEFAULT_VERIFY_TOL,
+    probe: bool = False,
 ) -> HinfResult:
     """H-infinity output-feedback synthesis by LMIs.
 
@@ -486,6 +487,17 @@ def lmi_hinf(
     verify_tol : float
         The independently computed closed-loop norm must not exceed
         ``gamma_requested (1 + verify_tol)``. Default 1e-3.
+    probe : bool
+        A feasibility probe at a fixed ``gamma`` (what
+        :func:`lmi_hinf_bisection` does at each step): a solve that fails in
+        both state scalings is not followed by a gamma-opt solve to tell
+        infeasible from inaccurate. Measured on the 68-bus design's problems
+        (singular, strictly proper W2): no infeasible point ended with a
+        certificate, each ended in a numerical error in both scalings and
+        the gamma-opt diagnosis failed too (two more solves that told
+        nothing). The second scaling is still tried: it does find points the
+        first misses (the CPS stage's path changed without it). A probe that
+        succeeds is verified like any other result.
 
     Returns
     -------
@@ -601,7 +613,7 @@ def lmi_hinf(
     try:
         rep = lmi.run("feas", gamma_req, var_bound=var_bound)
     except SolverInaccurateError:
-        if gamma is None:
+        if gamma is None or probe:
             raise
         # An infeasible problem often ends in a numerical error rather than
         # an infeasibility certificate; gamma_opt tells which it was.
@@ -685,7 +697,8 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
     a fixed gamma is well posed: this brackets the smallest feasible gamma
     (doubling from ``gamma_start``), bisects to ``rel_tol``, and returns the
     controller computed at ``(1 + backoff)`` times the smallest feasible
-    gamma found. Each candidate is verified by :func:`lmi_hinf` itself
+    gamma found. Each bisection step is a probe (``lmi_hinf(..., probe=True)``:
+    no diagnosis of a failed solve); the final controller solve is not. Each candidate is verified by :func:`lmi_hinf` itself
     (closed-loop stability and norm, computed without the solver); a solve
     that is infeasible or inaccurate counts as "not feasible", so the gamma
     returned is an upper bound of the optimum within ``rel_tol``.
@@ -722,10 +735,11 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
             raise ConvergenceError(f"gamma bisection: no bracket within {max_solves} solves "
                                    f"(last gamma {g:.4g})", iterations=solves)
         try:
-            return lmi_hinf(P, nmeas, ncon, gamma=g, **kwargs)
+            return lmi_hinf(P, nmeas, ncon, gamma=g, probe=probe, **kwargs)
         except (LMIInfeasibleError, SolverInaccurateError):
             return None
 
+    probe = True
     lo, hi = 0.0, float(gamma_start)
     best = feasible(hi)
     while best is None:
@@ -740,6 +754,7 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
             hi, best = mid, r
         if progress:
             progress(f"gamma bisection: [{lo:.4g}, {hi:.4g}]")
+    probe = False       # the controller itself: every scaling, and the gamma-opt diagnosis
     result = feasible((1.0 + backoff) * hi) if backoff > 0 else best
     if result is None:  # the backed-off problem should be easier; fall back on the last feasible one
         result = best

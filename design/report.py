@@ -304,7 +304,10 @@ def retune_section(rt) -> list[str]:
          "in the model set. Sampled: the loop at the co-simulation step (ZOH plant, Tustin controllers), "
          "largest |z| and largest |z| beyond a quarter of the sampling rate.", "",
          f"Objective {rt.objective_start:.4g} → {rt.objective_end:.4g} in {rt.evaluations} evaluations "
-         f"({rt.seconds:.0f} s); " + ("converged: " if rt.converged else "**NOT converged**: ") + rt.message,
+         f"({rt.seconds:.0f} s)"
+         + (f" on the plants reduced to {o.model_order} states (on the full plants: {rt.objective_end_full:.4g})"
+            if o.model_order > 0 else "")
+         + "; " + ("converged: " if rt.converged else "**NOT converged**: ") + rt.message,
          "", "| device | gain | T1 (s) | T2 (s) | washout (s) |", "| --- | --- | --- | --- | --- |"]
     for d, p in rt.parameters.items():
         L.append(f"| {d.upper()} | {p['gain']:.4g} | {p['t_lead']:.3g} | {p['t_lag']:.3g} | {p['washout']:g} |")

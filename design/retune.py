@@ -41,8 +41,21 @@ keeps its eigenvalues beyond a quarter of the sampling rate inside
 tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
 can move (the local modes, mode 4) add a constant. The minimizer is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
-stops on its evaluation budget says so. T1, T2 are kept inside
+stops on its evaluation budget says so. The starts are probed side by side
+(:mod:`.parallel`; the same result with any number of workers). T1, T2 are kept inside
 ``lead_lag_range`` by a smooth map, the gain is free on a log scale.
+
+The search runs on reduced models: each point's plant, from the three
+supplementary inputs to the controllers' signals, is cut by balanced
+truncation (:func:`~interarea.design.reduction.balanced_truncation`, modes
+with Re >= -1e-3 kept exactly) to ``model_order`` states (default 50 of
+about 128), which makes an evaluation about four times cheaper. Measured on
+the model set with the committed controllers and random retunings of them:
+at order 50 the lowest band damping ratios differ from the full model's by
+at most 2e-5 and the sampled loop's fast |z| by 1e-6. What is dropped is
+what the three channels neither excite nor see (local modes), which no
+controller moves; the result then reports J on the full models beside J on
+the reduced ones, and every check afterwards uses the full models.
 
 Afterwards every point of the model set and every point of a *validation set*
 (operating points not in the model set) is checked: closed-loop stability,
@@ -98,6 +111,8 @@ class RetuneOptions:
     ftol: float = 3e-3
     j_met: float = 1e-6
     step_size: float = 0.01
+    #: Order of each point's reduced plant in the search (0: the full models).
+    model_order: int = 50
 
     def to_json(self) -> dict:
         return {"zeta_target": self.zeta_target, "zeta_floor": self.zeta_floor,
@@ -108,7 +123,8 @@ class RetuneOptions:
                 "lead_lag_range": list(self.lead_lag_range), "gain_range": list(self.gain_range),
                 "max_evaluations": self.max_evaluations,
                 "starts": [list(s) for s in self.starts], "probe_evaluations": self.probe_evaluations,
-                "xtol": self.xtol, "ftol": self.ftol, "j_met": self.j_met, "step_size": self.step_size}
+                "xtol": self.xtol, "ftol": self.ftol, "j_met": self.j_met, "step_size": self.step_size,
+                "model_order": self.model_order}
 
 
 #: Operating points outside the model set, for the out-of-sample check.
@@ -122,11 +138,24 @@ VALIDATION_ROWS = (
 )
 
 
-def model_set_rows(rows=ALL_ROWS) -> list[TableRow]:
-    """The distinct operating points of ``rows`` (Tables V-VII: 10 of 11; 700 MW and CI coincide)."""
+def model_set_rows(rows=ALL_ROWS, case=None) -> list[TableRow]:
+    """The distinct operating points of ``rows``: Tables V-VII give 10 of 11.
+
+    Two rows are the same point when they have the same tie flow, motor and outage and every
+    bus has the same load mix -- compared on the case (default: the shipped one), so the
+    700 MW row (the case's own mix, all constant impedance) and the CI row coincide.
+    """
+    from .case import load_case
+
+    base = case if case is not None else load_case()
+
+    def mixes(r):
+        c = base.with_load_model(r.load_model) if r.load_model else base
+        return tuple((tuple(b.load_p_mix), tuple(b.load_q_mix)) for b in c.buses)
+
     seen, out = set(), []
     for r in rows:
-        key = (r.tie_flow_mw, r.load_model, r.motor, r.outage)
+        key = (r.tie_flow_mw, mixes(r), r.motor, r.outage)
         if key not in seen:
             seen.add(key)
             out.append(r)
@@ -153,13 +182,44 @@ class RetuneResult:
     controllers: dict            # device -> (signal, StateSpace)
     parameters: dict             # device -> {gain, t_lead, t_lag, washout}
     objective_start: float
-    objective_end: float
+    objective_end: float          # on the models the search used (reduced, see model_order)
+    objective_end_full: float     # the same controllers on the full models
     evaluations: int
     converged: bool
     message: str
     points: list = field(default_factory=list)       # PointCheck, model set then validation set
     seconds: float = 0.0
     options: RetuneOptions = field(default_factory=RetuneOptions)
+
+
+def search_model(lin, signals, order: int):
+    """``lin`` cut to its supplementary inputs -> ``signals`` channel, reduced to ``order`` states.
+
+    Balanced truncation (SLICOT through :func:`~interarea.design.reduction.balanced_truncation`)
+    with the modes at Re >= -1e-3 (the common-speed mode) carried over exactly. ``order`` 0 or
+    at least the plant's order returns the channel unreduced.
+
+    Returns
+    -------
+    (LinearModel, float)
+        The model (same input and signal names) and the truncation's error bound
+        on ``||G - Gr||_inf`` (0 when unreduced).
+    """
+    from dataclasses import replace
+
+    from .reduction import balanced_truncation
+
+    rows = [lin.output_names.index(s) for s in signals]
+    channel = replace(lin, c=lin.c[rows], d=lin.d[rows], output_names=list(signals), y0=lin.y0[rows])
+    if order <= 0 or order >= lin.n_states:
+        return channel, 0.0
+    red = balanced_truncation(channel.state_space(), order, method="truncate", stability_margin=1e-3)
+    r = red.sys
+    n = r.nstates
+    return replace(channel, a=np.asarray(r.A), b=np.asarray(r.B), c=np.asarray(r.C), d=np.asarray(r.D),
+                   state_names=[f"balanced.x{i + 1}" for i in range(n)], x0=np.zeros(n),
+                   notes=channel.notes + [f"balanced truncation to {n} states for the retuning search "
+                                          f"(error bound {red.error_bound:.3g})"]), red.error_bound
 
 
 def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) -> ct.StateSpace:
@@ -253,16 +313,27 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     class _TargetsMet(Exception):
         pass
 
-    zohs = [zoh_plant(lin, o.step_size) for _, lin in models]   # the plants' part of the sampled loop
+    signals = sorted({sig for sig, _ in base_controllers.values()})
+    searched = [search_model(lin, signals, o.model_order) for _, lin in models]
+    if o.model_order > 0:
+        say(f"retuning: plants reduced to {o.model_order} states for the search (largest error bound "
+            f"{max(b for _, b in searched):.3g})")
 
-    def objective(x: np.ndarray) -> float:
-        count[0] += 1
+    def total(x, plants) -> float:
         loops = par.controllers(x)      # close_loops and sampled_check take the StateSpace as is
         j = 0.0
-        for (_, lin), zoh in zip(models, zohs):
+        for lin, zoh in plants:
             j += _band_objective(_without_common_mode(close_loops(lin, loops).a), o)
             fast = sampled_check(lin, loops, o.step_size, zoh).fast_abs
             j += o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2
+        return j
+
+    # the plants' part of the sampled loop, once per point
+    plants = [(lin, zoh_plant(lin, o.step_size)) for lin, _ in searched]
+
+    def objective(x: np.ndarray) -> float:
+        count[0] += 1
+        j = total(x, plants)
         if count[0] % 250 == 0:
             say(f"retuning: {count[0]} evaluations, J = {j:.4g}")
         if not best or j < best["j"]:
@@ -283,14 +354,38 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     j0 = objective(par.start(1.0, 1.0, 1.0))      # the sequential design itself
     say(f"retuning {', '.join(d.upper() for d in base_controllers)} over {len(models)} operating points: "
         f"J = {j0:.4g} at the sequential design (washout {o.washout:g} s)")
+    def probe(start):
+        """One start's Powell run (a forked worker: its count and best come back with it)."""
+        count[0] = 0
+        best.clear()
+        met = False
+        try:
+            r = powell(par.start(*start), o.probe_evaluations)
+            fun, x = float(r.fun), np.array(r.x, dtype=float)
+        except _TargetsMet:
+            met, fun, x = True, best["j"], best["x"]
+        say(f"retuning: start (gain, T1, T2) = {start}: J = {fun:.4g} after {count[0]} evaluations")
+        return {"fun": fun, "x": x, "evaluations": count[0], "best": dict(best), "met": met}
+
     try:
-        probes = []
-        for s in o.starts:
-            r = powell(par.start(*s), o.probe_evaluations)
-            probes.append((float(r.fun), r.x))
-            say(f"retuning: start (gain, T1, T2) = {s}: J = {r.fun:.4g} after {o.probe_evaluations} evaluations")
+        # The starts are independent: side by side (design/parallel.py), merged in their order.
+        from .parallel import map_forked
+
+        n0, best0 = count[0], dict(best)
+        probes = map_forked(probe, o.starts)
+        for p in probes:
+            if isinstance(p, UserError):
+                raise p
+        count[0] = n0 + sum(p["evaluations"] for p in probes)
+        best.clear()
+        best.update(best0)
+        for p in probes:
+            if p["best"] and p["best"]["j"] < best["j"]:
+                best.update(p["best"])
+        if any(p["met"] for p in probes):
+            raise _TargetsMet
         used = count[0]
-        res = powell(min(probes, key=lambda p: p[0])[1], o.max_evaluations)
+        res = powell(min(probes, key=lambda p: p["fun"])["x"], o.max_evaluations)
         converged = bool(res.success) and count[0] - used < o.max_evaluations
         msg = str(res.message) if converged else (
             f"stopped after {count[0]} evaluations without meeting the tolerances (xtol {o.xtol:g}, "
@@ -298,9 +393,11 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     except _TargetsMet:
         converged, msg = True, f"every target met (J <= {o.j_met:g})"
     x, j = best["x"], best["j"]
-    say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)"))
+    j_full = total(x, [(lin, zoh_plant(lin, o.step_size)) for _, lin in models]) if o.model_order > 0 else j
+    say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)")
+        + (f"; on the full models J = {j_full:.4g}" if o.model_order > 0 else ""))
     return RetuneResult(controllers=par.controllers(x), parameters=par.parameters(x),
-                        objective_start=j0, objective_end=j, evaluations=count[0],
+                        objective_start=j0, objective_end=j, objective_end_full=j_full, evaluations=count[0],
                         converged=converged, message=msg, seconds=time.perf_counter() - t0, options=o)
 
 

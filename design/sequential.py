@@ -344,22 +344,18 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     UserError if none gives a usable controller.
     """
     from .analysis import band_error
+    from .parallel import map_forked
 
     say(f"{dev.upper()}: plant {DEVICE_INPUT[dev]} -> {signal}, {G.nstates} states; "
         f"balanced truncation to {plant_order}")
     red = balanced_truncation(G, plant_order)
     berr = band_error(G, red.sys)["peak_relative"]
-    best = None
-    failures = []
-    for effort in opts.effort_scales:
+    def candidate(effort):
+        """Synthesis, target mode, reduction and gain for one W2 scale (one forked worker)."""
         say(f"{dev.upper()}: LMI synthesis (S/KS with the paper's weights, W2 x {effort:g}, input "
             f"disturbance {opts.input_disturbance:g}, gamma by bisection)")
         ts = time.perf_counter()
-        try:
-            P, syn = synthesize(red.sys, opts, effort, progress=lambda m: say(f"{dev.upper()}: {m}"))
-        except UserError as exc:
-            failures.append(f"W2 x {effort:g}: {exc}")
-            continue
+        P, syn = synthesize(red.sys, opts, effort, progress=lambda m: say(f"{dev.upper()}: W2 x {effort:g}: {m}"))
         t_syn = time.perf_counter() - ts
         K = syn.K
         # Target: the free mode this controller damps most at unit gain.
@@ -368,20 +364,24 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
         free = [i for i in range(len(modes_pre)) if i not in taken] or list(range(len(modes_pre)))
         target = max(free, key=lambda i: gains[i])
         notes: list[str] = []
-        try:
-            Kr, method, n_res = _reduce(K, [G, Gpost], modes_pre, target, opts.controller_order,
-                                        opts.step_size, notes, dev, signal)
-            k, zeta_k, score = _scale_gain(G, Gpost, Kr, mech, opts.settling_time, opts.gain_range,
-                                           notes, dev, signal, opts.step_size)
-        except UserError as exc:
-            failures.append(f"W2 x {effort:g}: {exc}")
-            continue
+        Kr, method, n_res = _reduce(K, [G, Gpost], modes_pre, target, opts.controller_order,
+                                    opts.step_size, notes, dev, signal)
+        k, zeta_k, score = _scale_gain(G, Gpost, Kr, mech, opts.settling_time, opts.gain_range,
+                                       notes, dev, signal, opts.step_size)
         say(f"{dev.upper()}: W2 x {effort:g}: controller order {K.nstates} -> {Kr.nstates}, gain {k:.3g}, "
             f"damping shortfall {score:.4f}")
-        cand = dict(red=red, berr=berr, P=P, syn=syn, t_syn=t_syn, K=K, target=target, Kr=Kr,
+        return dict(red=red, berr=berr, P=P, syn=syn, t_syn=t_syn, K=K, target=target, Kr=Kr,
                     method=method, n_res=n_res, k=k, zeta_k=zeta_k, score=score, effort=effort,
                     notes=notes)
-        if best is None or score < best["score"] - 1e-9:
+
+    # The W2 scales are independent: side by side (design/parallel.py), kept in their order.
+    best = None
+    failures = []
+    for effort, cand in zip(opts.effort_scales, map_forked(candidate, opts.effort_scales)):
+        if isinstance(cand, UserError):
+            failures.append(f"W2 x {effort:g}: {cand}")
+            continue
+        if best is None or cand["score"] < best["score"] - 1e-9:
             best = cand
     if best is None:
         raise UserError("no usable controller: " + "; ".join(failures))

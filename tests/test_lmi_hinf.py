@@ -343,3 +343,18 @@ def test_var_bound_option():
     _check_result(r, gp)
     with pytest.raises(LMIInfeasibleError, match="var_bound = 0.001 is too tight"):
         lmi_hinf(gp, var_bound=1e-3)
+
+
+@pytest.mark.parametrize("name", ["two-mode", "rhp-zero"])
+def test_a_probe_decides_feasibility_like_the_full_solve(name):
+    """probe=True (no gamma-opt diagnosis of a failed solve): below the Riccati optimum (hinfsyn, the oracle) no
+    controller; 5 % above it a controller whose closed loop, checked by python-control, meets it."""
+    gp = PLANTS[name]()
+    g_ric = _riccati_gamma_of(name)
+    with pytest.raises((LMIInfeasibleError, SolverInaccurateError)):
+        lmi_hinf(gp, gamma=0.9 * g_ric, probe=True)
+    r = lmi_hinf(gp, gamma=1.05 * g_ric, probe=True)
+    assert len(r.solves) == 1
+    cl = gp.P.lft(r.K, nu=gp.ncon, ny=gp.nmeas)
+    assert np.max(cl.poles().real) < 0
+    assert _sweep_peak(cl) <= 1.05 * g_ric * (1 + VERIFY)

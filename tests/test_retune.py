@@ -76,10 +76,22 @@ def test_an_evaluation_budget_stop_says_so():
 
 
 def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outside_it():
-    key = lambda r: (r.tie_flow_mw, r.load_model, r.motor, r.outage)  # noqa: E731
+    # the shipped case is all constant impedance (the paper's base), so its 700 MW row is the CI row
+    key = lambda r: (r.tie_flow_mw, r.load_model or "ci", r.motor, r.outage)  # noqa: E731
     ms = model_set_rows()
-    assert len({key(r) for r in ms}) == len(ms) == len({key(r) for r in ALL_ROWS})
+    assert len({key(r) for r in ms}) == len(ms) == len({key(r) for r in ALL_ROWS}) == len(ALL_ROWS) - 1
+    assert [r.scenario for r in ALL_ROWS if r not in ms] == ["CI"]
     assert not {key(r) for r in VALIDATION_ROWS} & {key(r) for r in ms}
+    # with a case of mixed loads, the 700 MW row is a point of its own; with an all-CP case it is the CP row
+    import copy
+
+    from interarea.design.case import load_case
+
+    mixed = copy.deepcopy(load_case())
+    mixed.buses[0].load_p_mix = (0.5, 0.5, 0.0)
+    assert len(model_set_rows(case=mixed)) == len(ALL_ROWS)
+    cp = [r.scenario for r in ALL_ROWS if r not in model_set_rows(case=load_case().with_load_model("cp"))]
+    assert cp == ["CP"]
 
 
 def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
@@ -100,3 +112,29 @@ def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
     assert p.stable == bool(np.max(poles.real) < 0)
     assert p.lowest_band_zeta == pytest.approx(band_damping(poles, o.band_hz).min(), abs=1e-9)
     assert p.sampled.within_margin and len(p.modes) == 4
+
+
+def test_search_model_keeps_the_channel_within_its_error_bound():
+    """The reduced search plant against the full one: frequency responses by python-control, the
+    classical balanced-truncation bound 2 sum(hsv) as the tolerance, and the zero mode kept exactly."""
+    from interarea.design.retune import search_model
+
+    rng = np.random.default_rng(7)
+    full = ct.rss(40, 4, 3, strictly_proper=True)
+    a = np.asarray(full.A) - 0.2 * np.eye(40)          # comfortably stable part
+    a = np.block([[a, np.zeros((40, 1))], [rng.normal(size=(1, 40)), np.zeros((1, 1))]])  # + a zero mode
+    b = np.vstack([np.asarray(full.B), rng.normal(size=(1, 3))])
+    c = np.hstack([np.asarray(full.C), rng.normal(size=(4, 1))])
+    lin = LinearModel(a=a, b=b, c=c, d=np.zeros((4, 3)), state_names=[f"x{i}" for i in range(41)],
+                      input_names=["csc.u_ss", "svc.u_ss", "cps.u_ss"], output_names=["p", "q", "y1", "y2"],
+                      x0=np.zeros(41), u0=np.zeros(3), y0=np.arange(4.0), step_check={}, notes=[])
+    red, bound = search_model(lin, ["y2", "p"], 20)
+    assert red.n_states == 20 and red.output_names == ["y2", "p"] and list(red.y0) == [3.0, 0.0]
+    assert np.min(np.abs(np.linalg.eigvals(red.a))) < 1e-9            # the zero mode carried over
+    g_full = ct.ss(a, b, c[[3, 0]], np.zeros((2, 3)))
+    g_red = ct.ss(red.a, red.b, red.c, red.d)
+    for w in np.logspace(-1, 2, 25):                   # away from s = 0, where both have the pole
+        e = np.asarray(g_full(1j * w)) - np.asarray(g_red(1j * w))
+        assert np.linalg.norm(e, 2) <= bound * (1 + 1e-6) + 1e-9
+    same, zero = search_model(lin, ["p"], 0)
+    assert zero == 0.0 and same.n_states == 41 and np.array_equal(same.c, c[[0]])

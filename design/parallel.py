@@ -1,0 +1,140 @@
+"""Independent pieces of the design run side by side in forked processes.
+
+Why not ``concurrent.futures.ProcessPoolExecutor``: it pickles the function
+it sends, and the design's pieces are closures over the stage's models and
+its progress callback. A forked child inherits them as they are and only
+its result travels back (pickled, through a pipe). The children also inherit
+the parent's BLAS thread setting (:mod:`.blas`), and each piece is computed
+exactly as it would be in the parent, so the outcome does not depend on the
+number of workers -- only the wall time does.
+
+``INTERAREA_DESIGN_WORKERS`` sets the number of processes (default: the
+number of CPUs, at most 4; 1 runs everything in this process).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import pickle
+import traceback
+
+from interarea.errors import UserError
+
+
+def default_workers() -> int:
+    """Processes to use: ``$INTERAREA_DESIGN_WORKERS``, else the CPU count (at most 4)."""
+    env = os.environ.get("INTERAREA_DESIGN_WORKERS", "").strip()
+    if env:
+        try:
+            n = int(env)
+        except ValueError:
+            raise UserError(f"INTERAREA_DESIGN_WORKERS={env!r} must be a whole number") from None
+        if n < 1:
+            raise UserError(f"INTERAREA_DESIGN_WORKERS={n} must be at least 1")
+        return n
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _state_space(a, b, c, d, dt, inputs, outputs, states, name):
+    import control as ct
+
+    return ct.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, states=states, name=name)
+
+
+def _reduce_state_space(sys):
+    # python-control's StateSpace holds a lambda and does not pickle; its matrices and names do.
+    return _state_space, (sys.A, sys.B, sys.C, sys.D, sys.dt, sys.input_labels, sys.output_labels,
+                          sys.state_labels, sys.name)
+
+
+def _dumps(obj) -> bytes:
+    import copyreg
+    import io
+
+    import control as ct
+
+    buf = io.BytesIO()
+    p = pickle.Pickler(buf)
+    p.dispatch_table = copyreg.dispatch_table.copy()
+    p.dispatch_table[ct.StateSpace] = _reduce_state_space
+    p.dump(obj)
+    return buf.getvalue()
+
+
+def _child(fn, item, conn) -> None:
+    try:
+        out = ("ok", fn(item))
+    except UserError as exc:
+        out = ("user", str(exc))
+    except BaseException:  # noqa: BLE001 - reported in the parent with the child's traceback
+        out = ("crash", traceback.format_exc())
+    try:
+        try:
+            data = _dumps(out)
+        except Exception:  # noqa: BLE001 - an unpicklable result is a bug to report, not a hang
+            data = _dumps(("crash", "the result cannot be sent back:\n" + traceback.format_exc()))
+        conn.send_bytes(data)
+    finally:
+        conn.close()
+        os._exit(0)       # no atexit handlers, no flushing of the parent's inherited buffers
+
+
+def map_forked(fn, items, workers: int | None = None) -> list:
+    """``[fn(x) for x in items]``, up to ``workers`` at a time in forked processes.
+
+    Returns
+    -------
+    list
+        In the order of ``items``: each result, or the :class:`UserError`
+        its call raised (returned, not raised, so one failing piece does not
+        hide the others).
+
+    Raises
+    ------
+    RuntimeError
+        A call failed with anything but a UserError (the child's traceback
+        in the message), or a child died without an answer.
+    """
+    items = list(items)
+    workers = default_workers() if workers is None else workers
+    if workers <= 1 or len(items) <= 1 or "fork" not in mp.get_all_start_methods():
+        out = []
+        for x in items:
+            try:
+                out.append(fn(x))
+            except UserError as exc:
+                out.append(exc)
+        return out
+    ctx = mp.get_context("fork")
+    results: list = [None] * len(items)
+    pending = list(enumerate(items))
+    running: dict = {}
+
+    def collect(i):
+        proc, conn = running.pop(i)
+        try:
+            status, value = pickle.loads(conn.recv_bytes())
+        except EOFError:
+            status, value = "crash", f"worker for item {i} exited with status {proc.exitcode} and no answer"
+        finally:
+            conn.close()
+            proc.join()
+        if status == "crash":
+            raise RuntimeError(f"a parallel design step failed:\n{value}")
+        results[i] = UserError(value) if status == "user" else value
+
+    from multiprocessing.connection import wait
+
+    while pending or running:
+        while pending and len(running) < workers:
+            i, x = pending.pop(0)
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(fn, x, send), daemon=True)
+            proc.start()
+            send.close()
+            running[i] = (proc, recv)
+        ready = wait([c for _, c in running.values()])
+        for i in [i for i, (_, c) in running.items() if c in ready]:
+            collect(i)
+    return results

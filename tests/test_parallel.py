@@ -1,0 +1,68 @@
+"""design/parallel.py: forked workers give what the loop in this process gives."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from interarea.design.parallel import default_workers, map_forked
+from interarea.errors import UserError
+
+
+def test_results_in_order_same_as_in_process_and_closures_work():
+    rng = np.random.default_rng(0)
+    mats = [rng.normal(size=(30, 30)) for _ in range(5)]       # captured by the closure, not pickled
+
+    def eig_of(i):
+        if i == 3:
+            raise UserError("item 3 refused")
+        return os.getpid(), np.sort_complex(np.linalg.eigvals(mats[i]))
+
+    forked = map_forked(eig_of, range(5), workers=2)
+    local = map_forked(eig_of, range(5), workers=1)
+    assert isinstance(forked[3], UserError) and str(forked[3]) == "item 3 refused"
+    assert isinstance(local[3], UserError)
+    for i in (0, 1, 2, 4):
+        assert np.array_equal(forked[i][1], local[i][1])
+        assert np.array_equal(forked[i][1], np.sort_complex(np.linalg.eigvals(mats[i])))
+        assert forked[i][0] != os.getpid() and local[i][0] == os.getpid()
+
+
+def test_a_crash_in_a_worker_is_raised_with_its_traceback():
+    def bad(i):
+        return 1 / (i - 1)
+
+    with pytest.raises(RuntimeError, match="ZeroDivisionError"):
+        map_forked(bad, [0, 1, 2], workers=2)
+
+
+def test_worker_count_from_the_environment(monkeypatch):
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "3")
+    assert default_workers() == 3
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "0")
+    with pytest.raises(UserError, match="at least 1"):
+        default_workers()
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "two")
+    with pytest.raises(UserError, match="whole number"):
+        default_workers()
+
+
+def test_an_unpicklable_result_is_reported_not_lost():
+    with pytest.raises(RuntimeError, match="cannot be sent back"):
+        map_forked(lambda i: (lambda: i), [0, 1], workers=2)
+
+
+def test_state_space_results_come_back_whole():
+    import control as ct
+
+    def make(i):
+        return {"K": ct.ss(ct.tf([1.0, i], [1.0, 2.0, 5.0]), inputs=["y"], outputs=["u"], name=f"K{i}")}
+
+    for i, r in enumerate(map_forked(make, [1, 2], workers=2), start=1):
+        want = make(i)["K"]
+        got = r["K"]
+        assert got.name == f"K{i}" and got.input_labels == ["y"] and got.output_labels == ["u"]
+        for m in ("A", "B", "C", "D"):
+            assert np.array_equal(getattr(got, m), getattr(want, m))
