@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T15:18:17Z'
+created: '2026-12-13T16:25:23Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 31021744268ffb88c650546f383b300447f83de0f2372642110a83eb59784865
+  input_hash: dc38d1a2e0224c6f1763dfa52992158a650cefbacd8155feea0bba09cfd0ff9d
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
@@ -65,14 +65,16 @@ provenance:
       ftol: 0.003
       j_met: 1.0e-06
       step_size: 0.01
+      model_order: 50
     parameters:
-      csc: {gain: 4.533993944796756, t_lead: 0.10652090724633433, t_lag: 9.338114628253871, washout: 10.0}
-      svc: {gain: 194.2088770401752, t_lead: 0.02000089920921127, t_lag: 8.843325261645072, washout: 10.0}
-      cps: {gain: 9.156084803339617, t_lead: 0.02002804572439049, t_lag: 10.022956377428232, washout: 10.0}
-    objective: [4.425260609658629, 1.0697954121208166]
-    evaluations: 1237
+      csc: {gain: 4.271933847498436, t_lead: 0.10548316791714177, t_lag: 9.323887780563869, washout: 10.0}
+      svc: {gain: 192.14585701472626, t_lead: 0.02000089918889569, t_lag: 8.816929301483766, washout: 10.0}
+      cps: {gain: 9.151958654968753, t_lead: 0.020549078140529413, t_lag: 10.008813034775683, washout: 10.0}
+    objective: [4.0767453541286605, 0.9982585978711271]
+    objective_full_models: 0.9982514823909622
+    evaluations: 1239
     converged: true
-    model_set: [100 MW, 500 MW, 700 MW, 900 MW, CI, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
+    model_set: [100 MW, 500 MW, 700 MW, 900 MW, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
 controllers:
   csc:
@@ -83,23 +85,23 @@ controllers:
     - [0.0, -0.622649868072163, 3.149900988477144, 0.0, 0.0]
     - [0.0, -2.665748132229359, -0.622649868072163, 0.0, 0.0]
     - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234, -0.1, 0.0]
-    - [-3.8689305827272737, -0.3029271173256168, 1.5861515303472273, -0.45339939447967564, -0.10708799793208251]
+    - [-3.6453104506109733, -0.28541824748432515, 1.49447363455963, -0.4271933847498436, -0.10725139807930252]
     B:
     - [-1.291001866051504]
     - [0.6653900826122429]
     - [-1.4718918420959013]
     - [-0.9436784949337839]
-    - [-4.278632581864692]
+    - [-4.031332103664012]
     C:
-    - [-0.04413331942812749, -0.0034555231598260264, 0.018093406085586, -0.0051719770818389075, 0.10586643328557399]
+    - [-0.041240189009294895, -0.0032289986360372804, 0.016907304876685368, -0.00483293156215301, 0.10603803971429407]
     D:
-    - [-0.04880683548421763]
+    - [-0.045607335826905335]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 1.286; plant 128 -> 10
-      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x4.534, lead-lag
-      (1 + 0.107 s)/(1 + 9.34 s), washout 10 s'
+      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x4.272, lead-lag
+      (1 + 0.105 s)/(1 + 9.32 s), washout 10 s'
   svc:
     input: line_52_68.P
     output: svc.u_ss
@@ -107,22 +109,22 @@ controllers:
     - [-0.27163955765242753, -2.82925996958815, 0.0, 0.0]
     - [2.4990674258158334, -0.27163955765242753, 0.0, 0.0]
     - [0.42440391650366893, 0.1575503811921693, -0.1, 0.0]
-    - [82.42300803562982, 30.597682608582737, -19.42088770401752, -0.11307963581721474]
+    - [81.54745425700379, 30.272653017166178, -19.21458570147263, -0.11341817154320541]
     B:
     - [0.037678155913973076]
     - [0.10722183028590829]
     - [0.01469476265361021]
-    - [2.853853353329544]
+    - [2.823537763705927]
     C:
-    - [0.18641565558948756, 0.06920260736580175, -0.04392411293590784, 0.11282388423829184]
+    - [0.1849875796816174, 0.06867246639653397, -0.0435876231316584, 0.11316088634360165]
     D:
-    - [0.006454544143635356]
+    - [0.006405097765547303]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 3.583; plant 131 -> 10
-      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x194.2, lead-lag
-      (1 + 0.02 s)/(1 + 8.84 s), washout 10 s'
+      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x192.1, lead-lag
+      (1 + 0.02 s)/(1 + 8.82 s), washout 10 s'
   cps:
     input: line_37_65.P
     output: cps.u_ss
@@ -130,19 +132,19 @@ controllers:
     - [-0.2130516998093856, -0.5828922615777797, 0.0, 0.0]
     - [0.21866142376890552, -0.2130516998093856, 0.0, 0.0]
     - [-0.36249126291395634, -0.16809671659674838, -0.1, 0.0]
-    - [-3.319000743709861, -1.5391077923227743, -0.9156084803339617, -0.09977096201396297]
+    - [-3.3175050509759365, -1.538414200329441, -0.9151958654968754, -0.09991194725343493]
     B:
     - [-0.1955528653668353]
     - [-0.4066301354401091]
     - [0.07732906611315243]
-    - [0.7080314870950796]
+    - [0.7077124158949164]
     C:
-    - [-0.006632085000789292, -0.0030754719544450046, -0.0018295847870858984, 0.09957159794273125]
+    - [-0.006811164349582977, -0.0031585157505920245, -0.0018789871774646681, 0.09970681819326067]
     D:
-    - [0.0014148008296018335]
+    - [0.00145300323671931]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 4.35; plant 133 -> 10 states;
-      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.156, lead-lag (1
-      + 0.02 s)/(1 + 10 s), washout 10 s'
+      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.152, lead-lag (1
+      + 0.0205 s)/(1 + 10 s), washout 10 s'
