@@ -34,7 +34,7 @@ COMMITTED_DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design"
 _DESIGN_SOURCES = ("analysis.py", "closedloop.py", "ctrlreduce.py", "design_run.py", "linearize.py",
                    "lmi_hinf.py", "mixsens.py", "modal.py", "reduction.py", "report.py", "residues.py",
                    "sequential.py", "continuation.py", "evaluate.py", "network.py", "powerflow.py", "case.py",
-                   "retune.py", "paper_tables.py", "blas.py")
+                   "retune.py", "paper_tables.py", "blas.py", "fault_transient.py")
 
 
 def _tf_coefficients(w) -> dict:
@@ -186,7 +186,15 @@ def run_retune(result, op: PowerFlowResult, progress=None):
         return out
 
     models = linearized(model_set_rows())
-    rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say)
+    from .fault_transient import paper_fault_transient
+
+    fault = paper_fault_transient(op, signals, progress=say)
+    rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say, transients=[fault])
+    for tr, pk in rt.transients:
+        say(f"retuning: {tr.name}: linear response "
+            + ", ".join(f"{k} [{lo:.3g}, {hi:.3g}] (limits [{tr.output_limits[k][0]:.3g}, "
+                        f"{tr.output_limits[k][1]:.3g}])" for k, (lo, hi) in pk.outputs.items())
+            + "; peak |u| " + ", ".join(f"{d} {u:.3g}/{tr.command_limits[d]:.3g}" for d, u in pk.commands.items()))
     validation = linearized(VALIDATION_ROWS)
     rt.points = ([check_point(n, lin, case, rt.controllers, True, o) for n, lin, case in models]
                  + [check_point(n, lin, case, rt.controllers, False, o) for n, lin, case in validation])
@@ -215,7 +223,10 @@ def design_json(result, rt=None) -> dict:
                     "sampled_max_abs_z_above_quarter_rate": p.sampled.fast_abs,
                     "lowest_band_damping_ratio": p.lowest_band_zeta,
                     "open_loop_modes": modes([m[0] for m in p.modes]),
-                    "modes": modes([m[1] for m in p.modes])} for p in rt.points]}
+                    "modes": modes([m[1] for m in p.modes])} for p in rt.points],
+        "fault_transients": [{"name": tr.name, "outputs": pk.outputs, "output_limits": tr.output_limits,
+                              "peak_commands": pk.commands, "command_limits": tr.command_limits}
+                             for tr, pk in rt.transients]}
     return {
         "open_loop": {"pre_fault": modes(result.open_modes_pre), "post_fault": modes(result.open_modes_post),
                       "descriptions": result.mode_descriptions},

@@ -319,6 +319,16 @@ def retune_section(rt) -> list[str]:
                  f"{'yes' if p.stable else '**no**'} | {p.sampled.max_abs:.4f} / {p.sampled.fast_abs:.3f}"
                  f"{'' if p.sampled.within_margin else ' **(fails)**'} | {modes} | {p.lowest_band_zeta:.3f} |")
     L.append("")
+    for tr, pk in rt.transients:
+        L += [f"Fault transient ({tr.name}; linear response over {o.transient_horizon:g} s from the state at "
+              f"the clearing, design/fault_transient.py), with the retuned controllers:", "",
+              "| quantity | range / peak | limit |", "| --- | --- | --- |"]
+        for k, (lo, hi) in pk.outputs.items():
+            a, b = tr.output_limits[k]
+            L.append(f"| {k} | [{lo:.4g}, {hi:.4g}] | [{a:.4g}, {b:.4g}] |")
+        for d, u in pk.commands.items():
+            L.append(f"| {d} command \\|u\\| | {u:.4g} | {tr.command_limits[d]:.4g} |")
+        L.append("")
     return L
 
 

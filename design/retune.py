@@ -1,9 +1,10 @@
 """Multi-model retuning of the decentralized controllers (beyond the paper).
 
 Status: on by default (``interarea design --no-retune`` skips it). On the
-committed design it moves ``interarea evaluate`` from 2 to 8 of the 11 rows
-meeting the robustness criteria, every row stable; what it costs and what it
-does not reach is in the README (*The sequential decentralized design*).
+committed design it moves ``interarea evaluate`` from 2 to 9 of the 11 rows
+meeting the robustness criteria, every row stable, and keeps the devices off
+their limits in the paper's fault; what it costs and what it does not reach
+is in the README (*The sequential decentralized design*).
 
 The sequential H-infinity design (:mod:`.sequential`) sees one operating point,
 the 700 MW base case (and checks the post-fault one). On this model its
@@ -27,6 +28,8 @@ only branch of the swing bus, would otherwise turn every relative angle. The
                      + w_s * sum_lambda max(0, Re(lambda) + sigma_min)^2
                      + w_s * sum_{lambda: f in band} max(0, Re(lambda) + sigma_osc)^2
                      + w_s * max(0, |z|_fast - z_max)^2 ]
+        + w_e * sum_transients violation
+
 
 (the common-speed eigenvalue left out): every oscillatory pole in the band
 (0.02-1 Hz: the slow swings a CPS loop can make by turning the swing bus are
@@ -39,7 +42,10 @@ hold plant, Tustin controllers, :func:`~interarea.design.evaluate.sampled_check`
 keeps its eigenvalues beyond a quarter of the sampling rate inside
 ``|z| <= z_max``: a large high-frequency controller gain that continuous time
 tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
-can move (the local modes, mode 4) add a constant. The minimizer is Powell's method (scipy): derivative-free, since J
+can move (the local modes, mode 4) add a constant. The last term keeps the devices off their limits
+after the paper's fault: its linear post-fault response from the state at the clearing
+(:mod:`.fault_transient`) must keep kc, B and phi ``limit_margin`` of their range inside their limits
+and each supplementary command below ``1 - limit_margin`` of its limit. The minimizer is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
 stops on its evaluation budget says so. The starts are probed side by side
 (:mod:`.parallel`; the same result with any number of workers). T1, T2 are kept inside
@@ -113,6 +119,11 @@ class RetuneOptions:
     step_size: float = 0.01
     #: Order of each point's reduced plant in the search (0: the full models).
     model_order: int = 50
+    #: Weight of the fault transient's limit violation (:mod:`.fault_transient`), its margin
+    #: (fraction of each device's range kept free) and its horizon, s.
+    effort_weight: float = 100.0
+    limit_margin: float = 0.02
+    transient_horizon: float = 8.0
 
     def to_json(self) -> dict:
         return {"zeta_target": self.zeta_target, "zeta_floor": self.zeta_floor,
@@ -124,7 +135,8 @@ class RetuneOptions:
                 "max_evaluations": self.max_evaluations,
                 "starts": [list(s) for s in self.starts], "probe_evaluations": self.probe_evaluations,
                 "xtol": self.xtol, "ftol": self.ftol, "j_met": self.j_met, "step_size": self.step_size,
-                "model_order": self.model_order}
+                "model_order": self.model_order, "effort_weight": self.effort_weight,
+                "limit_margin": self.limit_margin, "transient_horizon": self.transient_horizon}
 
 
 #: Operating points outside the model set, for the out-of-sample check.
@@ -188,6 +200,7 @@ class RetuneResult:
     converged: bool
     message: str
     points: list = field(default_factory=list)       # PointCheck, model set then validation set
+    transients: list = field(default_factory=list)   # (FaultTransient, TransientPeaks) at the end
     seconds: float = 0.0
     options: RetuneOptions = field(default_factory=RetuneOptions)
 
@@ -282,7 +295,7 @@ class _Parametrization:
 
 
 def retune(base_controllers: dict, models: list, options: RetuneOptions | None = None,
-           progress=None) -> RetuneResult:
+           progress=None, transients=()) -> RetuneResult:
     """Tune gain, lead-lag and washout of each controller over a model set.
 
     Parameters
@@ -295,6 +308,10 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     options : RetuneOptions
     progress : callable, optional
         ``progress(message)``.
+    transients : list of FaultTransient, optional
+        Large disturbances whose linear response must keep the devices
+        within their limits (:func:`~interarea.design.fault_transient.limit_violation`,
+        weighted by ``effort_weight``).
 
     Returns
     -------
@@ -319,9 +336,14 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         say(f"retuning: plants reduced to {o.model_order} states for the search (largest error bound "
             f"{max(b for _, b in searched):.3g})")
 
+    from .fault_transient import limit_violation, transient_peaks
+
     def total(x, plants) -> float:
         loops = par.controllers(x)      # close_loops and sampled_check take the StateSpace as is
         j = 0.0
+        for tr in transients:
+            j += o.effort_weight * limit_violation(tr, transient_peaks(tr, loops, o.transient_horizon),
+                                                   o.limit_margin)
         for lin, zoh in plants:
             j += _band_objective(_without_common_mode(close_loops(lin, loops).a), o)
             fast = sampled_check(lin, loops, o.step_size, zoh).fast_abs
@@ -396,7 +418,9 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     j_full = total(x, [(lin, zoh_plant(lin, o.step_size)) for _, lin in models]) if o.model_order > 0 else j
     say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)")
         + (f"; on the full models J = {j_full:.4g}" if o.model_order > 0 else ""))
-    return RetuneResult(controllers=par.controllers(x), parameters=par.parameters(x),
+    final = par.controllers(x)
+    peaks = [(tr, transient_peaks(tr, final, o.transient_horizon)) for tr in transients]
+    return RetuneResult(controllers=final, parameters=par.parameters(x), transients=peaks,
                         objective_start=j0, objective_end=j, objective_end_full=j_full, evaluations=count[0],
                         converged=converged, message=msg, seconds=time.perf_counter() - t0, options=o)
 

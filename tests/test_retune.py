@@ -138,3 +138,35 @@ def test_search_model_keeps_the_channel_within_its_error_bound():
         assert np.linalg.norm(e, 2) <= bound * (1 + 1e-6) + 1e-9
     same, zero = search_model(lin, ["p"], 0)
     assert zero == 0.0 and same.n_states == 41 and np.array_equal(same.c, c[[0]])
+
+
+def test_a_fault_transient_keeps_the_command_within_its_limit():
+    """With a command limit the unconstrained optimum exceeds, the retuned loop's linear response
+    (recomputed here with python-control's initial_response) stays within it."""
+    from dataclasses import replace
+
+    from interarea.design.fault_transient import DEVICE_OUTPUTS, FaultTransient
+
+    lin, g = two_mode_plant(0.45, 0.02, 0.7, 0.03)
+    n = lin.n_states
+    lin = replace(lin, c=np.vstack([lin.c, np.zeros((3, n))]), d=np.zeros((4, 1)),
+                  output_names=["y", *DEVICE_OUTPUTS], y0=np.array([0.0, 0.5, 1.0, 0.0]))
+    dz = np.linalg.lstsq(lin.c[:1], [1.0], rcond=None)[0]          # a state with y(0) = 1
+    limits = {"csc.kc": (0.2, 0.8), "svc.B": (-1.0, 3.0), "cps.phi": (-0.5, 0.5)}
+    base = {"svc": ("y", ct.ss([], [], [], [[-0.05]]))}
+    o = RetuneOptions(zeta_target=0.3, zeta_floor=0.25, washout=5.0)
+    free = retune(base, [("p", lin)], o)
+    K_free = free.controllers["svc"][1]
+
+    def peak_u(K):
+        cl = ct.feedback(ct.ss(g), K, sign=+1)
+        r = ct.initial_response(cl, T=np.arange(0.0, 8.0 + 1e-9, 0.02), X0=np.concatenate([dz, np.zeros(K.nstates)]))
+        xk = np.asarray(r.states)[n:]
+        return float(np.max(np.abs(np.asarray(K.C) @ xk + np.asarray(K.D)[0, 0] * np.asarray(r.outputs))))
+
+    limit = 0.5 * peak_u(K_free)                      # half of what the damping alone would use
+    tr = FaultTransient("toy", lin, dz, limits, {"svc": limit})
+    held = retune(base, [("p", lin)], o, transients=[tr])
+    u = peak_u(held.controllers["svc"][1])
+    assert u <= (1 - o.limit_margin) * limit * 1.01
+    assert held.transients[0][1].commands["svc"] == pytest.approx(u, rel=1e-3)

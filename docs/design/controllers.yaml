@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T16:25:23Z'
+created: '2026-12-13T16:47:29Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: dc38d1a2e0224c6f1763dfa52992158a650cefbacd8155feea0bba09cfd0ff9d
+  input_hash: 0100337fdcb190b921de4616d46e3e0ad297eac3468a27a8a47096e95ddbe372
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
@@ -66,13 +66,16 @@ provenance:
       j_met: 1.0e-06
       step_size: 0.01
       model_order: 50
+      effort_weight: 100.0
+      limit_margin: 0.02
+      transient_horizon: 8.0
     parameters:
-      csc: {gain: 4.271933847498436, t_lead: 0.10548316791714177, t_lag: 9.323887780563869, washout: 10.0}
-      svc: {gain: 192.14585701472626, t_lead: 0.02000089918889569, t_lag: 8.816929301483766, washout: 10.0}
-      cps: {gain: 9.151958654968753, t_lead: 0.020549078140529413, t_lag: 10.008813034775683, washout: 10.0}
-    objective: [4.0767453541286605, 0.9982585978711271]
-    objective_full_models: 0.9982514823909622
-    evaluations: 1239
+      csc: {gain: 2.842578144595758, t_lead: 0.09950223491807263, t_lag: 9.231323440921225, washout: 10.0}
+      svc: {gain: 28.508008038221302, t_lead: 0.1066609414100505, t_lag: 10.777871206818176, washout: 10.0}
+      cps: {gain: 9.274707558953912, t_lead: 0.020000899258610656, t_lag: 10.109361259801348, washout: 10.0}
+    objective: [216.67205283065687, 1.779095873642335]
+    objective_full_models: 1.7790989775700976
+    evaluations: 1067
     converged: true
     model_set: [100 MW, 500 MW, 700 MW, 900 MW, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
@@ -85,23 +88,23 @@ controllers:
     - [0.0, -0.622649868072163, 3.149900988477144, 0.0, 0.0]
     - [0.0, -2.665748132229359, -0.622649868072163, 0.0, 0.0]
     - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234, -0.1, 0.0]
-    - [-3.6453104506109733, -0.28541824748432515, 1.49447363455963, -0.4271933847498436, -0.10725139807930252]
+    - [-2.4256180425736478, -0.1899195309035185, 0.9944344278087156, -0.2842578144595758, -0.10832682945189999]
     B:
     - [-1.291001866051504]
     - [0.6653900826122429]
     - [-1.4718918420959013]
     - [-0.9436784949337839]
-    - [-4.031332103664012]
+    - [-2.682479865223793]
     C:
-    - [-0.041240189009294895, -0.0032289986360372804, 0.016907304876685368, -0.00483293156215301, 0.10603803971429407]
+    - [-0.02614515869130819, -0.002047097352880338, 0.010718771656057105, -0.0030639472241080993, 0.10715920037888191]
     D:
-    - [-0.045607335826905335]
+    - [-0.02891381105002876]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 1.286; plant 128 -> 10
-      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x4.272, lead-lag
-      (1 + 0.105 s)/(1 + 9.32 s), washout 10 s'
+      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x2.843, lead-lag
+      (1 + 0.0995 s)/(1 + 9.23 s), washout 10 s'
   svc:
     input: line_52_68.P
     output: svc.u_ss
@@ -109,22 +112,22 @@ controllers:
     - [-0.27163955765242753, -2.82925996958815, 0.0, 0.0]
     - [2.4990674258158334, -0.27163955765242753, 0.0, 0.0]
     - [0.42440391650366893, 0.1575503811921693, -0.1, 0.0]
-    - [81.54745425700379, 30.272653017166178, -19.21458570147263, -0.11341817154320541]
+    - [1.2098910263139195, 0.4491447533451193, -0.28508008038221305, -0.09278270085166646]
     B:
     - [0.037678155913973076]
     - [0.10722183028590829]
     - [0.01469476265361021]
-    - [2.823537763705927]
+    - [0.0418918411848874]
     C:
-    - [0.1849875796816174, 0.06867246639653397, -0.0435876231316584, 0.11316088634360165]
+    - [0.11973432730257333, 0.04444866829626751, -0.028212352112339245, 0.9186449631669803]
     D:
-    - [0.006405097765547303]
+    - [0.0041457381819090386]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 3.583; plant 131 -> 10
-      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x192.1, lead-lag
-      (1 + 0.02 s)/(1 + 8.82 s), washout 10 s'
+      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x28.51, lead-lag
+      (1 + 0.107 s)/(1 + 10.8 s), washout 10 s'
   cps:
     input: line_37_65.P
     output: cps.u_ss
@@ -132,19 +135,19 @@ controllers:
     - [-0.2130516998093856, -0.5828922615777797, 0.0, 0.0]
     - [0.21866142376890552, -0.2130516998093856, 0.0, 0.0]
     - [-0.36249126291395634, -0.16809671659674838, -0.1, 0.0]
-    - [-3.3175050509759365, -1.538414200329441, -0.9151958654968754, -0.09991194725343493]
+    - [-3.3620004562028205, -1.5590478880551957, -0.9274707558953912, -0.09891821790723604]
     B:
     - [-0.1955528653668353]
     - [-0.4066301354401091]
     - [0.07732906611315243]
-    - [0.7077124158949164]
+    - [0.7172044740065017]
     C:
-    - [-0.006811164349582977, -0.0031585157505920245, -0.0018789871774646681, 0.09970681819326067]
+    - [-0.006651560934843575, -0.0030845034564482873, -0.0018349575880460434, 0.09872251283147908]
     D:
-    - [0.00145300323671931]
+    - [0.001418955566408432]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 4.35; plant 133 -> 10 states;
-      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.152, lead-lag (1
-      + 0.0205 s)/(1 + 10 s), washout 10 s'
+      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.275, lead-lag (1
+      + 0.02 s)/(1 + 10.1 s), washout 10 s'

@@ -1,0 +1,92 @@
+"""design/fault_transient.py: the linear post-fault response and its limit check.
+
+Oracles: python-control's ``initial_response`` of the loop closed by ``feedback`` (for the
+response), and the FMU read directly through fmpy (for the clearing state's mapping).
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+
+from interarea.design.fault_transient import (DEVICE_OUTPUTS, FaultTransient, TransientPeaks, limit_violation,
+                                             transient_peaks)
+from interarea.design.linearize import LinearModel
+
+
+def toy_transient():
+    """A 2-mode plant with one input (svc.u_ss), a signal y and the three device outputs."""
+    g = ct.ss(ct.tf([1.0, 0.0], [1.0, 0.1, 9.0]) + ct.tf([0.4, 0.0], [1.0, 0.2, 25.0]))
+    a, b, c = np.asarray(g.A), np.asarray(g.B), np.asarray(g.C)
+    n = a.shape[0]
+    rng = np.random.default_rng(5)
+    c_dev = rng.normal(size=(3, n)) * 0.05
+    lin = LinearModel(a=a, b=b, c=np.vstack([c, c_dev]), d=np.zeros((4, 1)), state_names=[f"x{i}" for i in range(n)],
+                      input_names=["svc.u_ss"], output_names=["y", *DEVICE_OUTPUTS], x0=np.zeros(n),
+                      u0=np.zeros(1), y0=np.array([0.0, 0.5, 1.0, 0.17]), step_check={}, notes=[])
+    dz = rng.normal(size=n)
+    tr = FaultTransient("toy", lin, dz, {"csc.kc": (0.2, 0.8), "svc.B": (-1.0, 3.0), "cps.phi": (-0.5, 0.5)},
+                        {"svc": 0.1})
+    return tr, g, c_dev
+
+
+def test_peaks_match_python_control_initial_response():
+    tr, g, c_dev = toy_transient()
+    K = ct.ss(ct.tf([-0.3, 0.0], [2.0, 1.0]))            # washout-like, u = +K y (positive feedback)
+    pk = transient_peaks(tr, {"svc": ("y", K)}, horizon=8.0, dt=0.01)
+    # the same loop by python-control: plant with outputs [y; device outputs; u], K closed on y
+    lin = tr.lin
+    plant = ct.ss(lin.a, lin.b, lin.c, lin.d)
+    pick_y = np.array([[1.0, 0.0, 0.0, 0.0]])              # K reads y, the first output
+    K4 = ct.ss(K.A, np.asarray(K.B) @ pick_y, K.C, np.asarray(K.D) @ pick_y)
+    cl = ct.feedback(plant, K4, sign=+1)                   # closed-loop states: plant then K
+    t = np.arange(0.0, 8.0 + 1e-9, 0.01)
+    x0 = np.concatenate([tr.dz, np.zeros(K.nstates)])
+    resp = ct.initial_response(cl, T=t, X0=x0)
+    y_all = np.asarray(resp.outputs)
+    for i, o in enumerate(DEVICE_OUTPUTS, start=1):
+        want = (lin.y0[i] + y_all[i].min(), lin.y0[i] + y_all[i].max())
+        assert pk.outputs[o] == pytest.approx(want, abs=1e-9)
+    xk = np.asarray(resp.states)[lin.a.shape[0]:]
+    u = np.asarray(K.C) @ xk + np.asarray(K.D)[0, 0] * y_all[0]
+    assert pk.commands["svc"] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
+
+
+def test_limit_violation_is_zero_inside_and_grows_outside():
+    tr, *_ = toy_transient()
+    inside = TransientPeaks({"csc.kc": (0.3, 0.7), "svc.B": (0.0, 2.0), "cps.phi": (-0.1, 0.1)}, {"svc": 0.05})
+    assert limit_violation(tr, inside, 0.02) == 0.0
+    # B 0.5 pu above its max less 2 % of the 4 pu span: ((3.5 - 3 + 0.08) / 4)^2; the command 0.12 of 0.1
+    out = TransientPeaks({"csc.kc": (0.3, 0.7), "svc.B": (0.0, 3.5), "cps.phi": (-0.1, 0.1)}, {"svc": 0.12})
+    want = ((3.5 - 3.0 + 0.02 * 4.0) / 4.0) ** 2 + ((0.12 - 0.98 * 0.1) / 0.1) ** 2
+    assert limit_violation(tr, out, 0.02) == pytest.approx(want, rel=1e-12)
+
+
+def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
+    """The 700 MW paper fault: the deviation's angle of G1 relative to G13, plus the post-fault
+    equilibrium, is the FMU's own output G1.delta (relative to G13) at the clearing, run here by fmpy
+    with the fault switched through the FMU's inputs rather than its schedule parameters."""
+    from fmpy import simulate_fmu
+
+    from interarea.design.case import load_case
+    from interarea.design.fault_transient import paper_fault_transient
+    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.plant_fmu.builder import build_fmu
+
+    op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
+    tr = paper_fault_transient(op, ["line_52_68.P"])
+    lin = tr.lin
+    assert set(DEVICE_OUTPUTS) <= set(lin.output_names) and tr.dz.shape == (lin.n_states,)
+    fmu = build_fmu(op, tmp_path / "p.fmu")
+    signals = np.array([(0.0, 1, False), (1.0, 1, True)],
+                       dtype=[("time", float), ("fault.bus", np.int32), ("fault.active", np.bool_)])
+    res = simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=1.08, output_interval=0.01, input=signals,
+                       output=["G1.delta", "G5.delta"])
+    for g in ("G1", "G5"):
+        k = lin.state_names.index(f"{g}.delta_rel_G13")
+        assert tr.dz[k] + lin.x0[k] == pytest.approx(float(res[f"{g}.delta"][-1]), abs=1e-9)
+        assert abs(tr.dz[k]) > 1e-4                       # the fault has moved it
+    assert lin.y0[lin.output_names.index("csc.kc")] == pytest.approx(0.5, abs=1e-9)
+    pk = transient_peaks(tr, {}, horizon=2.0)           # open loop: finite, no commands
+    assert all(np.isfinite(v).all() for v in pk.outputs.values()) and pk.commands == {}
