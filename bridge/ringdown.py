@@ -14,7 +14,8 @@ What :func:`ringdown_report` does with one MCAP recording:
    channels fitted together) at singular-value thresholds 1e-3 (the
    estimate) and 1e-2, 3e-3, 3e-4 (the spread: how far each mode moves when
    the model order changes). Dominant modes: oscillatory, 0.1-2 Hz, at least
-   5 % of the fitted energy.
+   5 % of the energy of the fitted modes in that band (slow real
+   exponentials, the field-flux decays, do not count).
 3. **Linear model of the post-disturbance point**: the scenario's operating
    point (from the recording's metadata), with the circuits the recorded
    events left open taken out, the same dispatch (the post-fault steady

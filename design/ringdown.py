@@ -38,7 +38,7 @@ class RingdownMode:
     eigenvalue: complex
     freq_hz: float
     damping_ratio: float
-    energy: float  # fraction of the total fitted energy carried by this mode (both conjugates)
+    energy: float  # fraction of the fitted energy in the band carried by this mode (both conjugates)
     amplitude: np.ndarray  # |residue| per channel (both conjugates added)
 
 
@@ -107,8 +107,12 @@ def estimate_modes(y: np.ndarray, dt: float, *, band_hz: tuple[float, float] = (
                    ) -> RingdownFit:
     """Dominant oscillatory modes of a ringdown, strongest first.
 
-    Each channel's mean is removed first. Modes outside ``band_hz`` or
-    carrying less than ``min_energy`` of the fitted energy are dropped.
+    Each channel's mean is removed first. Modes outside ``band_hz`` are
+    dropped, and so are those carrying less than ``min_energy`` of the
+    energy of the fitted modes *in the band*: after a large disturbance the
+    slow real exponentials (field-flux decays, drifts) can carry most of a
+    signal's energy, and a share of the total would then hide every
+    oscillation behind them.
     """
     y = np.atleast_2d(np.asarray(y, dtype=float))
     y = y - y.mean(axis=1, keepdims=True)
@@ -119,7 +123,9 @@ def estimate_modes(y: np.ndarray, dt: float, *, band_hz: tuple[float, float] = (
     for i, li in enumerate(lam):
         sig = np.abs(res[:, i])[:, None] * np.exp(li.real * t)[None, :]
         energies.append(float(np.sum(sig ** 2)))
-    total = max(sum(energies), 1e-300)
+    freq = lam.imag / (2 * np.pi)
+    in_band = (np.abs(freq) >= band_hz[0]) & (np.abs(freq) <= band_hz[1])
+    total = max(sum(e for e, b in zip(energies, in_band) if b), 1e-300)
     modes = []
     for i, li in enumerate(lam):
         f = li.imag / (2 * np.pi)

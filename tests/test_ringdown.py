@@ -58,3 +58,17 @@ def test_order_from_singular_values_and_bad_input():
         matrix_pencil(np.array([1.0, np.nan] * 10), dt)
     with pytest.raises(ValueError, match="at least 10 samples"):
         matrix_pencil(np.ones(5), dt)
+
+
+def test_an_oscillation_behind_a_large_slow_drift_is_still_dominant():
+    """A slow real exponential 30 times larger than a 0.5 Hz oscillation (the field-flux decay after a
+    large fault): the oscillation carries under 1 % of all the energy but all of the band's, so it is
+    reported, with the frequency and damping it was built with."""
+    dt = 0.05
+    t = np.arange(0, 28, dt)
+    y = (30.0 * np.exp(-0.1 * t) + damped(t, 0.5, 0.12, 1.0))[None, :]
+    fit = estimate_modes(y, dt, min_energy=0.05, sv_tol=1e-6)
+    assert len(fit.modes) == 1
+    m = fit.modes[0]
+    assert m.freq_hz == pytest.approx(0.5, rel=1e-4) and m.damping_ratio == pytest.approx(0.12, abs=1e-4)
+    assert m.energy == pytest.approx(1.0, abs=1e-6)
