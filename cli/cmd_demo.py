@@ -33,8 +33,6 @@ from pathlib import Path
 SETTLING_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
 #: Settling asked for by issue 7 (s after the fault clearing).
 SETTLING_LIMIT_S = 15.0
-#: The device outputs checked against the case's limits.
-DEVICE_OUTPUTS = ("csc.kc", "svc.B", "cps.phi")
 #: The design's default output.
 DESIGN_OUTPUT = Path("out/design/controllers.yaml")
 
@@ -133,14 +131,10 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
 
 def device_ranges(rec) -> list[dict]:
     """Range of csc.kc, svc.B, cps.phi against the case's device limits."""
-    import math
-
     from interarea.controllers.topics import signal_topic
-    from interarea.design.case import load_case
+    from interarea.design.case import DEVICE_OUTPUTS, load_case
 
-    case = load_case()
-    lims = {"csc.kc": (case.csc.kc_min, case.csc.kc_max), "svc.B": (case.svc.B_min, case.svc.B_max),
-            "cps.phi": (math.radians(case.cps.phi_min_deg), math.radians(case.cps.phi_max_deg))}
+    lims = load_case().device_output_limits()
     topics = set(rec.channels)
     out = []
     for name in DEVICE_OUTPUTS:

@@ -94,16 +94,11 @@ def parse_limits(items: list[str]) -> dict[str, tuple[float, float]]:
 
 def device_limits(rec) -> dict[str, tuple[float, float]]:
     """Limits of the device outputs (case file) and supplementary signals (recorded controller file)."""
-    import math
-
     from interarea.controllers.spec import parse_controller_text
     from interarea.controllers.topics import command_topic, signal_topic
     from interarea.design.case import load_case
 
-    case = load_case()
-    out = {signal_topic("csc.kc"): (case.csc.kc_min, case.csc.kc_max),
-           signal_topic("svc.B"): (case.svc.B_min, case.svc.B_max),
-           signal_topic("cps.phi"): (math.radians(case.cps.phi_min_deg), math.radians(case.cps.phi_max_deg))}
+    out = {signal_topic(name): lim for name, lim in load_case().device_output_limits().items()}
     text = rec.metadata.get("controllers", {}).get("yaml")
     if text:
         try:

@@ -12,7 +12,7 @@ Here the two signals are blocked in every thread (the mask is set before
 rclpy starts its middleware threads, which inherit it) and one thread waits
 for them with ``sigwait``: it sets a flag and triggers guard conditions
 that sit in the node's wait set, so the loop wakes at once, ends, and
-cleans up; later signals are counted and otherwise ignored (the launcher
+cleans up; later signals are ignored (the launcher
 escalates to SIGKILL if a node does not stop in time).
 """
 
@@ -25,19 +25,9 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class StopSignals:
-    """Catch SIGINT/SIGTERM for this process; create it before ``rclpy.init``.
-
-    Attributes
-    ----------
-    received : int or None
-        The first stop signal, once one arrived.
-    count : int
-        How many stop signals arrived.
-    """
+    """Catch SIGINT/SIGTERM for this process; create it before ``rclpy.init``."""
 
     def __init__(self):
-        self.received: int | None = None
-        self.count = 0
         self._event = threading.Event()
         self._lock = threading.Lock()
         self._guards: list = []
@@ -47,11 +37,8 @@ class StopSignals:
 
     def _wait(self) -> None:
         while True:
-            sig = signal.sigwait(STOP_SIGNALS)
+            signal.sigwait(STOP_SIGNALS)
             with self._lock:
-                self.count += 1
-                if self.received is None:
-                    self.received = sig
                 self._event.set()
                 for g in self._guards:
                     g.trigger()

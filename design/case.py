@@ -124,6 +124,10 @@ class InductionMotor:
     H: float
 
 
+#: The FACTS devices' outputs (FMU variables) that their limits bound.
+DEVICE_OUTPUTS = ("csc.kc", "svc.B", "cps.phi")
+
+
 @dataclass
 class Case:
     name: str
@@ -214,6 +218,11 @@ class Case:
             if not found:
                 raise UserError(f"branch '{spec}': buses {a}-{b} have no circuit {c}")
         return found
+
+    def device_output_limits(self) -> dict[str, tuple[float, float]]:
+        """``FMU output -> (min, max)`` of the FACTS devices' outputs (:data:`DEVICE_OUTPUTS`; phi in rad)."""
+        return {"csc.kc": (self.csc.kc_min, self.csc.kc_max), "svc.B": (self.svc.B_min, self.svc.B_max),
+                "cps.phi": (math.radians(self.cps.phi_min_deg), math.radians(self.cps.phi_max_deg))}
 
     def with_load_model(self, model: str) -> "Case":
         """Copy with every load of one type: ``ci``, ``cc`` or ``cp``."""

@@ -30,7 +30,6 @@ would saturate, not the size of the saturated swing.
 
 from __future__ import annotations
 
-import math
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,10 +39,10 @@ import scipy.linalg as sla
 
 from interarea.errors import UserError
 
+from .case import DEVICE_OUTPUTS
 from .closedloop import close_loops
+from .linearize import relative_state
 
-#: The devices' outputs whose limits the fault must not reach.
-DEVICE_OUTPUTS = ("csc.kc", "svc.B", "cps.phi")
 #: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
 PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
 
@@ -57,7 +56,7 @@ class FaultTransient:
     name : str
     lin : LinearModel
         The post-fault plant (relative angles) with the controllers' signals
-        and :data:`DEVICE_OUTPUTS` among its outputs.
+        and :data:`~interarea.design.case.DEVICE_OUTPUTS` among its outputs.
     dz : ndarray
         State deviation at the clearing from ``lin``'s equilibrium.
     output_limits : dict
@@ -81,12 +80,6 @@ class TransientPeaks:
 
     outputs: dict        # output -> (min, max), absolute
     commands: dict       # device -> max |u|
-
-
-def device_limits(case) -> dict:
-    """``output -> (min, max)`` of :data:`DEVICE_OUTPUTS` from the case (phi in rad)."""
-    return {"csc.kc": (case.csc.kc_min, case.csc.kc_max), "svc.B": (case.svc.B_min, case.svc.B_max),
-            "cps.phi": (math.radians(case.cps.phi_min_deg), math.radians(case.cps.phi_max_deg))}
 
 
 def clearing_state(fmu_path, names: list[str], fault: dict = PAPER_FAULT) -> np.ndarray:
@@ -117,31 +110,25 @@ def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None)
     Raises
     ------
     UserError
-        The induction motor is in the case (its internal EMF would need the
-        common rotation too; not supported here), or the simulation failed.
+        The induction motor is in the case (:func:`~interarea.design.linearize.relative_state`
+        does not map its EMF), or the simulation failed.
     """
     from interarea.plant_fmu.builder import build_fmu
 
     from .analysis import linear_plant, post_fault_point
     from .report import output_limits
 
-    if op.case.motor.enabled:
-        raise UserError("the fault transient does not support the induction-motor load")
     say = progress or (lambda m: None)
     post = post_fault_point(op, fault["outage"])
     lin = linear_plant(post, list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS))))
     say(f"fault transient: bus {fault['bus']} for {fault['duration'] * 1e3:g} ms, {fault['line']} opened; "
         f"post-fault model {lin.n_states} states")
-    ref = next(n for n in lin.state_names if n.endswith(".delta_rel_G13")).split(".delta_rel_")[1]
-    absolute = [n.replace(f".delta_rel_{ref}", ".delta_abs") for n in lin.state_names] + [f"{ref}.delta_abs"]
     with tempfile.TemporaryDirectory(prefix="interarea-fault-") as tmp:
-        x = clearing_state(build_fmu(op, Path(tmp) / "plant.fmu"), absolute, fault)
-    z = x[:-1].copy()
-    angles = [i for i, n in enumerate(lin.state_names) if n.endswith(f".delta_rel_{ref}")]
-    z[angles] -= x[-1]                       # z = S x: angles relative to the reference machine
+        fmu = build_fmu(op, Path(tmp) / "plant.fmu")
+        z = relative_state(lin, lambda names: clearing_state(fmu, names, fault))
     cmd = {d: max(abs(v) for v in output_limits(op.case, d, op)) for d in ("csc", "svc", "cps")}
     return FaultTransient(name=f"fault at bus {fault['bus']}, {fault['line']} opened", lin=lin, dz=z - lin.x0,
-                          output_limits=device_limits(op.case), command_limits=cmd,
+                          output_limits=op.case.device_output_limits(), command_limits=cmd,
                           notes=[f"clearing state from the FMU at {fault['start'] + fault['duration']:g} s"])
 
 

@@ -305,6 +305,10 @@ def common_rotation(lin: LinearModel, angle_pattern: str = r"G\d+\.delta_abs") -
     return s
 
 
+#: A relative angle state of :func:`relative_angle_model`: ``G<k>.delta_rel_<reference>``.
+_REL_ANGLE = re.compile(r"(G\d+)\.delta_rel_(G\d+)")
+
+
 def relative_angle_model(lin: LinearModel, reference: str = "G13") -> LinearModel:
     """Remove the common-rotation zero mode: angles relative to one machine.
 
@@ -351,3 +355,34 @@ def relative_angle_model(lin: LinearModel, reference: str = "G13") -> LinearMode
     return replace(lin, a=sel @ lin.a @ t, b=sel @ lin.b, c=lin.c @ t, state_names=names, x0=sel @ lin.x0,
                    notes=lin.notes + [f"angles relative to {reference}: its angle state removed "
                                       f"(common-rotation zero mode; residue {leak:.1e})"])
+
+
+def relative_state(lin: LinearModel, read) -> np.ndarray:
+    """A state of the FMU in the coordinates of a :func:`relative_angle_model`: ``z = S x``.
+
+    Parameters
+    ----------
+    lin : LinearModel
+        The relative-angle model (its state names say the reference).
+    read : callable
+        ``read(names) -> values`` of the FMU's (absolute) state variables.
+
+    Raises
+    ------
+    UserError
+        A model with the induction motor: its EMF's share of the common
+        rotation depends on the absolute equilibrium, which the relative
+        model no longer holds.
+    """
+    if "motor.E_re" in lin.state_names:
+        raise UserError("relative_state does not handle the induction motor's EMF")
+    angles = [i for i, n in enumerate(lin.state_names) if _REL_ANGLE.fullmatch(n)]
+    refs = {_REL_ANGLE.fullmatch(lin.state_names[i]).group(2) for i in angles}
+    if len(refs) != 1:
+        raise UserError(f"not a relative-angle model (reference machines found: {sorted(refs) or 'none'})")
+    ref = refs.pop()
+    names = [_REL_ANGLE.sub(r"\1.delta_abs", n) for n in lin.state_names] + [f"{ref}.delta_abs"]
+    x = np.asarray(read(names), dtype=float)
+    z = x[:-1].copy()
+    z[angles] -= x[-1]
+    return z

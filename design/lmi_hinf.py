@@ -698,7 +698,8 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
     (doubling from ``gamma_start``), bisects to ``rel_tol``, and returns the
     controller computed at ``(1 + backoff)`` times the smallest feasible
     gamma found. Each bisection step is a probe (``lmi_hinf(..., probe=True)``:
-    no diagnosis of a failed solve); the final controller solve is not. Each candidate is verified by :func:`lmi_hinf` itself
+    no diagnosis of a failed solve); the final controller solve is not. Each
+    candidate is verified by :func:`lmi_hinf` itself
     (closed-loop stability and norm, computed without the solver); a solve
     that is infeasible or inaccurate counts as "not feasible", so the gamma
     returned is an upper bound of the optimum within ``rel_tol``.
@@ -728,7 +729,7 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
     """
     solves = 0
 
-    def feasible(g):
+    def feasible(g, probe=True):
         nonlocal solves
         solves += 1
         if solves > max_solves:
@@ -739,7 +740,6 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
         except (LMIInfeasibleError, SolverInaccurateError):
             return None
 
-    probe = True
     lo, hi = 0.0, float(gamma_start)
     best = feasible(hi)
     while best is None:
@@ -754,8 +754,8 @@ def lmi_hinf_bisection(P, nmeas: int | None = None, ncon: int | None = None, *,
             hi, best = mid, r
         if progress:
             progress(f"gamma bisection: [{lo:.4g}, {hi:.4g}]")
-    probe = False       # the controller itself: every scaling, and the gamma-opt diagnosis
-    result = feasible((1.0 + backoff) * hi) if backoff > 0 else best
+    # the controller itself: not a probe (a failed solve is diagnosed)
+    result = feasible((1.0 + backoff) * hi, probe=False) if backoff > 0 else best
     if result is None:  # the backed-off problem should be easier; fall back on the last feasible one
         result = best
     result.gamma_opt = hi

@@ -377,33 +377,28 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     say(f"retuning {', '.join(d.upper() for d in base_controllers)} over {len(models)} operating points: "
         f"J = {j0:.4g} at the sequential design (washout {o.washout:g} s)")
     def probe(start):
-        """One start's Powell run (a forked worker: its count and best come back with it)."""
-        count[0] = 0
-        best.clear()
-        met = False
+        """One start's Powell run; its evaluation count and best point go back with it (from a fork)."""
+        n_before, met = count[0], False
         try:
             r = powell(par.start(*start), o.probe_evaluations)
             fun, x = float(r.fun), np.array(r.x, dtype=float)
         except _TargetsMet:
             met, fun, x = True, best["j"], best["x"]
-        say(f"retuning: start (gain, T1, T2) = {start}: J = {fun:.4g} after {count[0]} evaluations")
-        return {"fun": fun, "x": x, "evaluations": count[0], "best": dict(best), "met": met}
+        say(f"retuning: start (gain, T1, T2) = {start}: J = {fun:.4g} after {count[0] - n_before} evaluations")
+        return {"fun": fun, "x": x, "evaluations": count[0] - n_before, "best": dict(best), "met": met}
 
     try:
-        # The starts are independent: side by side (design/parallel.py), merged in their order.
+        # The starts are independent: side by side (design/parallel.py). In a fork the counter and
+        # the best point move in the child only, so both are merged here (in process they already are).
         from .parallel import map_forked
 
-        n0, best0 = count[0], dict(best)
+        n0 = count[0]
         probes = map_forked(probe, o.starts)
         for p in probes:
             if isinstance(p, UserError):
                 raise p
         count[0] = n0 + sum(p["evaluations"] for p in probes)
-        best.clear()
-        best.update(best0)
-        for p in probes:
-            if p["best"] and p["best"]["j"] < best["j"]:
-                best.update(p["best"])
+        best.update(min([dict(best)] + [p["best"] for p in probes], key=lambda b: b["j"]))
         if any(p["met"] for p in probes):
             raise _TargetsMet
         used = count[0]

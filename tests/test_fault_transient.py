@@ -10,8 +10,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from interarea.design.fault_transient import (DEVICE_OUTPUTS, FaultTransient, TransientPeaks, limit_violation,
-                                             transient_peaks)
+from interarea.design.case import DEVICE_OUTPUTS
+from interarea.design.fault_transient import FaultTransient, TransientPeaks, limit_violation, transient_peaks
 from interarea.design.linearize import LinearModel
 
 
@@ -90,3 +90,18 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     assert lin.y0[lin.output_names.index("csc.kc")] == pytest.approx(0.5, abs=1e-9)
     pk = transient_peaks(tr, {}, horizon=2.0)           # open loop: finite, no commands
     assert all(np.isfinite(v).all() for v in pk.outputs.values()) and pk.commands == {}
+
+
+def test_relative_state_maps_by_name_and_refuses_the_motor():
+    from dataclasses import replace
+
+    from interarea.design.linearize import relative_state
+
+    tr, *_ = toy_transient()
+    values = {"G1.delta_abs": 1.5, "G1.omega": 1.01, "G2.delta_abs": 0.25, "x3": 7.0, "G13.delta_abs": 0.5}
+    plain = replace(tr.lin, state_names=["G1.delta_rel_G13", "G1.omega", "G2.delta_rel_G13", "x3"])
+    z = relative_state(plain, lambda names: [values[n] for n in names])
+    assert list(z) == [1.0, 1.01, -0.25, 7.0]               # angles minus G13's, the rest as read
+    with_motor = replace(tr.lin, state_names=["G1.delta_rel_G13", "motor.E_re", "x2", "x3"])
+    with pytest.raises(Exception, match="induction motor"):
+        relative_state(with_motor, lambda names: np.zeros(len(names)))

@@ -145,7 +145,8 @@ def test_a_fault_transient_keeps_the_command_within_its_limit():
     (recomputed here with python-control's initial_response) stays within it."""
     from dataclasses import replace
 
-    from interarea.design.fault_transient import DEVICE_OUTPUTS, FaultTransient
+    from interarea.design.case import DEVICE_OUTPUTS
+    from interarea.design.fault_transient import FaultTransient
 
     lin, g = two_mode_plant(0.45, 0.02, 0.7, 0.03)
     n = lin.n_states

@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T16:47:29Z'
+created: '2026-12-13T17:12:30Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 0100337fdcb190b921de4616d46e3e0ad297eac3468a27a8a47096e95ddbe372
+  input_hash: 40fde3b65652fb0f847d39770dcad1ca1a6f16e623c5e3430113d68cb711d07f
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
