@@ -29,8 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-#: The signals whose settling the demo reports (FMU names).
-SETTLING_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
+from interarea.design.case import SETTLING_SIGNALS  # noqa: E402  (the signals whose settling it reports)
 #: Settling asked for by issue 7 (s after the fault clearing).
 SETTLING_LIMIT_S = 15.0
 #: The design's default output.

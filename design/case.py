@@ -126,6 +126,9 @@ class InductionMotor:
 
 #: The FACTS devices' outputs (FMU variables) that their limits bound.
 DEVICE_OUTPUTS = ("csc.kc", "svc.B", "cps.phi")
+#: The signals whose oscillation must settle after the paper's fault (issue 7; FMU names,
+#: ``G<k>.delta`` relative to G13): the demo measures them, the design predicts them.
+SETTLING_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
 
 
 @dataclass

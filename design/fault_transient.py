@@ -16,12 +16,26 @@ initial-value problem that is cheap to evaluate for any set of controllers:
    ``z(t) = exp(A_cl t) z(0)`` over ``horizon`` seconds gives every device
    output (``csc.kc``, ``svc.B``, ``cps.phi``) and every supplementary
    command ``u = C_k x_k + D_k y``; :func:`limit_violation` compares them
-   with the device limits (less a margin) and the command limits.
+   with the device limits (less a margin) and the command limits;
+4. over the length of the co-simulated record after the clearing, the
+   response of the tie 8-9 power and of the relative angles of G1, G14, G15
+   and G16 (:data:`SETTLING_SIGNALS`) gives their 2 % settling by the rule
+   the demo applies to the recordings (:func:`interarea.bridge.analysis.oscillation`
+   and :func:`~interarea.bridge.analysis.signal_stats`: the oscillation, its
+   trend below 0.15 Hz removed, within 2 % of its largest deviation);
+   the report gives them beside the tail left after ``settle_by`` seconds.
 
 Measured on the committed design before this stage existed: the linear
 prediction put the SVC command above its 0.1 pu limit for 3.1 s and the
 CSC's kc down to 0.17 (limit 0.2); the nonlinear fault run saturated the SVC
 command from 1.0 to 6.4 s and kc at its limit for about 1 s.
+
+Measured on the committed design of the stop before this stage: the linear
+prediction of the oscillation's settling after the clearing, G14 18.9 s,
+G15 16.7 s, G16 14.5 s, G1 10.8 s, against 17.9, 15.5, 13.4 and 9.5 s in the
+nonlinear co-simulation (``make demo``). The slow tail was a 0.415 Hz pole
+(zeta 0.071) of the SVC controller's own resonance swinging with G14, not
+one of the four inter-area modes.
 
 The linear model does not know the limits themselves (it is the unlimited
 loop), so a prediction beyond a limit is a warning that the real device
@@ -39,9 +53,12 @@ import scipy.linalg as sla
 
 from interarea.errors import UserError
 
-from .case import DEVICE_OUTPUTS
+from .case import DEVICE_OUTPUTS, SETTLING_SIGNALS
 from .closedloop import close_loops
 from .linearize import relative_state
+
+#: Length of the co-simulated record after the clearing (the demo runs 30 s, clearing at 1.08 s).
+SETTLING_RECORD_S = 28.92
 
 #: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
 PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
@@ -80,6 +97,9 @@ class TransientPeaks:
 
     outputs: dict        # output -> (min, max), absolute
     commands: dict       # device -> max |u|
+    #: signal -> (settling time after the clearing or None, largest |oscillation| after
+    #: ``settle_by`` as a fraction of its peak); empty when not asked for.
+    settling: dict = field(default_factory=dict)
 
 
 def clearing_state(fmu_path, names: list[str], fault: dict = PAPER_FAULT) -> np.ndarray:
@@ -120,7 +140,8 @@ def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None)
 
     say = progress or (lambda m: None)
     post = post_fault_point(op, fault["outage"])
-    lin = linear_plant(post, list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS))))
+    extra = [n for n in SETTLING_SIGNALS if not _is_angle(n)]
+    lin = linear_plant(post, list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + extra)))
     say(f"fault transient: bus {fault['bus']} for {fault['duration'] * 1e3:g} ms, {fault['line']} opened; "
         f"post-fault model {lin.n_states} states")
     with tempfile.TemporaryDirectory(prefix="interarea-fault-") as tmp:
@@ -132,7 +153,70 @@ def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None)
                           notes=[f"clearing state from the FMU at {fault['start'] + fault['duration']:g} s"])
 
 
-def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0, dt: float = 0.02) -> TransientPeaks:
+def _is_angle(name: str) -> bool:
+    return name.startswith("G") and name.endswith(".delta")
+
+
+def signal_row(lin, name: str) -> np.ndarray:
+    """Row ``c`` with ``signal = y0 + c z`` on ``lin``: an output, or a relative angle
+    ``G<k>.delta`` (a state ``G<k>.delta_rel_G<ref>`` of the relative-angle model)."""
+    if name in lin.output_names:
+        return lin.c[lin.output_names.index(name)]
+    if _is_angle(name):
+        hits = [i for i, s in enumerate(lin.state_names) if s.startswith(name + "_rel_")]
+        if len(hits) == 1:
+            row = np.zeros(lin.n_states)
+            row[hits[0]] = 1.0
+            return row
+    raise UserError(f"the fault transient's model has no output or relative angle '{name}'")
+
+
+def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[FaultTransient, float]:
+    """``tr`` on a balanced truncation of its model, for a search that evaluates it thousands of times.
+
+    The initial-value response is the impulse response of an input column ``dz``
+    (``x(0+) = dz``), so the model reduced is ``(A, [B_u, dz / |dz|], C)``, from the three
+    supplementary inputs and that column to ``signals`` (the loops' inputs), the device outputs
+    and :data:`SETTLING_SIGNALS` (relative angles as outputs). The reduced transient starts
+    from ``B_r[:, -1] |dz|``. Modes with Re >= -1e-3 (the common-speed mode) are kept exactly.
+
+    Returns
+    -------
+    (FaultTransient, float)
+        The reduced transient and the truncation's bound on ``||G - Gr||_inf`` (for the
+        scaled ``dz`` column).
+    """
+    from dataclasses import replace
+
+    from .reduction import balanced_truncation
+
+    lin = tr.lin
+    if order <= 0 or order >= lin.n_states:
+        return tr, 0.0
+    names = list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + list(SETTLING_SIGNALS)))
+    c = np.vstack([signal_row(lin, n) for n in names])
+    d_u = np.vstack([lin.d[lin.output_names.index(n)] if n in lin.output_names else np.zeros(lin.b.shape[1])
+                     for n in names])
+    y0 = np.array([lin.y0[lin.output_names.index(n)] if n in lin.output_names else lin.x0[signal_row(lin, n) > 0][0]
+                   for n in names])
+    scale = float(np.linalg.norm(tr.dz)) or 1.0
+    b = np.hstack([lin.b, tr.dz[:, None] / scale])
+    import control as ct
+
+    red = balanced_truncation(ct.ss(lin.a, b, c, np.hstack([d_u, np.zeros((len(names), 1))])), order,
+                              method="truncate", stability_margin=1e-3)
+    r = red.sys
+    ar, br, cr, dr = (np.asarray(m) for m in (r.A, r.B, r.C, r.D))
+    n = ar.shape[0]
+    small = replace(lin, a=ar, b=br[:, :-1], c=cr, d=dr[:, :-1], output_names=names, y0=y0,
+                    state_names=[f"balanced.x{i + 1}" for i in range(n)], x0=np.zeros(n),
+                    notes=lin.notes + [f"balanced truncation to {n} states for the search "
+                                       f"(error bound {red.error_bound:.3g})"])
+    return replace(tr, lin=small, dz=br[:, -1] * scale), red.error_bound
+
+
+def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0, dt: float = 0.02,
+                    settle_by: float | None = None, record: float = SETTLING_RECORD_S) -> TransientPeaks:
     """Extremes of the device outputs and commands after the clearing, loops closed.
 
     Parameters
@@ -140,32 +224,50 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
     controllers : dict
         ``device -> (signal, controller)``, controllers with A, B, C, D.
     horizon, dt : float
-        Span and sampling of the response, s (exact: ``exp(A dt)`` steps).
+        Span of the extremes and sampling of the response, s (exact: ``exp(A dt)`` steps).
+    settle_by : float, optional
+        If given, also the settling of :data:`SETTLING_SIGNALS` over ``record``
+        seconds (``TransientPeaks.settling``), with the tail measured from ``settle_by``.
     """
+    from interarea.bridge.analysis import oscillation, signal_stats
+
     lin = tr.lin
     cl = close_loops(lin, controllers)
     n = lin.n_states
     step = sla.expm(cl.a * dt)
     z = np.concatenate([tr.dz, np.zeros(cl.n_states - n)])
-    traj = np.empty((int(round(horizon / dt)) + 1, z.size))
+    n_peak = int(round(horizon / dt)) + 1
+    n_all = max(n_peak, int(round(record / dt)) + 1) if settle_by is not None else n_peak
+    traj = np.empty((n_all, z.size))
     traj[0] = z
-    for k in range(1, traj.shape[0]):
+    for k in range(1, n_all):
         traj[k] = step @ traj[k - 1]
+    head = traj[:n_peak]
     outs = {}
     for o in DEVICE_OUTPUTS:
         j = cl.output_names.index(o)
-        y = cl.y0[j] + traj @ cl.c[j]
+        y = cl.y0[j] + head @ cl.c[j]
         outs[o] = (float(y.min()), float(y.max()))
     cmds, off = {}, n
     for d, (sig, k) in controllers.items():
         nk = np.asarray(k.A).shape[0]
-        y = traj[:, :n] @ lin.c[lin.output_names.index(sig)]
+        y = head[:, :n] @ lin.c[lin.output_names.index(sig)]
         u = np.asarray(k.D)[0, 0] * y
         if nk:
-            u = u + traj[:, off:off + nk] @ np.asarray(k.C)[0]
+            u = u + head[:, off:off + nk] @ np.asarray(k.C)[0]
         off += nk
         cmds[d] = float(np.max(np.abs(u)))
-    return TransientPeaks(outputs=outs, commands=cmds)
+    settling = {}
+    if settle_by is not None:
+        t = np.arange(n_all) * dt
+        tail = t >= settle_by - 1e-9
+        for name in SETTLING_SIGNALS:
+            osc = oscillation(t, traj[:, :n] @ signal_row(lin, name))
+            st = signal_stats(t, osc)
+            peak = float(np.max(np.abs(osc - st.final)))
+            late = float(np.max(np.abs(osc[tail] - st.final))) / peak if peak > 0 else 0.0
+            settling[name] = (st.settling_time, late)
+    return TransientPeaks(outputs=outs, commands=cmds, settling=settling)
 
 
 def limit_violation(tr: FaultTransient, peaks: TransientPeaks, margin: float) -> float:

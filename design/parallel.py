@@ -138,3 +138,119 @@ def map_forked(fn, items, workers: int | None = None) -> list:
         for i in [i for i, (_, c) in running.items() if c in ready]:
             collect(i)
     return results
+
+
+def _term_worker(terms, indices, conn) -> None:
+    try:
+        while True:
+            x = conn.recv()
+            if x is None:
+                break
+            try:
+                out = ("ok", [terms[i](x) for i in indices])
+            except UserError as exc:
+                out = ("user", str(exc))
+            except BaseException:  # noqa: BLE001 - reported in the parent with the child's traceback
+                out = ("crash", traceback.format_exc())
+            conn.send(out)
+    except EOFError:
+        pass
+    finally:
+        conn.close()
+        os._exit(0)
+
+
+class ForkedTerms:
+    """The terms ``f_i(x)`` of an objective, computed by this process and forked helpers.
+
+    An optimizer calls the objective thousands of times, each a sum of independent
+    terms (one per operating point); a fork per call would cost more than the call.
+    Here the helpers are forked once, after the first call has timed every term in
+    this process, and each keeps a fixed share of the terms (longest first onto the
+    least loaded process); for every later ``x`` this process sends ``x``, computes
+    its own share, and collects theirs. :meth:`values` returns the terms in their
+    order whatever the split, so a caller summing them gets the same number with any
+    number of workers.
+
+    Use as a context manager (the helpers stop on exit).
+    """
+
+    def __init__(self, terms, workers: int | None = None):
+        self.terms = list(terms)
+        self.workers = default_workers() if workers is None else workers
+        if "fork" not in mp.get_all_start_methods():
+            self.workers = 1
+        self._own: list[int] = list(range(len(self.terms)))
+        self._helpers: list = []      # (process, connection, indices)
+        self._timed = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        for proc, conn, _ in self._helpers:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            conn.close()
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+        self._helpers = []
+
+    def _split(self, seconds: list[float]) -> None:
+        import heapq
+
+        n = min(self.workers, len(self.terms))
+        loads = [(0.0, k, []) for k in range(n)]
+        for i in sorted(range(len(seconds)), key=lambda i: -seconds[i]):
+            load, k, idx = heapq.heappop(loads)
+            idx.append(i)
+            heapq.heappush(loads, (load + seconds[i], k, idx))
+        shares = [sorted(idx) for _, _, idx in sorted(loads, key=lambda t: t[1])]
+        self._own = shares[0]
+        ctx = mp.get_context("fork")
+        for idx in shares[1:]:
+            if not idx:
+                continue
+            mine, theirs = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_term_worker, args=(self.terms, idx, theirs), daemon=True)
+            proc.start()
+            theirs.close()
+            self._helpers.append((proc, mine, idx))
+
+    def values(self, x) -> list[float]:
+        """``[f_i(x) for each term]``, in order."""
+        import time
+
+        if not self._timed:
+            self._timed = True
+            out, seconds = [], []
+            for f in self.terms:
+                t0 = time.perf_counter()
+                out.append(f(x))
+                seconds.append(time.perf_counter() - t0)
+            if self.workers > 1 and len(self.terms) > 1:
+                self._split(seconds)
+            return out
+        for _, conn, _ in self._helpers:
+            conn.send(x)
+        out: list = [None] * len(self.terms)
+        for i in self._own:
+            out[i] = self.terms[i](x)
+        for proc, conn, idx in self._helpers:
+            try:
+                status, value = conn.recv()
+            except EOFError:
+                raise RuntimeError(f"an objective helper exited with status {proc.exitcode} and no answer") from None
+            if status == "crash":
+                raise RuntimeError(f"an objective term failed in a helper process:\n{value}")
+            if status == "user":
+                raise UserError(value)
+            for i, v in zip(idx, value):
+                out[i] = v
+        return out

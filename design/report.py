@@ -329,6 +329,18 @@ def retune_section(rt) -> list[str]:
         for d, u in pk.commands.items():
             L.append(f"| {d} command \\|u\\| | {u:.4g} | {tr.command_limits[d]:.4g} |")
         L.append("")
+        if pk.settling:
+            from .fault_transient import SETTLING_RECORD_S
+
+            L += [f"Predicted by the same linear response over the co-simulated {SETTLING_RECORD_S:g} s: the "
+                  "2 % settling of each oscillation after the clearing (the rule `make demo` applies to the "
+                  "recordings: trend below 0.15 Hz removed, band 2 % of the largest deviation) and its largest "
+                  f"|value| after {o.settle_by:g} s relative to that deviation:", "",
+                  "| signal | settles after (s) | tail after "
+                  f"{o.settle_by:g} s |", "| --- | --- | --- |"]
+            for name, (t_s, tail) in pk.settling.items():
+                L.append(f"| {name} | {'not settled' if t_s is None else f'{t_s:.1f}'} | {tail:.3f} |")
+            L.append("")
     return L
 
 

@@ -94,9 +94,12 @@ class RetuneOptions:
     """Settings of :func:`retune`."""
 
     zeta_target: float = 0.15
-    zeta_floor: float = 0.11
-    floor_weight: float = 10.0
+    zeta_floor: float = 0.125
+    floor_weight: float = 300.0
     band_hz: tuple[float, float] = (0.02, 1.0)
+    #: Band of the floor term (None: ``band_hz``): below mode 4 (0.79 Hz), which the criteria ask
+    #: only not to lose damping and which only the SVC reaches (see the module docstring).
+    floor_band_hz: tuple[float, float] | None = (0.02, 0.75)
     sigma_min: float = 0.05
     sigma_osc: float = 0.1
     stability_weight: float = 100.0
@@ -105,11 +108,14 @@ class RetuneOptions:
     washout: float = 10.0
     lead_lag_range: tuple[float, float] = (0.02, 30.0)
     gain_range: tuple[float, float] = (1e-3, 1e4)
+    #: Range of the factor on the damping ratio of each controller's complex poles
+    #: (:func:`with_pole_damping`); None keeps the controllers' poles.
+    pole_damping_range: tuple[float, float] | None = (0.5, 10.0)
     max_evaluations: int = 2500
     #: Starting points, per device (gain, T1, T2): Powell finds local minima, so each start is
     #: probed with ``probe_evaluations`` and the best continued. (1, 1, 1) is the sequential
     #: design itself (the lead-lag is 1); the others add phase lag or lead in the band.
-    starts: tuple = ((1.0, 1.0, 1.0), (10.0, 0.1, 10.0), (1.0, 1.0, 0.1))
+    starts: tuple = ((1.0, 1.0, 1.0), (10.0, 0.1, 10.0))
     probe_evaluations: int = 300
     #: Powell's stopping tolerances: on the (log) parameters and on J (relative); and J below
     #: ``j_met`` ends the search (every target met to about 1e-3 in damping ratio).
@@ -122,21 +128,27 @@ class RetuneOptions:
     #: Weight of the fault transient's limit violation (:mod:`.fault_transient`), its margin
     #: (fraction of each device's range kept free) and its horizon, s.
     effort_weight: float = 100.0
-    limit_margin: float = 0.02
+    limit_margin: float = 0.04
     transient_horizon: float = 8.0
+    #: The report's settling prediction: the tail of each settling signal's oscillation after this
+    #: time after the clearing (s), relative to its peak (:func:`~.fault_transient.transient_peaks`).
+    settle_by: float = 13.0
 
     def to_json(self) -> dict:
         return {"zeta_target": self.zeta_target, "zeta_floor": self.zeta_floor,
-                "floor_weight": self.floor_weight, "band_hz": list(self.band_hz), "sigma_min": self.sigma_min,
+                "floor_weight": self.floor_weight, "band_hz": list(self.band_hz),
+                "floor_band_hz": None if self.floor_band_hz is None else list(self.floor_band_hz), "sigma_min": self.sigma_min,
                 "sigma_osc": self.sigma_osc,
                 "stability_weight": self.stability_weight, "sampled_fast_max": self.sampled_fast_max,
                 "washout": self.washout,
                 "lead_lag_range": list(self.lead_lag_range), "gain_range": list(self.gain_range),
+                "pole_damping_range": None if self.pole_damping_range is None else list(self.pole_damping_range),
                 "max_evaluations": self.max_evaluations,
                 "starts": [list(s) for s in self.starts], "probe_evaluations": self.probe_evaluations,
                 "xtol": self.xtol, "ftol": self.ftol, "j_met": self.j_met, "step_size": self.step_size,
                 "model_order": self.model_order, "effort_weight": self.effort_weight,
-                "limit_margin": self.limit_margin, "transient_horizon": self.transient_horizon}
+                "limit_margin": self.limit_margin, "transient_horizon": self.transient_horizon,
+                "settle_by": self.settle_by}
 
 
 #: Operating points outside the model set, for the out-of-sample check.
@@ -235,8 +247,74 @@ def search_model(lin, signals, order: int):
                                           f"(error bound {red.error_bound:.3g})"]), red.error_bound
 
 
-def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) -> ct.StateSpace:
-    return gain * ct.ss(ct.tf([t_lead, 1.0], [t_lag, 1.0])) * ct.ss(ct.tf([washout, 0.0], [washout, 1.0]))
+def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) -> tuple:
+    """(A, B, C, D) of ``gain (1 + s T1) / (1 + s T2) * s Tw / (1 + s Tw)`` (scipy ``tf2ss``)."""
+    from scipy.signal import tf2ss
+
+    return tf2ss(gain * np.array([t_lead * washout, washout, 0.0]),
+                 np.array([t_lag * washout, t_lag + washout, 1.0]))
+
+
+def _series(first: tuple, second: tuple) -> tuple:
+    """(A, B, C, D) of ``second(first(u))``, state ``[x_first, x_second]``.
+
+    By hand rather than python-control's ``*``: the search builds the controllers some
+    10^4 times, and the StateSpace objects cost more than the whole eigen-analysis."""
+    a1, b1, c1, d1 = first
+    a2, b2, c2, d2 = second
+    n1, n2 = a1.shape[0], a2.shape[0]
+    a = np.block([[a1, np.zeros((n1, n2))], [b2 @ c1, a2]])
+    return a, np.vstack([b1, b2 @ d1]), np.hstack([d2 @ c1, c2]), d2 @ d1
+
+
+#: Largest damping ratio :func:`with_pole_damping` gives a controller pole pair.
+POLE_ZETA_MAX = 0.95
+
+
+def _pole_damped(num: np.ndarray, den: np.ndarray, factor: float) -> tuple:
+    """(A, B, C, D) of ``num / den`` with every complex pole pair's damping ratio times ``factor``."""
+    from scipy.signal import tf2ss
+
+    poles = []
+    for p in np.roots(den):
+        if abs(p.imag) > 1e-9 * max(1.0, abs(p)):
+            w = abs(p)
+            z = min(factor * (-p.real / w), POLE_ZETA_MAX)
+            p = w * complex(-z, math.copysign(math.sqrt(1.0 - z * z), p.imag))
+        poles.append(p)
+    return tf2ss(num, den[0] * np.real(np.poly(poles)))
+
+
+def _matrices(k_ss) -> tuple:
+    return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in (k_ss.A, k_ss.B, k_ss.C, k_ss.D))
+
+
+def _transfer(k_ss) -> tuple:
+    from scipy.signal import ss2tf
+
+    a, b, c, d = _matrices(k_ss)
+    if a.size == 0:
+        return np.array([d[0, 0]]), np.array([1.0])
+    num, den = ss2tf(a, b, c, d)
+    return np.trim_zeros(num[0], "f") if np.any(num[0]) else np.array([0.0]), den
+
+
+def with_pole_damping(k_ss, factor: float) -> ct.StateSpace:
+    """The controller with the damping ratio of each complex pole pair times ``factor``.
+
+    Each pair ``|p| (-zeta +- j sqrt(1 - zeta^2))`` moves to ``zeta' = min(factor * zeta,
+    POLE_ZETA_MAX)`` at the same natural frequency ``|p|``; real poles, zeros and the
+    leading coefficients stay. ``factor == 1`` returns ``k_ss`` itself.
+
+    Why: an H-infinity controller reduced to a few states can keep a lightly damped
+    resonance of its own (the SVC's: 0.42 Hz, zeta 0.10), which in closed loop rings as
+    a slow, poorly damped mode that no gain or lead-lag in series can damp (more gain
+    only makes it ring longer). The transfer function is rebuilt from its poles (numpy
+    ``poly``, scipy ``tf2ss``): exact enough for the 2-5 states of a reduced controller.
+    """
+    if factor == 1.0:
+        return k_ss
+    return ct.ss(*_pole_damped(*_transfer(k_ss), factor))
 
 
 def _band(eigs: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray]:
@@ -248,8 +326,9 @@ def _band(eigs: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray]:
 
 def _band_objective(eigs: np.ndarray, o: RetuneOptions) -> float:
     z, sel = _band(eigs, o.band_hz)
+    floor = sel if o.floor_band_hz is None else _band(eigs, o.floor_band_hz)[1]
     return float(np.sum(np.maximum(0.0, o.zeta_target - z[sel]) ** 2)
-                 + o.floor_weight * np.sum(np.maximum(0.0, o.zeta_floor - z[sel]) ** 2)
+                 + o.floor_weight * np.sum(np.maximum(0.0, o.zeta_floor - z[floor]) ** 2)
                  + o.stability_weight * np.sum(np.maximum(0.0, eigs.real + o.sigma_min) ** 2)
                  + o.stability_weight * np.sum(np.maximum(0.0, eigs.real[sel] + o.sigma_osc) ** 2))
 
@@ -260,7 +339,7 @@ def _without_common_mode(a: np.ndarray) -> np.ndarray:
 
 
 class _Parametrization:
-    """x (3 per device: log gain, then T1 and T2 through a logistic map) <-> controllers."""
+    """x (4 per device: log gain, T1 and T2 through a logistic map, log pole-damping factor) <-> controllers."""
 
     def __init__(self, base: dict, o: RetuneOptions):
         self.base, self.o = base, o
@@ -268,6 +347,8 @@ class _Parametrization:
         if not (0 < lo < hi):
             raise UserError(f"lead_lag_range {o.lead_lag_range}: need 0 < low < high")
         self._lo, self._span = lo, math.log(hi / lo)
+        self._matrices = {d: _matrices(k) for d, (_, k) in base.items()}
+        self._transfer = {d: _transfer(k) for d, (_, k) in base.items()}
 
     def time_constant(self, v: float) -> float:
         return self._lo * math.exp(self._span / (1.0 + math.exp(-v)))
@@ -277,20 +358,28 @@ class _Parametrization:
         r = math.log(min(max(t, self._lo * 1.0001), self._lo * math.exp(self._span) * 0.9999) / self._lo)
         return -math.log(self._span / r - 1.0)
 
-    def start(self, gain: float, t_lead: float, t_lag: float) -> np.ndarray:
-        """x of the same (gain, T1, T2) for every device."""
-        return np.tile([math.log(gain), self.variable(t_lead), self.variable(t_lag)], len(self.base))
+    def start(self, gain: float, t_lead: float, t_lag: float, pole_damping: float = 1.0) -> np.ndarray:
+        """x of the same (gain, T1, T2, pole-damping factor) for every device."""
+        return np.tile([math.log(gain), self.variable(t_lead), self.variable(t_lag), math.log(pole_damping)],
+                       len(self.base))
 
     def parameters(self, x: np.ndarray) -> dict:
-        return {d: {"gain": math.exp(x[3 * i]), "t_lead": self.time_constant(x[3 * i + 1]),
-                    "t_lag": self.time_constant(x[3 * i + 2]), "washout": self.o.washout}
+        return {d: {"gain": math.exp(x[4 * i]), "t_lead": self.time_constant(x[4 * i + 1]),
+                    "t_lag": self.time_constant(x[4 * i + 2]),
+                    "pole_damping": 1.0 if self.o.pole_damping_range is None else math.exp(x[4 * i + 3]),
+                    "washout": self.o.washout}
                 for i, d in enumerate(self.base)}
 
-    def controllers(self, x: np.ndarray) -> dict:
+    def controllers(self, x: np.ndarray, state_space: bool = True) -> dict:
+        """``device -> (signal, K_i')``: control.StateSpace, or (``state_space=False``, for the
+        search) :class:`~interarea.design.evaluate.LoopController` matrices."""
         out = {}
         for d, p in self.parameters(x).items():
-            sig, K = self.base[d]
-            out[d] = (sig, _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]) * K)
+            sig = self.base[d][0]
+            k = (self._matrices[d] if p["pole_damping"] == 1.0
+                 else _pole_damped(*self._transfer[d], p["pole_damping"]))
+            m = _series(k, _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]))
+            out[d] = (sig, ct.ss(*m) if state_space else LoopController(*m))
         return out
 
 
@@ -336,26 +425,46 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         say(f"retuning: plants reduced to {o.model_order} states for the search (largest error bound "
             f"{max(b for _, b in searched):.3g})")
 
-    from .fault_transient import limit_violation, transient_peaks
+    from .fault_transient import limit_violation, reduced_transient, transient_peaks
 
-    def total(x, plants) -> float:
-        loops = par.controllers(x)      # close_loops and sampled_check take the StateSpace as is
-        j = 0.0
-        for tr in transients:
-            j += o.effort_weight * limit_violation(tr, transient_peaks(tr, loops, o.transient_horizon),
-                                                   o.limit_margin)
-        for lin, zoh in plants:
-            j += _band_objective(_without_common_mode(close_loops(lin, loops).a), o)
+    # the transients on balanced truncations of their models too (measured: device ranges within
+    # 4e-4, commands within 1.3e-4 of the full model's at order 50, for the committed controllers and
+    # random retunings of them); the result's transients are on the full models
+    searched_transients = [reduced_transient(tr, o.model_order, signals)[0] for tr in transients]
+
+    last: dict = {}
+
+    def loops_of(x) -> dict:
+        # every term of one evaluation closes the same loops: built once per x
+        key = np.asarray(x, dtype=float).tobytes()
+        if last.get("key") != key:
+            last.update(key=key, loops=par.controllers(x, state_space=False))
+        return last["loops"]
+
+    def terms(plants, trs) -> list:
+        """J's terms, one per fault transient, then one per operating point; J is their sum in
+        this order (the same with any split over processes, design/parallel.py: ForkedTerms)."""
+        def transient_term(x, tr):
+            return o.effort_weight * limit_violation(tr, transient_peaks(tr, loops_of(x), o.transient_horizon),
+                                                     o.limit_margin)
+
+        def point_term(x, lin, zoh):
+            loops = loops_of(x)
             fast = sampled_check(lin, loops, o.step_size, zoh).fast_abs
-            j += o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2
-        return j
+            return (_band_objective(_without_common_mode(close_loops(lin, loops).a), o)
+                    + o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2)
+
+        return ([lambda x, tr=tr: transient_term(x, tr) for tr in trs]
+                + [lambda x, lin=lin, zoh=zoh: point_term(x, lin, zoh) for lin, zoh in plants])
 
     # the plants' part of the sampled loop, once per point
     plants = [(lin, zoh_plant(lin, o.step_size)) for lin, _ in searched]
+    search_terms = terms(plants, searched_transients)
+    evaluator = [lambda x: [f(x) for f in search_terms]]     # replaced by a ForkedTerms after the probes
 
     def objective(x: np.ndarray) -> float:
         count[0] += 1
-        j = total(x, plants)
+        j = float(sum(evaluator[0](x)))
         if count[0] % 250 == 0:
             say(f"retuning: {count[0]} evaluations, J = {j:.4g}")
         if not best or j < best["j"]:
@@ -366,8 +475,9 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
 
     # Bounds keep the line searches finite: log gain within gain_range, the logistic variables
     # of T1 and T2 within +-12 (the time constants then lie within 1e-5 of the range ends).
+    pd = (0.0, 0.0) if o.pole_damping_range is None else tuple(math.log(v) for v in o.pole_damping_range)
     bounds = [b for _ in base_controllers
-              for b in ((math.log(o.gain_range[0]), math.log(o.gain_range[1])), (-12.0, 12.0), (-12.0, 12.0))]
+              for b in ((math.log(o.gain_range[0]), math.log(o.gain_range[1])), (-12.0, 12.0), (-12.0, 12.0), pd)]
 
     def powell(x, budget):
         return minimize(objective, x, method="Powell", bounds=bounds,
@@ -402,7 +512,12 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         if any(p["met"] for p in probes):
             raise _TargetsMet
         used = count[0]
-        res = powell(min(probes, key=lambda p: p["fun"])["x"], o.max_evaluations)
+        # The continued search is one Powell run: its evaluations are split over processes instead.
+        from .parallel import ForkedTerms
+
+        with ForkedTerms(search_terms) as forked:
+            evaluator[0] = forked.values
+            res = powell(min(probes, key=lambda p: p["fun"])["x"], o.max_evaluations)
         converged = bool(res.success) and count[0] - used < o.max_evaluations
         msg = str(res.message) if converged else (
             f"stopped after {count[0]} evaluations without meeting the tolerances (xtol {o.xtol:g}, "
@@ -410,11 +525,12 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     except _TargetsMet:
         converged, msg = True, f"every target met (J <= {o.j_met:g})"
     x, j = best["x"], best["j"]
-    j_full = total(x, [(lin, zoh_plant(lin, o.step_size)) for _, lin in models]) if o.model_order > 0 else j
+    j_full = (float(sum(f(x) for f in terms([(lin, zoh_plant(lin, o.step_size)) for _, lin in models], transients)))
+              if o.model_order > 0 else j)
     say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)")
         + (f"; on the full models J = {j_full:.4g}" if o.model_order > 0 else ""))
     final = par.controllers(x)
-    peaks = [(tr, transient_peaks(tr, final, o.transient_horizon)) for tr in transients]
+    peaks = [(tr, transient_peaks(tr, final, o.transient_horizon, settle_by=o.settle_by)) for tr in transients]
     return RetuneResult(controllers=final, parameters=par.parameters(x), transients=peaks,
                         objective_start=j0, objective_end=j, objective_end_full=j_full, evaluations=count[0],
                         converged=converged, message=msg, seconds=time.perf_counter() - t0, options=o)
