@@ -157,6 +157,16 @@ def _is_angle(name: str) -> bool:
     return name.startswith("G") and name.endswith(".delta")
 
 
+def _has_signal(lin, name: str) -> bool:
+    return name in lin.output_names or (_is_angle(name) and sum(
+        s.startswith(name + "_rel_") for s in lin.state_names) == 1)
+
+
+def settling_signals(lin) -> list[str]:
+    """The :data:`SETTLING_SIGNALS` that ``lin`` has as an output or a relative angle."""
+    return [n for n in SETTLING_SIGNALS if _has_signal(lin, n)]
+
+
 def signal_row(lin, name: str) -> np.ndarray:
     """Row ``c`` with ``signal = y0 + c z`` on ``lin``: an output, or a relative angle
     ``G<k>.delta`` (a state ``G<k>.delta_rel_G<ref>`` of the relative-angle model)."""
@@ -175,16 +185,15 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     """``tr`` on a balanced truncation of its model, for a search that evaluates it thousands of times.
 
     The initial-value response is the impulse response of an input column ``dz``
-    (``x(0+) = dz``), so the model reduced is ``(A, [B_u, dz / |dz|], C)``, from the three
+    (``x(0+) = dz``), so the model reduced is ``(A, [B_u, dz], C)``, from the three
     supplementary inputs and that column to ``signals`` (the loops' inputs), the device outputs
     and :data:`SETTLING_SIGNALS` (relative angles as outputs). The reduced transient starts
-    from ``B_r[:, -1] |dz|``. Modes with Re >= -1e-3 (the common-speed mode) are kept exactly.
+    from ``B_r[:, -1]``. Modes with Re >= -1e-3 (the common-speed mode) are kept exactly.
 
     Returns
     -------
     (FaultTransient, float)
-        The reduced transient and the truncation's bound on ``||G - Gr||_inf`` (for the
-        scaled ``dz`` column).
+        The reduced transient and the truncation's bound on ``||G - Gr||_inf``.
     """
     from dataclasses import replace
 
@@ -193,14 +202,15 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     lin = tr.lin
     if order <= 0 or order >= lin.n_states:
         return tr, 0.0
-    names = list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + list(SETTLING_SIGNALS)))
+    names = list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + settling_signals(lin)))
     c = np.vstack([signal_row(lin, n) for n in names])
     d_u = np.vstack([lin.d[lin.output_names.index(n)] if n in lin.output_names else np.zeros(lin.b.shape[1])
                      for n in names])
     y0 = np.array([lin.y0[lin.output_names.index(n)] if n in lin.output_names else lin.x0[signal_row(lin, n) > 0][0]
                    for n in names])
-    scale = float(np.linalg.norm(tr.dz)) or 1.0
-    b = np.hstack([lin.b, tr.dz[:, None] / scale])
+    # dz at its own size: scaled to a unit column it weighs less in the balancing than the
+    # inputs and the device ranges came out 3x less accurate (measured at order 50)
+    b = np.hstack([lin.b, tr.dz[:, None]])
     import control as ct
 
     red = balanced_truncation(ct.ss(lin.a, b, c, np.hstack([d_u, np.zeros((len(names), 1))])), order,
@@ -212,7 +222,7 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
                     state_names=[f"balanced.x{i + 1}" for i in range(n)], x0=np.zeros(n),
                     notes=lin.notes + [f"balanced truncation to {n} states for the search "
                                        f"(error bound {red.error_bound:.3g})"])
-    return replace(tr, lin=small, dz=br[:, -1] * scale), red.error_bound
+    return replace(tr, lin=small, dz=br[:, -1]), red.error_bound
 
 
 def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0, dt: float = 0.02,
@@ -226,7 +236,7 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
     horizon, dt : float
         Span of the extremes and sampling of the response, s (exact: ``exp(A dt)`` steps).
     settle_by : float, optional
-        If given, also the settling of :data:`SETTLING_SIGNALS` over ``record``
+        If given, also the settling of :func:`settling_signals` over ``record``
         seconds (``TransientPeaks.settling``), with the tail measured from ``settle_by``.
     """
     from interarea.bridge.analysis import oscillation, signal_stats
@@ -261,7 +271,7 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
     if settle_by is not None:
         t = np.arange(n_all) * dt
         tail = t >= settle_by - 1e-9
-        for name in SETTLING_SIGNALS:
+        for name in settling_signals(lin):
             osc = oscillation(t, traj[:, :n] @ signal_row(lin, name))
             st = signal_stats(t, osc)
             peak = float(np.max(np.abs(osc - st.final)))

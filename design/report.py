@@ -97,10 +97,16 @@ def controller_file_dict(result: DesignResult, op, provenance: dict, retuned=Non
             "provenance": provenance, "controllers": entries}
 
 
+def _floor_band(o) -> str:
+    lo, hi = o.band_hz if o.floor_band_hz is None else o.floor_band_hz
+    return f"{lo:g}-{hi:g}"
+
+
 def retune_text(p: dict) -> str:
     """One line on a device's retuning parameters."""
     return (f"retuned over the model set: gain x{p['gain']:.4g}, lead-lag (1 + {p['t_lead']:.3g} s)/"
-            f"(1 + {p['t_lag']:.3g} s), washout {p['washout']:g} s")
+            f"(1 + {p['t_lag']:.3g} s), washout {p['washout']:g} s, damping of its complex poles "
+            f"x{p.get('pole_damping', 1.0):.3g}")
 
 
 def write_controller_file(path: Path, data: dict) -> str:
@@ -294,10 +300,13 @@ def retune_section(rt) -> list[str]:
     """The report's section on the multi-model retuning (:mod:`interarea.design.retune`)."""
     o = rt.options
     L = ["## Multi-model retuning (beyond the paper)", "",
-         "The sequential design sees one operating point. Each controller above is kept and given, in "
-         f"series, a gain, a lead-lag and a washout of {o.washout:g} s, tuned together over the model set "
+         "The sequential design sees one operating point. Each controller above keeps its zeros and real "
+         f"poles and is given, in series, a gain, a lead-lag and a washout of {o.washout:g} s, and a factor on "
+         "the damping ratio of its complex poles, tuned together over the model set "
          f"(every distinct operating point of Tables V-VII) to push every pole of {o.band_hz[0]:g}-"
-         f"{o.band_hz[1]:g} Hz to a damping ratio of {o.zeta_target:g} (harder below {o.zeta_floor:g}) and "
+         f"{o.band_hz[1]:g} Hz to a damping ratio of {o.zeta_target:g} (much harder below {o.zeta_floor:g} "
+         f"in {_floor_band(o)} Hz), the devices {o.limit_margin:.0%} of their range inside their limits in "
+         "the fault transient below, and "
          f"left of -{o.sigma_osc:g} 1/s, every other pole left of -{o.sigma_min:g} 1/s, and the sampled "
          f"loop's eigenvalues beyond a quarter of the sampling rate inside |z| = {o.sampled_fast_max:g} "
          "(design/retune.py; Powell's method from several starts). The points marked *validation* are not "
@@ -308,9 +317,11 @@ def retune_section(rt) -> list[str]:
          + (f" on the plants reduced to {o.model_order} states (on the full plants: {rt.objective_end_full:.4g})"
             if o.model_order > 0 else "")
          + "; " + ("converged: " if rt.converged else "**NOT converged**: ") + rt.message,
-         "", "| device | gain | T1 (s) | T2 (s) | washout (s) |", "| --- | --- | --- | --- | --- |"]
+         "", "| device | gain | T1 (s) | T2 (s) | washout (s) | pole damping factor |",
+         "| --- | --- | --- | --- | --- | --- |"]
     for d, p in rt.parameters.items():
-        L.append(f"| {d.upper()} | {p['gain']:.4g} | {p['t_lead']:.3g} | {p['t_lag']:.3g} | {p['washout']:g} |")
+        L.append(f"| {d.upper()} | {p['gain']:.4g} | {p['t_lead']:.3g} | {p['t_lag']:.3g} | {p['washout']:g} "
+                 f"| {p['pole_damping']:.3g} |")
     L += ["", r"| point | set | stable | sampled max \|z\| / above f_s/4 | inter-area modes, closed loop ζ / f (Hz) "
           "| lowest ζ in band |", "| --- | --- | --- | --- | --- | --- |"]
     for p in rt.points:

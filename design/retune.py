@@ -1,10 +1,11 @@
 """Multi-model retuning of the decentralized controllers (beyond the paper).
 
 Status: on by default (``interarea design --no-retune`` skips it). On the
-committed design it moves ``interarea evaluate`` from 2 to 9 of the 11 rows
-meeting the robustness criteria, every row stable, and keeps the devices off
-their limits in the paper's fault; what it costs and what it does not reach
-is in the README (*The sequential decentralized design*).
+committed design it moves ``interarea evaluate`` from 2 to 11 of the 11 rows
+meeting the robustness criteria, every row stable, keeps the devices off
+their limits in the paper's fault and lets its oscillation settle within
+15 s; what it costs and what it does not reach is in the README (*The
+sequential decentralized design*).
 
 The sequential H-infinity design (:mod:`.sequential`) sees one operating point,
 the 700 MW base case (and checks the post-fault one). On this model its
@@ -12,19 +13,26 @@ controllers do not hold the damping over the operating points of the paper's
 Tables V-VII: mode 3 ends just below 0.10 at six of them, mode 2 well below at
 constant-current and constant-power loads (``interarea design --no-retune``
 then ``interarea evaluate``).
-This stage keeps each H-infinity controller's dynamics and adds, per device,
-a gain, one lead-lag and a washout in series::
+This stage keeps each H-infinity controller's zeros and real poles and adds,
+per device, a gain, one lead-lag and a washout in series, and a factor ``r_i``
+on the damping ratio of the controller's own complex pole pairs
+(:func:`with_pole_damping`)::
 
-    K_i'(s) = g_i * (1 + s T1_i) / (1 + s T2_i) * (s Tw / (1 + s Tw)) * K_i(s)
+    K_i'(s) = g_i * (1 + s T1_i) / (1 + s T2_i) * (s Tw / (1 + s Tw)) * K_i(s; r_i)
 
 The washout (``Tw``, fixed) makes every controller's DC gain exactly zero: a
 damping controller must not move the steady state, and the CPS on 37-65, the
 only branch of the swing bus, would otherwise turn every relative angle. The
-3 x 3 parameters minimize, over a set of linearized operating points (the
+pole-damping factor is there because the SVC's reduced H-infinity controller
+is a resonance of its own (0.42 Hz, zeta 0.10): in closed loop it rang as a
+0.415 Hz mode with zeta 0.07 in G14's angle, the slowest part of the fault
+run (measured: G14's oscillation settled 17.9 s after the clearing), and no
+gain or lead-lag in series damps it (more SVC gain made it ring longer). The
+4 x 3 parameters minimize, over a set of linearized operating points (the
 *model set*),
 
-    J = sum_points [ sum_{lambda: f in band} (max(0, zeta_t - zeta(lambda))^2
-                                              + w_f max(0, zeta_f - zeta(lambda))^2)
+    J = sum_points [ sum_{lambda: f in band} max(0, zeta_t - zeta(lambda))^2
+                     + w_f sum_{lambda: f in floor band} max(0, zeta_f - zeta(lambda))^2
                      + w_s * sum_lambda max(0, Re(lambda) + sigma_min)^2
                      + w_s * sum_{lambda: f in band} max(0, Re(lambda) + sigma_osc)^2
                      + w_s * max(0, |z|_fast - z_max)^2 ]
@@ -33,23 +41,30 @@ only branch of the swing bus, would otherwise turn every relative angle. The
 
 (the common-speed eigenvalue left out): every oscillatory pole in the band
 (0.02-1 Hz: the slow swings a CPS loop can make by turning the swing bus are
-in it) is pushed to a damping of at least ``zeta_t``, harder below the floor
-``zeta_f`` (the 0.10 of the robustness criteria, with a margin), every pole to the left of
-``-sigma_min`` and every oscillatory one to the left of ``-sigma_osc`` (a 0.07 Hz swing
-with zeta 0.11 meets any damping target and still rings for a minute: settling
-within 15 s to 2 % asks for Re <= -0.26), and the loop sampled as the co-simulation runs it (zero-order-
+in it) is pushed to a damping of at least ``zeta_t``, and much harder (``w_f``)
+every one of the floor band (0.02-0.75 Hz) below the floor ``zeta_f`` (the 0.10
+of the robustness criteria, with a margin). The floor band stops below mode 4
+(0.79 Hz, G14-G16): the criteria ask it only not to lose damping, and only the
+SVC reaches it (measured: zeta 0.037 -> 0.062 as the SVC gain goes x10 ->
+x200, with B far beyond its limits), so with the floor on it the search spent
+the SVC's range on mode 4 and left 900 MW's mode 2 below 0.10. Every pole is
+kept to the left of ``-sigma_min`` and every oscillatory one to the left of
+``-sigma_osc``, and the loop sampled as the co-simulation runs it (zero-order-
 hold plant, Tustin controllers, :func:`~interarea.design.evaluate.sampled_check`)
 keeps its eigenvalues beyond a quarter of the sampling rate inside
 ``|z| <= z_max``: a large high-frequency controller gain that continuous time
 tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
-can move (the local modes, mode 4) add a constant. The last term keeps the devices off their limits
+can move (the local modes) add a constant. The last term keeps the devices off their limits
 after the paper's fault: its linear post-fault response from the state at the clearing
 (:mod:`.fault_transient`) must keep kc, B and phi ``limit_margin`` of their range inside their limits
-and each supplementary command below ``1 - limit_margin`` of its limit. The minimizer is Powell's method (scipy): derivative-free, since J
+and each supplementary command below ``1 - limit_margin`` of its limit (4 %: with 2 % the
+nonlinear run's B touched its limit where the linear response kept 2 % off it). The minimizer
+is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
-stops on its evaluation budget says so. The starts are probed side by side
+stops on its evaluation budget says so. The starts are probed side by side, and
+the continued search splits each evaluation's terms over a forked helper
 (:mod:`.parallel`; the same result with any number of workers). T1, T2 are kept inside
-``lead_lag_range`` by a smooth map, the gain is free on a log scale.
+``lead_lag_range`` by a smooth map, the gain and the pole-damping factor are on a log scale.
 
 The search runs on reduced models: each point's plant, from the three
 supplementary inputs to the controllers' signals, is cut by balanced
@@ -60,8 +75,10 @@ the model set with the committed controllers and random retunings of them:
 at order 50 the lowest band damping ratios differ from the full model's by
 at most 2e-5 and the sampled loop's fast |z| by 1e-6. What is dropped is
 what the three channels neither excite nor see (local modes), which no
-controller moves; the result then reports J on the full models beside J on
-the reduced ones, and every check afterwards uses the full models.
+controller moves. The fault transient is reduced the same way
+(:func:`~interarea.design.fault_transient.reduced_transient`). The result
+reports J on the full models beside J on the reduced ones, and every check
+afterwards uses the full models.
 
 Afterwards every point of the model set and every point of a *validation set*
 (operating points not in the model set) is checked: closed-loop stability,
@@ -285,6 +302,14 @@ def _pole_damped(num: np.ndarray, den: np.ndarray, factor: float) -> tuple:
     return tf2ss(num, den[0] * np.real(np.poly(poles)))
 
 
+def _has_complex_poles(k_ss) -> bool:
+    a = np.atleast_2d(np.asarray(k_ss.A, dtype=float))
+    if a.size == 0:
+        return False
+    p = np.linalg.eigvals(a)
+    return bool(np.any(np.abs(p.imag) > 1e-9 * np.maximum(1.0, np.abs(p))))
+
+
 def _matrices(k_ss) -> tuple:
     return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in (k_ss.A, k_ss.B, k_ss.C, k_ss.D))
 
@@ -304,7 +329,8 @@ def with_pole_damping(k_ss, factor: float) -> ct.StateSpace:
 
     Each pair ``|p| (-zeta +- j sqrt(1 - zeta^2))`` moves to ``zeta' = min(factor * zeta,
     POLE_ZETA_MAX)`` at the same natural frequency ``|p|``; real poles, zeros and the
-    leading coefficients stay. ``factor == 1`` returns ``k_ss`` itself.
+    leading coefficients stay. ``factor == 1``, or a controller without complex poles,
+    returns ``k_ss`` itself.
 
     Why: an H-infinity controller reduced to a few states can keep a lightly damped
     resonance of its own (the SVC's: 0.42 Hz, zeta 0.10), which in closed loop rings as
@@ -312,7 +338,7 @@ def with_pole_damping(k_ss, factor: float) -> ct.StateSpace:
     only makes it ring longer). The transfer function is rebuilt from its poles (numpy
     ``poly``, scipy ``tf2ss``): exact enough for the 2-5 states of a reduced controller.
     """
-    if factor == 1.0:
+    if factor == 1.0 or not _has_complex_poles(k_ss):
         return k_ss
     return ct.ss(*_pole_damped(*_transfer(k_ss), factor))
 
@@ -348,7 +374,8 @@ class _Parametrization:
             raise UserError(f"lead_lag_range {o.lead_lag_range}: need 0 < low < high")
         self._lo, self._span = lo, math.log(hi / lo)
         self._matrices = {d: _matrices(k) for d, (_, k) in base.items()}
-        self._transfer = {d: _transfer(k) for d, (_, k) in base.items()}
+        # only controllers with a complex pole pair have a damping to change
+        self._transfer = {d: _transfer(k) for d, (_, k) in base.items() if _has_complex_poles(k)}
 
     def time_constant(self, v: float) -> float:
         return self._lo * math.exp(self._span / (1.0 + math.exp(-v)))
@@ -366,7 +393,8 @@ class _Parametrization:
     def parameters(self, x: np.ndarray) -> dict:
         return {d: {"gain": math.exp(x[4 * i]), "t_lead": self.time_constant(x[4 * i + 1]),
                     "t_lag": self.time_constant(x[4 * i + 2]),
-                    "pole_damping": 1.0 if self.o.pole_damping_range is None else math.exp(x[4 * i + 3]),
+                    "pole_damping": (math.exp(x[4 * i + 3]) if self.o.pole_damping_range is not None
+                                     and d in self._transfer else 1.0),
                     "washout": self.o.washout}
                 for i, d in enumerate(self.base)}
 
@@ -376,8 +404,8 @@ class _Parametrization:
         out = {}
         for d, p in self.parameters(x).items():
             sig = self.base[d][0]
-            k = (self._matrices[d] if p["pole_damping"] == 1.0
-                 else _pole_damped(*self._transfer[d], p["pole_damping"]))
+            k = (_pole_damped(*self._transfer[d], p["pole_damping"])
+                 if p["pole_damping"] != 1.0 and d in self._transfer else self._matrices[d])
             m = _series(k, _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]))
             out[d] = (sig, ct.ss(*m) if state_space else LoopController(*m))
         return out
@@ -385,7 +413,7 @@ class _Parametrization:
 
 def retune(base_controllers: dict, models: list, options: RetuneOptions | None = None,
            progress=None, transients=()) -> RetuneResult:
-    """Tune gain, lead-lag and washout of each controller over a model set.
+    """Tune gain, lead-lag, washout and pole damping of each controller over a model set.
 
     Parameters
     ----------
@@ -427,9 +455,9 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
 
     from .fault_transient import limit_violation, reduced_transient, transient_peaks
 
-    # the transients on balanced truncations of their models too (measured: device ranges within
-    # 4e-4, commands within 1.3e-4 of the full model's at order 50, for the committed controllers and
-    # random retunings of them); the result's transients are on the full models
+    # the transients on balanced truncations of their models too (measured at order 50: device
+    # ranges within 1.4e-4 and commands within 1e-5 of the full model's with the committed
+    # controllers, ranges within 4.3e-3 with one SVC loop alone); the result's are on the full models
     searched_transients = [reduced_transient(tr, o.model_order, signals)[0] for tr in transients]
 
     last: dict = {}

@@ -6,6 +6,8 @@ response), and the FMU read directly through fmpy (for the clearing state's mapp
 
 from __future__ import annotations
 
+import math
+
 import control as ct
 import numpy as np
 import pytest
@@ -90,6 +92,29 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     assert lin.y0[lin.output_names.index("csc.kc")] == pytest.approx(0.5, abs=1e-9)
     pk = transient_peaks(tr, {}, horizon=2.0)           # open loop: finite, no commands
     assert all(np.isfinite(v).all() for v in pk.outputs.values()) and pk.commands == {}
+    # the search's balanced truncation (order 50 of ~130) against this full model, one loop closed
+    from interarea.design.fault_transient import reduced_transient
+
+    small, bound = reduced_transient(tr, 50, ["line_52_68.P"])
+    assert small.lin.n_states == 50 and bound < 0.05
+    K = {"svc": ("line_52_68.P", 0.05 * ct.ss(ct.tf([10.0, 0.0], [10.0, 1.0])) * ct.ss(ct.tf([1.0], [0.05, 1.0])))}
+    full_pk = transient_peaks(tr, K, settle_by=13.0)
+    small_pk = transient_peaks(small, K, settle_by=13.0)
+    # tolerance: twice the truncation's H-infinity bound (kc, untouched by this loop, is exactly
+    # 0.5 on the full model and off by a few 1e-3 on the reduced one)
+    tol = 2.0 * bound
+    assert tol < 0.02
+    for o in DEVICE_OUTPUTS:
+        assert small_pk.outputs[o] == pytest.approx(full_pk.outputs[o], abs=tol)
+    assert small_pk.commands["svc"] == pytest.approx(full_pk.commands["svc"], rel=0.02)
+    assert set(small_pk.settling) == set(full_pk.settling) == {"line_8_9.P", "G1.delta", "G14.delta",
+                                                               "G15.delta", "G16.delta"}
+    for name, (t_full, tail_full) in full_pk.settling.items():
+        t_small, tail_small = small_pk.settling[name]
+        assert (t_full is None) == (t_small is None)
+        if t_full is not None:
+            assert t_small == pytest.approx(t_full, abs=0.2)
+        assert tail_small == pytest.approx(tail_full, abs=2e-3)
 
 
 def test_relative_state_maps_by_name_and_refuses_the_motor():
@@ -105,3 +130,25 @@ def test_relative_state_maps_by_name_and_refuses_the_motor():
     with_motor = replace(tr.lin, state_names=["G1.delta_rel_G13", "motor.E_re", "x2", "x3"])
     with pytest.raises(Exception, match="induction motor"):
         relative_state(with_motor, lambda names: np.zeros(len(names)))
+
+
+def test_settling_prediction_of_a_damped_swing_matches_its_envelope():
+    """One swing y = e^{-s t} cos(w t) on the tie 8-9 output (no loops): it last leaves the 2 % band
+    within half a period before the envelope reaches 2 %, t = ln(50) / s; after ``settle_by`` its
+    largest |value| relative to the first peak lies between the envelope there and half a period later."""
+    from interarea.design.fault_transient import transient_peaks
+
+    sigma, w = 0.3, 2 * math.pi * 0.5
+    a = np.array([[-sigma, w], [-w, -sigma]])
+    lin = LinearModel(a=a, b=np.zeros((2, 1)), c=np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]),
+                      d=np.zeros((4, 1)), state_names=["x1", "x2"], input_names=["svc.u_ss"],
+                      output_names=["line_8_9.P", *DEVICE_OUTPUTS], x0=np.zeros(2), u0=np.zeros(1),
+                      y0=np.array([7.0, 0.5, 1.0, 0.17]), step_check={}, notes=[])
+    tr = FaultTransient("swing", lin, np.array([1.0, 0.0]), {"csc.kc": (0.2, 0.8), "svc.B": (-1.0, 3.0),
+                                                              "cps.phi": (-0.5, 0.5)}, {})
+    pk = transient_peaks(tr, {}, settle_by=6.0, dt=0.01)
+    assert list(pk.settling) == ["line_8_9.P"]           # the only settling signal this model has
+    t_settle, tail = pk.settling["line_8_9.P"]
+    t_env, half = math.log(50.0) / sigma, math.pi / w
+    assert t_env - half - 0.05 <= t_settle <= t_env + 0.05
+    assert math.exp(-sigma * (6.0 + half)) * 0.97 <= tail <= math.exp(-sigma * 6.0) * 1.03

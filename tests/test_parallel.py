@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -66,3 +67,49 @@ def test_state_space_results_come_back_whole():
         assert got.name == f"K{i}" and got.input_labels == ["y"] and got.output_labels == ["u"]
         for m in ("A", "B", "C", "D"):
             assert np.array_equal(getattr(got, m), getattr(want, m))
+
+
+def test_forked_terms_give_the_in_process_values_in_order():
+    """Each term a closure over its own matrix (a term's cost differs, so the split is uneven);
+    every call after the first is answered by the helper for its share."""
+    from interarea.design.parallel import ForkedTerms
+
+    rng = np.random.default_rng(1)
+    mats = [rng.normal(size=(10 + 10 * i, 10 + 10 * i)) for i in range(6)]
+    terms = [lambda x, m=m: float(np.max(np.abs(np.linalg.eigvals(m * x[0] + x[1])))) for m in mats]
+    xs = [np.array([1.0 + 0.1 * k, 0.5 * k]) for k in range(4)]
+    with ForkedTerms(terms, workers=2) as forked:
+        got = [forked.values(x) for x in xs]
+        assert forked._helpers and len(forked._own) < len(terms)     # a share was handed out
+        pids = {p.pid for p, _, _ in forked._helpers}
+    assert os.getpid() not in pids
+    for x, values in zip(xs, got):
+        assert values == [f(x) for f in terms]                        # same numbers, same order
+
+
+def test_forked_terms_report_a_helpers_error():
+    from interarea.design.parallel import ForkedTerms
+
+    def refuse(x):
+        if x > 0:
+            raise UserError("x must not be positive")
+        return 0.0
+
+    def crash(x):
+        if x > 1:
+            raise ZeroDivisionError("boom")
+        return 1.0
+
+    def slow(x):
+        time.sleep(0.02)          # the longest term stays in this process (longest first)
+        return 2.0
+
+    terms = [refuse, crash, slow]
+    with ForkedTerms(terms, workers=3) as forked:
+        assert forked.values(-1.0) == [0.0, 1.0, 2.0]
+        with pytest.raises(UserError, match="not be positive"):
+            forked.values(0.5)
+    with ForkedTerms([lambda x: slow(x) - 2.0, crash], workers=2) as forked:
+        forked.values(0.0)
+        with pytest.raises(RuntimeError, match="ZeroDivisionError: boom"):
+            forked.values(2.0)

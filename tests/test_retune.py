@@ -155,7 +155,9 @@ def test_a_fault_transient_keeps_the_command_within_its_limit():
     dz = np.linalg.lstsq(lin.c[:1], [1.0], rcond=None)[0]          # a state with y(0) = 1
     limits = {"csc.kc": (0.2, 0.8), "svc.B": (-1.0, 3.0), "cps.phi": (-0.5, 0.5)}
     base = {"svc": ("y", ct.ss([], [], [], [[-0.05]]))}
-    o = RetuneOptions(zeta_target=0.3, zeta_floor=0.25, washout=5.0)
+    # the limit term is a penalty weighed against the damping terms: a floor weight of 10 keeps
+    # them comparable here (the default 300 would let the damping win on this toy)
+    o = RetuneOptions(zeta_target=0.3, zeta_floor=0.25, floor_weight=10.0, washout=5.0)
     free = retune(base, [("p", lin)], o)
     K_free = free.controllers["svc"][1]
 
@@ -171,3 +173,41 @@ def test_a_fault_transient_keeps_the_command_within_its_limit():
     u = peak_u(held.controllers["svc"][1])
     assert u <= (1 - o.limit_margin) * limit * 1.01
     assert held.transients[0][1].commands["svc"] == pytest.approx(u, rel=1e-3)
+
+
+def test_pole_damping_moves_each_complex_pair_to_the_scaled_damping_at_the_same_frequency():
+    """Against the transfer function written out by hand: K = s (s + 2) / (s^2 + 2 0.1 3 s + 9) (s + 4)."""
+    from interarea.design.retune import POLE_ZETA_MAX, with_pole_damping
+
+    K = ct.ss(ct.tf([1.0, 2.0, 0.0], np.polymul([1.0, 0.6, 9.0], [1.0, 4.0])))
+
+    def by_hand(zeta, s):
+        return s * (s + 2.0) / ((s * s + 2 * zeta * 3.0 * s + 9.0) * (s + 4.0))
+
+    for factor, zeta in ((2.0, 0.2), (0.5, 0.05), (20.0, POLE_ZETA_MAX)):
+        Kd = with_pole_damping(K, factor)
+        for w in (0.1, 1.0, 3.0, 10.0):
+            assert complex(np.asarray(Kd(1j * w)).item()) == pytest.approx(by_hand(zeta, 1j * w), rel=1e-9)
+    assert with_pole_damping(K, 1.0) is K
+    static = ct.ss([], [], [], [[-0.05]])
+    assert with_pole_damping(static, 3.0) is static          # nothing to damp
+
+
+def test_retuned_resonant_controller_is_the_formula_with_its_pole_damping():
+    """A base controller with a lightly damped resonance: the retuned one is gain, lead-lag and
+    washout times the base with its pair's damping ratio scaled by the reported factor."""
+    models = [two_mode_plant(0.45, 0.02, 0.7, 0.03)]
+    w0, z0 = 2 * math.pi * 0.42, 0.1
+    base = {"svc": ("y", ct.ss(ct.tf([-0.05, 0.0], [1.0, 2 * z0 * w0, w0 ** 2])))}
+    o = RetuneOptions(zeta_target=0.15, washout=5.0, max_evaluations=300, starts=((1.0, 1.0, 1.0),),
+                      probe_evaluations=100)
+    rt = retune(base, [("p", models[0][0])], o)
+    p = rt.parameters["svc"]
+    assert o.pole_damping_range[0] <= p["pole_damping"] <= o.pole_damping_range[1]
+    z = min(z0 * p["pole_damping"], 0.95)
+    K = rt.controllers["svc"][1]
+    for w in (0.05, 1.0, 2.6, 20.0):
+        s = 1j * w
+        want = (p["gain"] * (1 + s * p["t_lead"]) / (1 + s * p["t_lag"]) * (s * o.washout / (1 + s * o.washout))
+                * -0.05 * s / (s * s + 2 * z * w0 * s + w0 ** 2))
+        assert complex(np.asarray(K(s)).item()) == pytest.approx(want, rel=1e-8)
