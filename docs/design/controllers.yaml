@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T17:12:30Z'
+created: '2026-12-13T18:23:45Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 40fde3b65652fb0f847d39770dcad1ca1a6f16e623c5e3430113d68cb711d07f
+  input_hash: 9b6c0921b32f0b04b1bd6ea27d4b9dcca7350a39ac2a7e0d5b70d98973b286e4
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
@@ -45,9 +45,10 @@ provenance:
   retune:
     options:
       zeta_target: 0.15
-      zeta_floor: 0.11
-      floor_weight: 10.0
+      zeta_floor: 0.125
+      floor_weight: 300.0
       band_hz: [0.02, 1.0]
+      floor_band_hz: [0.02, 0.75]
       sigma_min: 0.05
       sigma_osc: 0.1
       stability_weight: 100.0
@@ -55,11 +56,11 @@ provenance:
       washout: 10.0
       lead_lag_range: [0.02, 30.0]
       gain_range: [0.001, 10000.0]
+      pole_damping_range: [0.5, 10.0]
       max_evaluations: 2500
       starts:
       - [1.0, 1.0, 1.0]
       - [10.0, 0.1, 10.0]
-      - [1.0, 1.0, 0.1]
       probe_evaluations: 300
       xtol: 0.001
       ftol: 0.003
@@ -67,15 +68,19 @@ provenance:
       step_size: 0.01
       model_order: 50
       effort_weight: 100.0
-      limit_margin: 0.02
+      limit_margin: 0.04
       transient_horizon: 8.0
+      settle_by: 13.0
     parameters:
-      csc: {gain: 2.842578144595758, t_lead: 0.09950223491807263, t_lag: 9.231323440921225, washout: 10.0}
-      svc: {gain: 28.508008038221302, t_lead: 0.1066609414100505, t_lag: 10.777871206818176, washout: 10.0}
-      cps: {gain: 9.274707558953912, t_lead: 0.020000899258610656, t_lag: 10.109361259801348, washout: 10.0}
-    objective: [216.67205283065687, 1.779095873642335]
-    objective_full_models: 1.7790989775700976
-    evaluations: 1067
+      csc: {gain: 1.9611654580302822, t_lead: 0.4680125470543397, t_lag: 10.37548803498197, pole_damping: 0.7609825743600668,
+        washout: 10.0}
+      svc: {gain: 62.72696866306281, t_lead: 0.020000899138742593, t_lag: 12.338528001073932, pole_damping: 2.070706079536356,
+        washout: 10.0}
+      cps: {gain: 9.823955851342545, t_lead: 0.020002115972493743, t_lag: 5.970235172668112, pole_damping: 1.4086619076104636,
+        washout: 10.0}
+    objective: [274.20132207957346, 0.9598378493816533]
+    objective_full_models: 0.959914887322506
+    evaluations: 2758
     converged: true
     model_set: [100 MW, 500 MW, 700 MW, 900 MW, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
@@ -84,70 +89,70 @@ controllers:
     input: line_50_51.P
     output: csc.u_ss
     A:
-    - [-1.7225860736711838, 1.5798967827733896, 0.0199403375200432, 0.0, 0.0]
-    - [0.0, -0.622649868072163, 3.149900988477144, 0.0, 0.0]
-    - [0.0, -2.665748132229359, -0.622649868072163, 0.0, 0.0]
-    - [-0.8533162218196798, -0.06681242211919099, 0.3498353878852234, -0.1, 0.0]
-    - [-2.4256180425736478, -0.1899195309035185, 0.9944344278087156, -0.2842578144595758, -0.10832682945189999]
+    - [-2.6702374727322056, -10.416946637668175, -15.132118576175628, 0.0, 0.0]
+    - [1.0, 0.0, 0.0, 0.0, 0.0]
+    - [0.0, 1.0, 0.0, 0.0, 0.0]
+    - [0.26137232336478045, -1.6066168120477773, 14.279733174166585, -0.19638100845265327, -0.009638100845265327]
+    - [0.0, 0.0, 0.0, 1.0, 0.0]
     B:
-    - [-1.291001866051504]
-    - [0.6653900826122429]
-    - [-1.4718918420959013]
-    - [-0.9436784949337839]
-    - [-2.682479865223793]
+    - [1.0]
+    - [0.0]
+    - [0.0]
+    - [-0.943678494933784]
+    - [0.0]
     C:
-    - [-0.02614515869130819, -0.002047097352880338, 0.010718771656057105, -0.0030639472241080993, 0.10715920037888191]
+    - [0.02312186154155631, -0.14212664524032365, 1.2632324993440323, 0.1716465900519629, -0.000852618327751417]
     D:
-    - [-0.02891381105002876]
+    - [-0.08348092567226788]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 1.286; plant 128 -> 10
-      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x2.843, lead-lag
-      (1 + 0.0995 s)/(1 + 9.23 s), washout 10 s'
+      states; controller 14 -> 3 (matchdc); gain x2.233; target mode 1; then retuned over the model set: gain x1.961, lead-lag
+      (1 + 0.468 s)/(1 + 10.4 s), washout 10 s, damping of its complex poles x0.761'
   svc:
     input: line_52_68.P
     output: svc.u_ss
     A:
-    - [-0.27163955765242753, -2.82925996958815, 0.0, 0.0]
-    - [2.4990674258158334, -0.27163955765242753, 0.0, 0.0]
-    - [0.42440391650366893, 0.1575503811921693, -0.1, 0.0]
-    - [1.2098910263139195, 0.4491447533451193, -0.28508008038221305, -0.09278270085166646]
+    - [-1.1249713669468964, -7.144299478444052, 0.0, 0.0]
+    - [1.0, 0.0, 0.0, 0.0]
+    - [0.024335767594868933, -0.10497903736762344, -0.18104694497698276, -0.008104694497698276]
+    - [0.0, 0.0, 1.0, 0.0]
     B:
-    - [0.037678155913973076]
-    - [0.10722183028590829]
-    - [0.01469476265361021]
-    - [0.0418918411848874]
+    - [1.0]
+    - [0.0]
+    - [0.01469476265361025]
+    - [0.0]
     C:
-    - [0.11973432730257333, 0.04444866829626751, -0.028212352112339245, 0.9186449631669803]
+    - [0.0024744889477060867, -0.01067438973084948, 5.065420115401777, -0.0008240946944002375]
     D:
-    - [0.0041457381819090386]
+    - [0.0014941804335438125]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 3.583; plant 131 -> 10
-      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x28.51, lead-lag
-      (1 + 0.107 s)/(1 + 10.8 s), washout 10 s'
+      states; controller 14 -> 2 (matchdc); gain x0.2506; target mode 2; then retuned over the model set: gain x62.73, lead-lag
+      (1 + 0.02 s)/(1 + 12.3 s), washout 10 s, damping of its complex poles x2.07'
   cps:
     input: line_37_65.P
     output: cps.u_ss
     A:
-    - [-0.2130516998093856, -0.5828922615777797, 0.0, 0.0]
-    - [0.21866142376890552, -0.2130516998093856, 0.0, 0.0]
-    - [-0.36249126291395634, -0.16809671659674838, -0.1, 0.0]
-    - [-3.3620004562028205, -1.5590478880551957, -0.9274707558953912, -0.09891821790723604]
+    - [-0.600235627746282, -0.17284707861214318, 0.0, 0.0]
+    - [1.0, 0.0, 0.0, 0.0]
+    - [0.12577391318873765, -0.049065261002510796, -0.2674975894715212, -0.01674975894715212]
+    - [0.0, 0.0, 1.0, 0.0]
     B:
-    - [-0.1955528653668353]
-    - [-0.4066301354401091]
-    - [0.07732906611315243]
-    - [0.7172044740065017]
+    - [1.0]
+    - [0.0]
+    - [0.07732906611315249]
+    - [0.0]
     C:
-    - [-0.006651560934843575, -0.0030845034564482873, -0.0018349575880460434, 0.09872251283147908]
+    - [0.004139629542824042, -0.0016148977067094515, 1.6366847063845515, -0.000551289176069152]
     D:
-    - [0.001418955566408432]
+    - [0.0025451516811807674]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: LMI S/KS H-infinity (paper''s weights, input disturbance 1), gamma 4.35; plant 133 -> 10 states;
-      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.275, lead-lag (1
-      + 0.02 s)/(1 + 10.1 s), washout 10 s'
+      controller 14 -> 2 (truncate); gain x1.119; target mode 3; then retuned over the model set: gain x9.824, lead-lag (1
+      + 0.02 s)/(1 + 5.97 s), washout 10 s, damping of its complex poles x1.41'
