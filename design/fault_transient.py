@@ -157,28 +157,31 @@ def _is_angle(name: str) -> bool:
     return name.startswith("G") and name.endswith(".delta")
 
 
-def _has_signal(lin, name: str) -> bool:
-    return name in lin.output_names or (_is_angle(name) and sum(
-        s.startswith(name + "_rel_") for s in lin.state_names) == 1)
+def _angle_state(lin, name: str) -> int | None:
+    """Index of the state ``G<k>.delta_rel_G<ref>`` of the relative-angle model for ``G<k>.delta``."""
+    if not _is_angle(name):
+        return None
+    hits = [i for i, s in enumerate(lin.state_names) if s.startswith(name + "_rel_")]
+    return hits[0] if len(hits) == 1 else None
 
 
 def settling_signals(lin) -> list[str]:
     """The :data:`SETTLING_SIGNALS` that ``lin`` has as an output or a relative angle."""
-    return [n for n in SETTLING_SIGNALS if _has_signal(lin, n)]
+    return [n for n in SETTLING_SIGNALS if n in lin.output_names or _angle_state(lin, n) is not None]
 
 
-def signal_row(lin, name: str) -> np.ndarray:
-    """Row ``c`` with ``signal = y0 + c z`` on ``lin``: an output, or a relative angle
-    ``G<k>.delta`` (a state ``G<k>.delta_rel_G<ref>`` of the relative-angle model)."""
+def signal_row(lin, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(c, d, y0)`` with ``signal = y0 + c dz + d du`` on ``lin``: an output, or a relative angle
+    ``G<k>.delta`` (a state of the relative-angle model: a unit row, no feedthrough)."""
     if name in lin.output_names:
-        return lin.c[lin.output_names.index(name)]
-    if _is_angle(name):
-        hits = [i for i, s in enumerate(lin.state_names) if s.startswith(name + "_rel_")]
-        if len(hits) == 1:
-            row = np.zeros(lin.n_states)
-            row[hits[0]] = 1.0
-            return row
-    raise UserError(f"the fault transient's model has no output or relative angle '{name}'")
+        j = lin.output_names.index(name)
+        return lin.c[j], lin.d[j], float(lin.y0[j])
+    i = _angle_state(lin, name)
+    if i is None:
+        raise UserError(f"the fault transient's model has no output or relative angle '{name}'")
+    row = np.zeros(lin.n_states)
+    row[i] = 1.0
+    return row, np.zeros(lin.b.shape[1]), float(lin.x0[i])
 
 
 def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[FaultTransient, float]:
@@ -187,7 +190,7 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     The initial-value response is the impulse response of an input column ``dz``
     (``x(0+) = dz``), so the model reduced is ``(A, [B_u, dz], C)``, from the three
     supplementary inputs and that column to ``signals`` (the loops' inputs), the device outputs
-    and :data:`SETTLING_SIGNALS` (relative angles as outputs). The reduced transient starts
+    and :func:`settling_signals` (relative angles as outputs). The reduced transient starts
     from ``B_r[:, -1]``. Modes with Re >= -1e-3 (the common-speed mode) are kept exactly.
 
     Returns
@@ -197,22 +200,19 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     """
     from dataclasses import replace
 
+    import control as ct
+
     from .reduction import balanced_truncation
 
     lin = tr.lin
     if order <= 0 or order >= lin.n_states:
         return tr, 0.0
     names = list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + settling_signals(lin)))
-    c = np.vstack([signal_row(lin, n) for n in names])
-    d_u = np.vstack([lin.d[lin.output_names.index(n)] if n in lin.output_names else np.zeros(lin.b.shape[1])
-                     for n in names])
-    y0 = np.array([lin.y0[lin.output_names.index(n)] if n in lin.output_names else lin.x0[signal_row(lin, n) > 0][0]
-                   for n in names])
+    rows = [signal_row(lin, n) for n in names]
+    c, d_u, y0 = np.vstack([r[0] for r in rows]), np.vstack([r[1] for r in rows]), np.array([r[2] for r in rows])
     # dz at its own size: scaled to a unit column it weighs less in the balancing than the
     # inputs and the device ranges came out 3x less accurate (measured at order 50)
     b = np.hstack([lin.b, tr.dz[:, None]])
-    import control as ct
-
     red = balanced_truncation(ct.ss(lin.a, b, c, np.hstack([d_u, np.zeros((len(names), 1))])), order,
                               method="truncate", stability_margin=1e-3)
     r = red.sys
@@ -272,7 +272,7 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
         t = np.arange(n_all) * dt
         tail = t >= settle_by - 1e-9
         for name in settling_signals(lin):
-            osc = oscillation(t, traj[:, :n] @ signal_row(lin, name))
+            osc = oscillation(t, traj[:, :n] @ signal_row(lin, name)[0])
             st = signal_stats(t, osc)
             peak = float(np.max(np.abs(osc - st.final)))
             late = float(np.max(np.abs(osc[tail] - st.final))) / peak if peak > 0 else 0.0

@@ -129,9 +129,11 @@ class RetuneOptions:
     #: (:func:`with_pole_damping`); None keeps the controllers' poles.
     pole_damping_range: tuple[float, float] | None = (0.5, 10.0)
     max_evaluations: int = 2500
-    #: Starting points, per device (gain, T1, T2): Powell finds local minima, so each start is
-    #: probed with ``probe_evaluations`` and the best continued. (1, 1, 1) is the sequential
-    #: design itself (the lead-lag is 1); the others add phase lag or lead in the band.
+    #: Starting points, per device (gain, T1, T2[, pole-damping factor, default 1]): Powell finds
+    #: local minima, so each start is probed with ``probe_evaluations`` and the best continued.
+    #: (1, 1, 1) is the sequential design itself (the lead-lag is 1); (10, 0.1, 10) adds phase lag
+    #: in the band. Two, one per core here: a third, (1, 1, 0.1) (phase lead), never won and
+    #: cost a second round of probes.
     starts: tuple = ((1.0, 1.0, 1.0), (10.0, 0.1, 10.0))
     probe_evaluations: int = 300
     #: Powell's stopping tolerances: on the (log) parameters and on J (relative); and J below
