@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T18:23:45Z'
+created: '2026-12-13T18:30:31Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 9b6c0921b32f0b04b1bd6ea27d4b9dcca7350a39ac2a7e0d5b70d98973b286e4
+  input_hash: 5029cbe7b060fbf6b8c52543bf32f0c5857ac1bc5318b9042a36c102b572b408
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
