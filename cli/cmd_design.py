@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "reduce the device's plant by balanced truncation, synthesize an LMI mixed-"
                     "sensitivity H-infinity controller with the paper's weights, reduce it, scale its "
                     "gain for the target damping, close the loop and go on. Then (beyond the paper; "
-                    "--no-retune skips it) retune each controller's gain, a lead-lag and a washout together "
+                    "--no-retune skips it) retune each controller's gain, a lead-lag, a washout and the "
+                    "damping of its own complex poles together "
                     "over the operating points of Tables V-VII. Writes the controller file "
                     "the ROS 2 nodes read, a Markdown report with figures, and design.json. Reuses a "
                     "previous design (in the output folder or the committed docs/design/) whose inputs "
@@ -42,8 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="co-simulation step the controllers must run at (default 0.01 s)")
     p.add_argument("--no-retune", action="store_true",
                    help="stop after the paper's sequential design: no multi-model retuning of each "
-                        "controller's gain, lead-lag and washout over the operating points of Tables V-VII "
-                        "(beyond the paper; about 40 s; see design/retune.py)")
+                        "controller's gain, lead-lag, washout and pole damping over the operating points of "
+                        "Tables V-VII (beyond the paper; about 60 s; see design/retune.py)")
     p.add_argument("--force", action="store_true", help="design again even if a matching design exists")
     p.set_defaults(func=run)
 
