@@ -29,7 +29,8 @@ import sys
 import time
 from pathlib import Path
 
-from interarea.design.case import SETTLING_SIGNALS  # noqa: E402  (the signals whose settling it reports)
+from interarea.design.case import SETTLING_SIGNALS   # the signals whose settling the demo reports
+
 #: Settling asked for by issue 7 (s after the fault clearing).
 SETTLING_LIMIT_S = 15.0
 #: The design's default output.

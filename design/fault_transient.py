@@ -57,11 +57,11 @@ from .case import DEVICE_OUTPUTS, SETTLING_SIGNALS
 from .closedloop import close_loops
 from .linearize import relative_state
 
-#: Length of the co-simulated record after the clearing (the demo runs 30 s, clearing at 1.08 s).
-SETTLING_RECORD_S = 28.92
-
 #: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
 PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
+#: The paper's nonlinear run lasts 30 s (Sec. VI; the bridge's scenario paper_fault.yaml too), so
+#: the record after the clearing is this long (s).
+SETTLING_RECORD_S = 30.0 - (PAPER_FAULT["start"] + PAPER_FAULT["duration"])
 
 
 @dataclass

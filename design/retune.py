@@ -290,59 +290,46 @@ def _series(first: tuple, second: tuple) -> tuple:
 POLE_ZETA_MAX = 0.95
 
 
-def _pole_damped(num: np.ndarray, den: np.ndarray, factor: float) -> tuple:
-    """(A, B, C, D) of ``num / den`` with every complex pole pair's damping ratio times ``factor``."""
-    from scipy.signal import tf2ss
-
-    poles = []
-    for p in np.roots(den):
-        if abs(p.imag) > 1e-9 * max(1.0, abs(p)):
-            w = abs(p)
-            z = min(factor * (-p.real / w), POLE_ZETA_MAX)
-            p = w * complex(-z, math.copysign(math.sqrt(1.0 - z * z), p.imag))
-        poles.append(p)
-    return tf2ss(num, den[0] * np.real(np.poly(poles)))
+def _is_complex(p: complex) -> bool:
+    return abs(p.imag) > 1e-9 * max(1.0, abs(p))
 
 
-def _has_complex_poles(k_ss) -> bool:
-    a = np.atleast_2d(np.asarray(k_ss.A, dtype=float))
-    if a.size == 0:
-        return False
-    p = np.linalg.eigvals(a)
-    return bool(np.any(np.abs(p.imag) > 1e-9 * np.maximum(1.0, np.abs(p))))
+def has_complex_poles(k) -> bool:
+    """Whether controller ``k`` (anything with A) has a complex pole pair to damp."""
+    a = np.asarray(k.A, dtype=float)
+    return a.size > 0 and any(_is_complex(p) for p in np.linalg.eigvals(a))
 
 
-def _matrices(k_ss) -> tuple:
-    return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in (k_ss.A, k_ss.B, k_ss.C, k_ss.D))
-
-
-def _transfer(k_ss) -> tuple:
-    from scipy.signal import ss2tf
-
-    a, b, c, d = _matrices(k_ss)
-    if a.size == 0:
-        return np.array([d[0, 0]]), np.array([1.0])
-    num, den = ss2tf(a, b, c, d)
-    return np.trim_zeros(num[0], "f") if np.any(num[0]) else np.array([0.0]), den
-
-
-def with_pole_damping(k_ss, factor: float) -> ct.StateSpace:
+def with_pole_damping(k, factor: float) -> LoopController:
     """The controller with the damping ratio of each complex pole pair times ``factor``.
 
     Each pair ``|p| (-zeta +- j sqrt(1 - zeta^2))`` moves to ``zeta' = min(factor * zeta,
     POLE_ZETA_MAX)`` at the same natural frequency ``|p|``; real poles, zeros and the
-    leading coefficients stay. ``factor == 1``, or a controller without complex poles,
-    returns ``k_ss`` itself.
+    leading coefficients stay. ``k`` is anything with A, B, C, D (a control.StateSpace, a
+    LoopController); the result is its matrices, unchanged when ``factor == 1`` or ``k`` has no
+    complex poles.
 
     Why: an H-infinity controller reduced to a few states can keep a lightly damped
     resonance of its own (the SVC's: 0.42 Hz, zeta 0.10), which in closed loop rings as
     a slow, poorly damped mode that no gain or lead-lag in series can damp (more gain
-    only makes it ring longer). The transfer function is rebuilt from its poles (numpy
-    ``poly``, scipy ``tf2ss``): exact enough for the 2-5 states of a reduced controller.
+    only makes it ring longer). The transfer function is rebuilt from its poles (scipy
+    ``ss2tf``/``tf2ss``, numpy ``poly``): exact enough for the 2-5 states of a reduced controller.
     """
-    if factor == 1.0 or not _has_complex_poles(k_ss):
-        return k_ss
-    return ct.ss(*_pole_damped(*_transfer(k_ss), factor))
+    from scipy.signal import ss2tf, tf2ss
+
+    m = LoopController.of(k)
+    if factor == 1.0 or not has_complex_poles(m):
+        return m
+    num, den = ss2tf(m.A, m.B, m.C, m.D)
+    poles = []
+    for p in np.roots(den):
+        if _is_complex(p):
+            w = abs(p)
+            z = min(factor * (-p.real / w), POLE_ZETA_MAX)
+            p = w * complex(-z, math.copysign(math.sqrt(1.0 - z * z), p.imag))
+        poles.append(p)
+    num = np.trim_zeros(num[0], "f") if np.any(num[0]) else np.array([0.0])
+    return LoopController(*tf2ss(num, den[0] * np.real(np.poly(poles))))
 
 
 def _band(eigs: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray]:
@@ -375,9 +362,8 @@ class _Parametrization:
         if not (0 < lo < hi):
             raise UserError(f"lead_lag_range {o.lead_lag_range}: need 0 < low < high")
         self._lo, self._span = lo, math.log(hi / lo)
-        self._matrices = {d: _matrices(k) for d, (_, k) in base.items()}
         # only controllers with a complex pole pair have a damping to change
-        self._transfer = {d: _transfer(k) for d, (_, k) in base.items() if _has_complex_poles(k)}
+        self._resonant = {d for d, (_, k) in base.items() if has_complex_poles(k)}
 
     def time_constant(self, v: float) -> float:
         return self._lo * math.exp(self._span / (1.0 + math.exp(-v)))
@@ -396,7 +382,7 @@ class _Parametrization:
         return {d: {"gain": math.exp(x[4 * i]), "t_lead": self.time_constant(x[4 * i + 1]),
                     "t_lag": self.time_constant(x[4 * i + 2]),
                     "pole_damping": (math.exp(x[4 * i + 3]) if self.o.pole_damping_range is not None
-                                     and d in self._transfer else 1.0),
+                                     and d in self._resonant else 1.0),
                     "washout": self.o.washout}
                 for i, d in enumerate(self.base)}
 
@@ -405,10 +391,9 @@ class _Parametrization:
         search) :class:`~interarea.design.evaluate.LoopController` matrices."""
         out = {}
         for d, p in self.parameters(x).items():
-            sig = self.base[d][0]
-            k = (_pole_damped(*self._transfer[d], p["pole_damping"])
-                 if p["pole_damping"] != 1.0 and d in self._transfer else self._matrices[d])
-            m = _series(k, _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]))
+            sig, k = self.base[d]
+            k = with_pole_damping(k, p["pole_damping"])
+            m = _series((k.A, k.B, k.C, k.D), _washout_lead_lag(p["gain"], p["t_lead"], p["t_lag"], p["washout"]))
             out[d] = (sig, ct.ss(*m) if state_space else LoopController(*m))
         return out
 
@@ -490,11 +475,13 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     # the plants' part of the sampled loop, once per point
     plants = [(lin, zoh_plant(lin, o.step_size)) for lin, _ in searched]
     search_terms = terms(plants, searched_transients)
-    evaluator = [lambda x: [f(x) for f in search_terms]]     # replaced by a ForkedTerms after the probes
+
+    def evaluate(x):                    # rebound to a ForkedTerms' values after the probes
+        return [f(x) for f in search_terms]
 
     def objective(x: np.ndarray) -> float:
         count[0] += 1
-        j = float(sum(evaluator[0](x)))
+        j = float(sum(evaluate(x)))
         if count[0] % 250 == 0:
             say(f"retuning: {count[0]} evaluations, J = {j:.4g}")
         if not best or j < best["j"]:
@@ -546,7 +533,7 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         from .parallel import ForkedTerms
 
         with ForkedTerms(search_terms) as forked:
-            evaluator[0] = forked.values
+            evaluate = forked.values
             res = powell(min(probes, key=lambda p: p["fun"])["x"], o.max_evaluations)
         converged = bool(res.success) and count[0] - used < o.max_evaluations
         msg = str(res.message) if converged else (

@@ -344,7 +344,7 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     UserError if none gives a usable controller.
     """
     from .analysis import band_error
-    from .parallel import default_workers, map_forked
+    from .parallel import map_forked
 
     say(f"{dev.upper()}: plant {DEVICE_INPUT[dev]} -> {signal}, {G.nstates} states; "
         f"balanced truncation to {plant_order}")
@@ -377,12 +377,7 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     # The W2 scales are independent: side by side (design/parallel.py), kept in their order.
     best = None
     failures = []
-    # One process per scale when parallel at all: the syntheses take about equally long, so three
-    # on two cores end in 1.5 rounds of CPU time where two workers take two rounds (measured: the
-    # nine syntheses 88 s -> 72 s here).
-    workers = default_workers()
-    workers = max(workers, len(opts.effort_scales)) if workers > 1 else 1
-    for effort, cand in zip(opts.effort_scales, map_forked(candidate, opts.effort_scales, workers=workers)):
+    for effort, cand in zip(opts.effort_scales, map_forked(candidate, opts.effort_scales)):
         if isinstance(cand, UserError):
             failures.append(f"W2 x {effort:g}: {cand}")
             continue

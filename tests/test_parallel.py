@@ -113,3 +113,21 @@ def test_forked_terms_report_a_helpers_error():
         forked.values(0.0)
         with pytest.raises(RuntimeError, match="ZeroDivisionError: boom"):
             forked.values(2.0)
+
+
+def test_default_count_runs_a_few_pieces_one_process_each(monkeypatch):
+    """Three pieces with two workers allowed: all three run at once (each waits at a three-party
+    barrier, which two at a time could never pass); with one worker, all in this process."""
+    import multiprocessing as mp
+
+    barrier = mp.get_context("fork").Barrier(3, timeout=20)
+
+    def meet(i):
+        barrier.wait()
+        return os.getpid()
+
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "2")
+    pids = map_forked(meet, range(3))
+    assert len(set(pids)) == 3 and os.getpid() not in pids
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "1")
+    assert map_forked(lambda i: os.getpid(), range(3)) == [os.getpid()] * 3

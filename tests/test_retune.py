@@ -184,13 +184,17 @@ def test_pole_damping_moves_each_complex_pair_to_the_scaled_damping_at_the_same_
     def by_hand(zeta, s):
         return s * (s + 2.0) / ((s * s + 2 * zeta * 3.0 * s + 9.0) * (s + 4.0))
 
+    def same(m, k):
+        return all(np.array_equal(np.asarray(getattr(m, x)), np.asarray(getattr(k, x))) for x in "ABCD")
+
     for factor, zeta in ((2.0, 0.2), (0.5, 0.05), (20.0, POLE_ZETA_MAX)):
         Kd = with_pole_damping(K, factor)
+        Kd = ct.ss(Kd.A, Kd.B, Kd.C, Kd.D)
         for w in (0.1, 1.0, 3.0, 10.0):
             assert complex(np.asarray(Kd(1j * w)).item()) == pytest.approx(by_hand(zeta, 1j * w), rel=1e-9)
-    assert with_pole_damping(K, 1.0) is K
+    assert same(with_pole_damping(K, 1.0), K)
     static = ct.ss([], [], [], [[-0.05]])
-    assert with_pole_damping(static, 3.0) is static          # nothing to damp
+    assert same(with_pole_damping(static, 3.0), static)          # nothing to damp
 
 
 def test_retuned_resonant_controller_is_the_formula_with_its_pole_damping():

@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T18:30:31Z'
+created: '2026-12-13T19:02:09Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 5029cbe7b060fbf6b8c52543bf32f0c5857ac1bc5318b9042a36c102b572b408
+  input_hash: 1ebf88bb13cc394a32029fac094f6e503dd6baed576b927cb0347e29a14fee4e
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
   plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
   operating_point:
