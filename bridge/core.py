@@ -43,14 +43,15 @@ class Answer:
     t: float
     u: float
     flags: int
+    run: int = 0
 
 
 @dataclass
 class LinkNote:
     """Something the link saw that the run must record: a timeout, a stale command..."""
 
-    device: str
-    kind: str      # timeout | lost | recovered | stale | invalid
+    device: str    # a device, or "bridge"
+    kind: str      # timeout | lost | recovered | stale | invalid | crosstalk
     detail: str
 
 
@@ -72,6 +73,8 @@ class RunResult:
     lateness_s : numpy.ndarray
         Per step: actual start minus its wall-clock deadline (paced runs only).
     missed_deadlines : int
+    crosstalk : list of str
+        What was seen of another run in the same ROS domain (its messages were dropped).
     """
 
     steps: int = 0
@@ -84,6 +87,7 @@ class RunResult:
     lateness_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     missed_deadlines: int = 0
     max_age_steps: dict = field(default_factory=dict)
+    crosstalk: list = field(default_factory=list)
 
     @property
     def exit_status(self) -> int:
@@ -102,6 +106,8 @@ class RunResult:
              "roundtrip_ms_p99": round(float(np.percentile(rt, 99)), 4) if rt.size else None,
              "faults": len(self.faults), "fault_devices": ",".join(self.fault_devices),
              "exit_status": self.exit_status}
+        if self.crosstalk:
+            d["crosstalk"] = json.dumps(self.crosstalk)
         if self.lateness_s.size:
             d["jitter_ms_p99"] = round(float(np.percentile(np.abs(self.lateness_s), 99)) * 1e3, 4)
             d["jitter_ms_max"] = round(float(np.max(np.abs(self.lateness_s))) * 1e3, 4)
@@ -122,8 +128,9 @@ class LocalLink:
 
     mode = "in-process reference"
 
-    def __init__(self, controllers: dict):
+    def __init__(self, controllers: dict, run_id: int = 0):
         self.controllers = controllers
+        self.run_id = run_id
 
     def start(self) -> None:
         pass
@@ -133,9 +140,9 @@ class LocalLink:
 
     def collect(self, k: int) -> tuple[dict, list]:
         out = {}
-        for dev, (kk, t, h, y) in self._meas.items():
+        for dev, (kk, t, h, y, run) in self._meas.items():
             u, flags = self.controllers[dev].step(kk, t, h, y)
-            out[dev] = Answer(kk, t, u, flags)
+            out[dev] = Answer(kk, t, u, flags, run)
         return out, []
 
     def publish_inputs(self, t_ns, applied) -> None:
@@ -250,6 +257,7 @@ class CoSimulation:
                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
                                   "[{elapsed}<{remaining}]", leave=False, disable=None)  # None: a terminal only
         timing_label = TIMING_LABEL + "".join(f",age_{d}" for d in self.devices)
+        run_id = getattr(link, "run_id", 0)
         link.start()
         wall0 = time.perf_counter()
         next_house = wall0
@@ -284,7 +292,7 @@ class CoSimulation:
                 nxt = min(t_ns + step, end, events[ev_i].t_ns if ev_i < len(events) else end)
                 h_ns = nxt - t_ns
                 h = h_ns / 1e9
-                meas = {d: (k, t, h, y[self.dev_index[d]]) for d in self.devices}
+                meas = {d: (k, t, h, y[self.dev_index[d]], run_id) for d in self.devices}
                 t_pub = time.perf_counter()
                 link.publish_step(k, t_ns, h_ns, y, meas)
                 # Recording while the nodes compute: the bridge's own work overlaps the round trip.
@@ -308,7 +316,8 @@ class CoSimulation:
                         applied[d] = last_good[d] if sc.on_timeout == "hold" else 0.0
                     if rec and a is not None and a.k != last_rec_k[d]:
                         last_rec_k[d] = a.k
-                        pending.append((command_stamped_topic(d), t_ns, COMMAND_LABEL, (a.k, a.t, a.u, a.flags)))
+                        pending.append((command_stamped_topic(d), t_ns, COMMAND_LABEL,
+                                        (a.k, a.t, a.u, a.flags, a.run)))
                         pending.append((command_topic(d), t_ns, None, a.u))
                 inputs = [applied[d] for d in DEVICES]
                 write(inputs)
@@ -345,7 +354,8 @@ class CoSimulation:
                          fault_devices=[d for d in DEVICES if d in self._fault_devs], wall_s=wall,
                          sim_s=self.t_ns / 1e9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
                          lateness_s=lateness[:n] if rtf else np.zeros(0), missed_deadlines=missed,
-                         max_age_steps=max_age if rtf else {})
+                         max_age_steps=max_age if rtf else {},
+                         crosstalk=[f["detail"] for f in self.faults if f["kind"] == "crosstalk"])
 
     def _flush(self, pending: list) -> None:
         """Write the deferred records: (topic, t_ns, label or None for Float64, value(s))."""

@@ -16,6 +16,13 @@ Real time (``lockstep=False``): nothing waits; the latest command of each
 device is used, whatever step it answers (its age in steps is recorded); a
 device with no new command for ``command_timeout`` wall seconds is lost.
 
+Two runs in one ROS domain (see :mod:`interarea.controllers.topics`, run
+id): commands of another run are dropped and reported (``crosstalk``), so
+they can never steer this run; before the first step the bridge refuses to
+start when a node answers its ping as busy with another run or another
+bridge publishes on its measurement topics, and during the run it checks
+the publishers once a second.
+
 Hot-path messages are published as serialized CDR and taken from raw
 subscriptions (:mod:`interarea.controllers.cdr`). The plain Float64 topics
 and ``/clock`` are published only while someone subscribes (checked once a
@@ -29,10 +36,10 @@ import math
 import time
 
 from interarea.controllers import cdr
-from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC,
+from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FLAG_BUSY,
                                           FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
                                           command_stamped_topic, measurement_topic, node_name, reliable_qos,
-                                          signal_topic)
+                                          run_id_of, signal_topic)
 from interarea.errors import UserError
 
 from .core import Answer, LinkNote
@@ -57,10 +64,13 @@ class RosLink:
     command_timeout : float
         Wall seconds (see the module docstring).
     lockstep : bool
+    on_timeout : {"hold", "zero"}
+    run_id : int
+        This run's id, sent with every measurement; commands must echo it.
     """
 
     def __init__(self, node, devices, signals, command_timeout: float, lockstep: bool = True,
-                 on_timeout: str = "hold"):
+                 on_timeout: str = "hold", run_id: int = 0):
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64, Float64MultiArray, String
@@ -73,6 +83,7 @@ class RosLink:
         self.mode = "ros2 lockstep" if lockstep else "ros2 real time"
         self.timeout = float(command_timeout)
         self.on_timeout = on_timeout
+        self.run_id = int(run_id)
         qos = reliable_qos()
         self.pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos)
         self.pub_sig = [node.create_publisher(Float64, signal_topic(s), qos) for s in signals]
@@ -92,6 +103,9 @@ class RosLink:
         self.stale = {d: 0 for d in devices}
         self.answered = {d: 0 for d in devices}
         self.ping_ok: set = set()
+        self.busy: set = set()                 # devices whose node answered the ping "busy with another run"
+        self.foreign: dict = {}                # (device, run id) -> commands of another run dropped
+        self._other_bridge = False
         self._diag_in: list = []
         self._pending: dict[str, Answer] = {}
         self._notes: list[LinkNote] = []
@@ -111,12 +125,16 @@ class RosLink:
             dev = self._dev_of[id(sub)]
             try:
                 _label, v = cdr.parse_float64_array(msg)
-                a = Answer(int(v[0]), float(v[1]), float(v[2]), int(v[3]))
+                a = Answer(int(v[0]), float(v[1]), float(v[2]), int(v[3]), run_id_of(v))
             except Exception as exc:  # noqa: BLE001 - any undecodable answer is a fault, not a crash
                 self._notes.append(LinkNote(dev, "invalid", f"undecodable command ({exc})"))
                 continue
+            # run 0: a controller of another tool that does not echo the run id -- accepted.
+            if a.run and a.run != self.run_id:
+                self._foreign(dev, a.run)
+                continue
             if a.k == PING_STEP and a.flags & FLAG_PING:
-                self.ping_ok.add(dev)
+                (self.busy if a.flags & FLAG_BUSY else self.ping_ok).add(dev)
                 continue
             now = time.perf_counter()
             self.latest[dev] = a
@@ -130,6 +148,33 @@ class RosLink:
                     self._notes.append(LinkNote(dev, "stale", f"command for step {a.k} arrived at step "
                                                               f"{self._k}: dropped"))
 
+    def _foreign(self, dev: str, run: int) -> None:
+        """A command of another run: dropped, and reported once per device and run."""
+        key = (dev, run)
+        n = self.foreign.get(key, 0)
+        self.foreign[key] = n + 1
+        if n == 0:
+            self._notes.append(LinkNote(dev, "crosstalk", f"commands of another run (id {run}) on "
+                                        f"{command_stamped_topic(dev)} dropped: two runs share ROS domain "
+                                        f"{self.node.context.get_domain_id()}"))
+
+    def other_bridges(self) -> list[str]:
+        """Measurement topics of this run on which someone else publishes too (another bridge)."""
+        return [measurement_topic(d) for d in self.devices
+                if self.node.count_publishers(measurement_topic(d)) > 1]
+
+    def _refuse_if_shared(self) -> None:
+        """UserError when another run uses this domain: a busy node, or another bridge's publisher."""
+        dom = self.node.context.get_domain_id()
+        if self.busy:
+            names = ", ".join(node_name(d) for d in self.devices if d in self.busy)
+            raise UserError(f"{names} in ROS domain {dom} serve(s) another run: two runs cannot share "
+                            f"one domain; give this run another --domain-id")
+        others = self.other_bridges()
+        if others:
+            raise UserError(f"another bridge publishes on {', '.join(others)} in ROS domain {dom}: two runs "
+                            f"cannot share one domain; give this run another --domain-id")
+
     # -- lifecycle ----------------------------------------------------------------------------
     def wait_ready(self, timeout: float = 30.0) -> None:
         """Block until every device's node is matched both ways and answers the ping.
@@ -137,21 +182,23 @@ class RosLink:
         Raises
         ------
         UserError
-            Naming the devices that did not come up in time.
+            Naming the devices that did not come up in time, or saying that
+            another run shares the ROS domain (:meth:`_refuse_if_shared`).
         """
         t_end = time.monotonic() + timeout
         next_ping = 0.0
+        ping = (PING_STEP, 0.0, 0.0, math.nan, self.run_id)
         while True:
             now = time.monotonic()
             if now >= next_ping:
                 for d in self.devices:
                     if d not in self.ping_ok and self.pub_meas[d].get_subscription_count() > 0:
-                        self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL,
-                                                                       (PING_STEP, 0.0, 0.0, math.nan)))
+                        self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, ping))
                 next_ping = now + 0.2
             self._take(0.05)
+            self._refuse_if_shared()
             if self.ping_ok >= set(self.devices):
-                self._notes.clear()
+                self._notes = [n for n in self._notes if n.kind == "crosstalk"]
                 return
             if now >= t_end:
                 missing = [node_name(d) for d in self.devices if d not in self.ping_ok]
@@ -212,12 +259,13 @@ class RosLink:
         return self._arrival if self.lockstep and self._arrival >= t_pub else time.perf_counter()
 
     def publish_step(self, k: int, t_ns: int, h_ns: int, signals, meas) -> None:
+        """Publish step k's measurements ([k, t, h, y], with this run's id as the fifth value)."""
         self._k = k
         self._pending = {}
         self._arrival = 0.0
         self._collected = False
         for d, m in meas.items():
-            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, m))
+            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (*m[:4], self.run_id)))
         self.publish_signals(t_ns, signals)
 
     def publish_signals(self, t_ns: int, signals) -> None:
@@ -310,6 +358,12 @@ class RosLink:
         from interarea.controllers.messages import ERROR, OK, WARN, diagnostics
 
         self._check_listeners()
+        others = self.other_bridges()
+        if others and not self._other_bridge:
+            self._other_bridge = True
+            self._notes.append(LinkNote("bridge", "crosstalk", f"another bridge publishes on "
+                                        f"{', '.join(others)}: two runs share ROS domain "
+                                        f"{self.node.context.get_domain_id()} (its messages are ignored)"))
         rows = [(OK, "bridge: co-simulation", f"{self.mode}, step {status['step']}, t = {status['t']:.3f} s",
                  "bridge", {k: v for k, v in status.items()})]
         for d in self.devices:
@@ -321,6 +375,10 @@ class RosLink:
                 lvl, text = OK, "answering"
             rows.append((lvl, f"bridge: {d} link", text, d,
                          {"answered": self.answered[d], "stale": self.stale[d], "lost": d in self.lost}))
+        if self.foreign or self._other_bridge:
+            rows.append((WARN, "bridge: cross-talk", "another run shares this ROS domain; its messages are "
+                         "dropped", "bridge", {"foreign_commands": sum(self.foreign.values()),
+                                               "other_bridge": self._other_bridge}))
         msg = diagnostics(t_ns, rows)
         self.pub_diag.publish(msg)
         out = [(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY, msg)]

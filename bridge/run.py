@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from interarea.controllers.discrete import METHOD, DiscreteController
 from interarea.controllers.spec import load_controller_file
-from interarea.controllers.topics import node_name
+from interarea.controllers.topics import new_run_id, node_name
 from interarea.errors import UserError
 
 from .core import CoSimulation, LocalLink, RunResult, check_signals, signal_list
@@ -28,7 +31,7 @@ def default_output(scenario, link: str) -> Path:
     return Path("recordings") / f"{scenario.name}-{'reference' if link == 'local' else 'ros'}-{stamp}.mcap"
 
 
-def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None) -> dict:
+def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_id: int = 0) -> dict:
     """The MCAP metadata records of a run (written first)."""
     from interarea import __version__
 
@@ -40,7 +43,7 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None) -> d
            "fmu_file": str(fmu_path), "fmu_sha256": file_sha256(fmu_path),
            "controllers_file": cfile.path, "controllers_sha256": cfile.sha256,
            "controllers_placeholder": str(cfile.is_placeholder), "discretization": METHOD,
-           "interarea_version": __version__, "python": sys.version.split()[0],
+           "interarea_version": __version__, "python": sys.version.split()[0], "run_id": str(run_id),
            "started_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
     if domain_id is not None:
         run["ros_domain_id"] = str(domain_id)
@@ -84,6 +87,8 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     cpath = controllers if controllers is not None else scenario.controllers
     cfile = load_controller_file(cpath)
+    for w in cfile.warnings():
+        log(f"[bridge] warning: {w}")
     specs = {d: cfile.spec(d) for d in scenario.devices}
     # Refuse a controller the step cannot represent before anything starts.
     refs = {d: DiscreteController(specs[d], scenario.step_size) for d in scenario.devices}
@@ -94,12 +99,14 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             out.parent.mkdir(parents=True, exist_ok=True)
         else:
             raise UserError(f"cannot write {out}: folder {out.parent} does not exist")
+    check_events(fmu, scenario)   # every event's bus and circuit, before any process starts
     plant = FmuPlant(fmu)
     try:
         check_signals(plant, signal_list(scenario, specs))  # before any process starts
     except BaseException:
         plant.close()
         raise
+    run_id = new_run_id()
     launcher = None
     rclpy_ctx = None
     rec = None
@@ -107,14 +114,14 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     status = "error"
     try:
         if link == "local":
-            lk = LocalLink(refs)
+            lk = LocalLink(refs, run_id)
         else:
             lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
-                                                                wait_subscribers)
+                                                            wait_subscribers, run_id)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
-        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id))
+        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id, run_id))
         sim.rec = rec
         log(f"[bridge] {scenario.name}: {lk.mode}, {scenario.duration:g} s at h = {scenario.step_size:g} s, "
             f"devices {','.join(scenario.devices) or 'none'}, recording {out}")
@@ -125,21 +132,77 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         status = "interrupted"
         raise
     finally:
+        # A second Ctrl-C (or SIGTERM) must not cut the cleanup short: the recording would lose its
+        # summary and footer. SIGKILL still ends everything (the nodes stop by themselves then).
+        with _signals_deferred(log):
+            plant.close()
+            if rclpy_ctx is not None:
+                rclpy_ctx()
+            codes = launcher.stop() if launcher is not None else {}
+            if rec is not None:
+                summary = result.summary() if result is not None else {}
+                summary["status"] = status
+                if launcher is not None:
+                    summary["node_exit_status"] = json.dumps({node_name(d): c for d, c in codes.items()})
+                rec.close(summary)
+
+
+@contextmanager
+def _signals_deferred(log):
+    """Within the block, SIGINT and SIGTERM are noted and ignored (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def note(signum, frame):
+        log(f"[bridge] {signal.Signals(signum).name} ignored while the nodes are stopped and the recording "
+            f"is closed (SIGKILL would leave a partial recording)")
+
+    prev = {sig: signal.signal(sig, note) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in prev.items():
+            signal.signal(sig, handler)
+
+
+def check_events(fmu_path, scenario) -> None:
+    """Apply the scenario's events, in order, to a throwaway instance of the plant: refuse bad targets now.
+
+    A fault at a bus the case does not have, a circuit it does not have or an
+    opening that islands the network (the FMU refuses those) would otherwise
+    be found only when the event fires, after the nodes started and with a
+    partial recording.
+
+    Raises
+    ------
+    UserError
+        Naming the scenario file, the event and the reason.
+    """
+    if not scenario.events:
+        return
+    plant = FmuPlant(fmu_path, instance_name="event-check")
+    try:
+        for ev in scenario.events:
+            if ev.action in ("open", "close") and f"{ev.line}.in_service" not in plant.vars:
+                raise UserError(f"scenario {scenario.path}: event {json.dumps(ev.describe())}: the plant has no "
+                                f"circuit {ev.line} (circuits are named like line_1_2_1; see interarea "
+                                f"powerflow --json for the branches)")
+            try:
+                plant.apply_event(ev)
+            except UserError as exc:   # its message names the event
+                raise UserError(f"scenario {scenario.path}: {exc}") from None
+    finally:
         plant.close()
-        if rclpy_ctx is not None:
-            rclpy_ctx()
-        codes = launcher.stop() if launcher is not None else {}
-        if rec is not None:
-            summary = result.summary() if result is not None else {}
-            summary["status"] = status
-            if launcher is not None:
-                summary["node_exit_status"] = json.dumps({node_name(d): c for d, c in codes.items()})
-            rec.close(summary)
 
 
-def _start_ros(scenario, cfile, domain_id, launch, log,
-                                                                wait_subscribers):
-    """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain)."""
+def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id):
+    """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
+
+    Everything that starts is inside one ``try``: an error or a Ctrl-C at any
+    point (also while the nodes are starting) stops the nodes before it
+    propagates.
+    """
     from interarea.controllers.launcher import Launcher
     from interarea.controllers.rosenv import apply_to_this_process, choose_domain_id
 
@@ -150,35 +213,37 @@ def _start_ros(scenario, cfile, domain_id, launch, log,
     from .rosio import RosLink
 
     launcher = None
-    if launch:
-        launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path, step_size=scenario.step_size,
-                            log=log)
-        launcher.start()
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
-    node = rclpy.create_node("interarea_bridge", context=ctx)
-    lk = None
+    ctx = node = lk = None
 
     def close():
         if lk is not None:
             lk.close()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+        if node is not None:
+            node.destroy_node()
+        if ctx is not None:
+            rclpy.shutdown(context=ctx)
 
     try:
-        if launcher is not None:
+        ctx = rclpy.context.Context()
+        rclpy.init(context=ctx, domain_id=domain_id)
+        node = rclpy.create_node("interarea_bridge", context=ctx)
+        if launch:
+            launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path,
+                                step_size=scenario.step_size, log=log, run_id=run_id)
+            launcher.start()
             launcher.wait_in_graph(node)
         sc = scenario
         signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
         lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
-                     on_timeout=sc.on_timeout)
+                     on_timeout=sc.on_timeout, run_id=run_id)
         lk.wait_ready()
         log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")
         lk.wait_subscribers(list(wait_subscribers), log=log)
     except BaseException:
-        close()
-        if launcher is not None:
-            launcher.stop()
+        with _signals_deferred(log):
+            close()
+            if launcher is not None:
+                launcher.stop()
         raise
     return lk, launcher, close, domain_id
 

@@ -20,7 +20,8 @@ defaults are the paper's run)::
     realtime_factor: null       # realtime: simulated s per wall s (1.0 = real time);
                                 # lockstep: null = as fast as the nodes allow, or a pace
     devices: [csc, svc, cps]    # controllers in the loop (others: supplementary signal 0)
-    controllers: null           # controller file; null = the shipped PLACEHOLDER file
+    controllers: null           # controller file; null = the committed design; the names
+                                # committed / placeholder = those shipped files
     command_timeout: 2.0        # wall s: lockstep wait for a step's command / realtime command age
     on_timeout: hold            # hold | zero: what a missing command becomes
     events:                     # applied at the start of the step at `time` (a step is shortened
@@ -234,6 +235,7 @@ def parse_scenario(text: str, path: str = "<scenario>", base: Path | None = None
             continue
         events.append(Event(_ns(t), e["action"], bus, line))
     events.sort(key=lambda ev: ev.t_ns)
+    problems += _fault_sequence_problems(events)
     rec = doc.get("record", DEFAULT_RECORD)
     if not isinstance(rec, list) or any(not isinstance(r, str) or not is_fmu_variable_name(r) for r in rec):
         problems.append(f"record: {rec!r} must be a list of FMU output names such as G1.delta")
@@ -248,9 +250,31 @@ def parse_scenario(text: str, path: str = "<scenario>", base: Path | None = None
         p = Path(str(v))
         return p if p.is_absolute() else (base / p)
 
+    from interarea.controllers.spec import COMMITTED_NAME, PLACEHOLDER_NAME
+
+    ctrl = doc.get("controllers")
+    ctrl = ctrl if ctrl in (COMMITTED_NAME, PLACEHOLDER_NAME) else rel(ctrl)
+
     return Scenario(name=str(doc.get("name", Path(path).stem)), description=str(doc.get("description", "")),
                     operating_point=dict(op), fmu=rel(doc.get("fmu")), step_ns=_ns(h), duration_ns=_ns(dur),
                     mode=mode, realtime_factor=rtf, devices=tuple(d for d in DEVICES if d in devs),
-                    controllers=rel(doc.get("controllers")), command_timeout=timeout, on_timeout=on_to,
+                    controllers=ctrl, command_timeout=timeout, on_timeout=on_to,
                     events=tuple(events), record=tuple(rec), text=text, path=path,
                     sha256=hashlib.sha256(text.encode()).hexdigest())
+
+
+def _fault_sequence_problems(events) -> list[str]:
+    """The plant has one fault at a time: a fault_on at another bus while a fault is on is refused.
+
+    (The FMU would otherwise move the fault to the new bus without a word.)
+    """
+    out, on = [], None
+    for ev in events:
+        if ev.action == "fault_on":
+            if on is not None and on != ev.bus:
+                out.append(f"events: fault_on at bus {ev.bus} at t = {ev.t_ns / 1e9:g} s while the fault at bus "
+                           f"{on} is on; the plant has one fault at a time (add a fault_off before it)")
+            on = ev.bus
+        elif ev.action == "fault_off":
+            on = None
+    return out

@@ -21,9 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="Exit status: 0; 1 when a row failed (power flow, linearization) or, with --check, when a "
                "row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its damping, stable, also "
                "sampled at --step); 2 for bad input.")
-    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
-                   help="controller file (default: out/design/controllers.yaml if it exists, else the "
-                        "shipped PLACEHOLDER file)")
+    p.add_argument("--controllers", default=None, metavar="FILE",
+                   help="controller file, or 'committed' (the default: the committed design, "
+                        "docs/design/controllers.yaml) or 'placeholder'; a design of your own is in "
+                        "out/design/controllers.yaml after interarea design")
     p.add_argument("--json", type=Path, default=None, metavar="PATH",
                    help="write every row as {table, scenario, modes: [{freq_hz, damping_ratio}], ...}")
     p.add_argument("--tables", default=None, metavar="LIST", help="only these tables, e.g. V or V,VII")
@@ -35,19 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also check the loop sampled at this co-simulation step, as the nodes and the "
                         "bridge run it (default 0.01 s; 0 = skip)")
     p.add_argument("--check", action="store_true",
-                   help="exit 1 when a row misses the criteria of issue 7")
+                   help="exit 1 when a row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its "
+                        "open-loop damping, stable, also sampled at --step)")
     p.set_defaults(func=run)
-
-
-#: Where ``interarea design`` writes its controller file.
-DESIGN_OUTPUT = Path("out/design/controllers.yaml")
-
-
-def resolve_controllers(path: Path | None) -> Path | None:
-    """The controller file to use: the given one, else the design's output, else None (placeholder)."""
-    if path is not None:
-        return path
-    return DESIGN_OUTPUT if DESIGN_OUTPUT.is_file() else None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
 
     from .fileio import write_json
 
-    cfile = load_controller_file(resolve_controllers(args.controllers))
+    cfile = load_controller_file(args.controllers)
+    for w in cfile.warnings():
+        print(f"interarea evaluate: warning: {w}", file=sys.stderr)
     devices = devices_option(args.devices or None)
     if devices:
         for d in devices:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,8 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "status is 10 + mask of the dead devices (csc = 1, svc = 2, cps = 4). A node that refuses "
                     "to start (e.g. a malformed controller file) gives exit status 2 with its error line.")
     p.add_argument("--devices", default="csc,svc,cps", metavar="LIST", help="devices, e.g. csc,svc (default: all)")
-    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
-                   help="controller file (default: the shipped PLACEHOLDER file)")
+    p.add_argument("--controllers", default=None, metavar="FILE",
+                   help="controller file, or 'committed' (the default: the committed design) or "
+                        "'placeholder' (the shipped PLACEHOLDER washout + lead-lag, not a design)")
     p.add_argument("--step-size", type=float, default=None, metavar="S",
                    help="step the nodes discretize for, s (default: the file's sample_time)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",
@@ -31,7 +32,10 @@ def run(args: argparse.Namespace) -> int:
     from .devices import devices_option
 
     devices = devices_option(args.devices)
-    if args.controllers is not None:
-        load_controller_file(args.controllers)  # refuse a bad file before any process starts
-    return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=args.controllers,
+    cfile = load_controller_file(args.controllers)  # refuse a bad file before any process starts
+    for d in devices:
+        cfile.spec(d)
+    for w in cfile.warnings():
+        print(f"[launch] warning: {w}", file=sys.stderr)
+    return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=cfile.path,
                            step_size=args.step_size)

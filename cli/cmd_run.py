@@ -12,15 +12,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Start one ROS 2 node per device, step the plant FMU through the bridge (lockstep or "
                     "real time) and record every topic to MCAP. Without SCENARIO: the paper's run (700 MW, "
                     "80 ms three-phase fault at bus 1, line_1_2_1 opened, 30 s). Exit status: 0; 2 for bad "
-                    "input; 10 + mask of the devices whose node missed a command (csc = 1, svc = 2, cps = 4).",
+                    "input (also: another run already uses the ROS domain); 10 + mask of the devices whose node "
+                    "missed a command (csc = 1, svc = 2, cps = 4); 130 after Ctrl-C or SIGTERM (the recording "
+                    "is closed, the nodes stopped).",
         epilog="Every ROS 2 process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the domain of "
                "--domain-id (default $ROS_DOMAIN_ID, else one derived from the process id).")
     p.add_argument("scenario", nargs="?", type=Path, default=None, metavar="SCENARIO",
                    help="scenario file (YAML); default: bridge/scenarios/paper_fault.yaml")
     p.add_argument("-o", "--output", type=Path, default=None, metavar="PATH",
                    help="MCAP file to write (default: recordings/<name>-<link>-<time>.mcap)")
-    p.add_argument("--controllers", type=Path, default=None, metavar="FILE",
-                   help="controller file (default: the scenario's, else the shipped PLACEHOLDER file)")
+    p.add_argument("--controllers", default=None, metavar="FILE",
+                   help="controller file, or 'committed' or 'placeholder' (default: the scenario's, else the "
+                        "committed design, docs/design/controllers.yaml)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None, help="override the scenario's mode")
     p.add_argument("--realtime-factor", type=float, default=None, metavar="X",
                    help="simulated seconds per wall second (realtime mode; paces lockstep too)")
@@ -97,4 +100,6 @@ def run(args: argparse.Namespace) -> int:
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):
             print(f"[bridge] fault at t = {f['t']:.3f} s: {f['device']}: {f['detail']}", file=sys.stderr)
+        elif f["kind"] == "crosstalk":
+            print(f"[bridge] warning at t = {f['t']:.3f} s: {f['detail']}", file=sys.stderr)
     return result.exit_status

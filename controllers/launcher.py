@@ -6,6 +6,11 @@ with the node's name, waits until every node is seen in the ROS graph, and
 stops them all with SIGINT (then SIGTERM, then SIGKILL after a grace period).
 A node that exits while it is starting is reported with its last error line.
 
+Every node is tied to the launching process (``$INTERAREA_PARENT_PID``, see
+:func:`interarea.controllers.stopsignals.tie_to_parent`): if that process is
+killed (SIGKILL leaves no chance to stop anything) or exits without stopping
+them, the nodes stop by themselves within a fraction of a second.
+
 The nodes get a process group of their own (so a terminal's Ctrl-C reaches
 the launcher, which stops them in order) but stay in the launcher's session:
 with the kernel's scheduler autogroups, a new session per node (``setsid``)
@@ -27,6 +32,7 @@ from dataclasses import dataclass, field
 from interarea.errors import UserError
 
 from .rosenv import ros_env
+from .stopsignals import PARENT_PID_ENV
 from .topics import node_name
 
 
@@ -44,7 +50,8 @@ class NodeProcess:
         return node_name(self.device)
 
 
-def node_command(device: str, controllers=None, step_size: float | None = None, extra: list | None = None) -> list:
+def node_command(device: str, controllers=None, step_size: float | None = None, extra: list | None = None,
+                 run_id: int | None = None) -> list:
     """Command line of one node process."""
     cmd = [sys.executable, "-m", "interarea.controllers.node", "--device", device]
     if controllers:
@@ -52,6 +59,8 @@ def node_command(device: str, controllers=None, step_size: float | None = None, 
     ros = []
     if step_size:
         ros += ["-p", f"step_size:={float(step_size)!r}"]
+    if run_id:
+        ros += ["-p", f"run_id:={int(run_id)}"]
     ros += list(extra or [])
     if ros:
         cmd += ["--ros-args"] + ros
@@ -66,28 +75,33 @@ class Launcher:
     devices : list of str
     domain_id : int
     controllers : str or Path, optional
-        Controller file handed to every node (default: their placeholder).
+        Controller file handed to every node (default: the committed design).
     step_size : float, optional
         Step the nodes discretize for.
     log : callable
         Receives every forwarded line (default: print to stderr).
     extra_args : dict[str, list], optional
         More ``--ros-args`` per device.
+    run_id : int, optional
+        The run the nodes serve (``-p run_id:=N``); None: whichever run pings first.
     """
 
-    def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None):
+    def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None,
+                 run_id: int | None = None):
         self.devices = list(devices)
         self.domain_id = domain_id
         self.controllers = controllers
         self.step_size = step_size
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.extra = extra_args or {}
+        self.run_id = run_id
         self.nodes: list[NodeProcess] = []
 
     def start(self) -> None:
         env = ros_env(self.domain_id)
+        env[PARENT_PID_ENV] = str(os.getpid())
         for d in self.devices:
-            cmd = node_command(d, self.controllers, self.step_size, self.extra.get(d))
+            cmd = node_command(d, self.controllers, self.step_size, self.extra.get(d), self.run_id)
             p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  bufsize=1, process_group=0)
             np_ = NodeProcess(d, p)

@@ -34,12 +34,15 @@ import time
 from interarea.errors import UserError
 
 from .cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
-from .topics import (DEVICES, DIAGNOSTICS_TOPIC, FLAG_NONFINITE, FLAG_PING, PING_STEP, COMMAND_LABEL,
-                     command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos,
+from .topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING, PING_STEP,
+                     command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos, run_id_of,
                      signal_topic)
 
 #: How often the idle loop lets the executor serve parameter services, s.
 HOUSEKEEPING_PERIOD = 0.2
+#: A node started on its own (run_id 0) takes a new run's ping only after the run it serves has
+#: been silent this long, wall s: a bridge that pings while another run is live is told "busy".
+REBIND_IDLE = 1.0
 
 
 def _parse_cli(argv: list[str], device: str | None):
@@ -50,7 +53,8 @@ def _parse_cli(argv: list[str], device: str | None):
     if device is None:
         p.add_argument("--device", choices=DEVICES, default=None, help="device this node controls")
     p.add_argument("--controllers", default="", metavar="FILE",
-                   help="controller file (default: the shipped PLACEHOLDER file)")
+                   help="controller file, or 'committed' (default: the committed design) or 'placeholder' "
+                        "(the shipped PLACEHOLDER washout + lead-lag, not a design)")
     p.add_argument("--step-size", type=float, default=0.0, metavar="S",
                    help="step the controller is discretized for, s (default: the file's sample_time)")
     p.add_argument("--input-mode", choices=("stamped", "plain"), default="stamped")
@@ -92,7 +96,8 @@ class ControllerNode:
 
         declare("device", dev0, "device this node controls: csc, svc or cps (read-only after start)")
         cfile = declare("controller_file", defaults.controllers,
-                        "controller file (YAML, format interarea-controllers v1); '' = shipped placeholder")
+                        "controller file (YAML, format interarea-controllers v1); '' or 'committed' = the "
+                        "committed design, 'placeholder' = the shipped PLACEHOLDER file")
         h = declare("step_size", float(defaults.step_size),
                     "step the controller is discretized for, s; 0 = the file's sample_time")
         self.input_mode = declare("input_mode", defaults.input_mode,
@@ -101,11 +106,15 @@ class ControllerNode:
         allow = declare("allow_fast_poles", bool(defaults.allow_fast_poles),
                         "warn instead of refusing a controller pole with |p|h > 2")
         self.diag_period = declare("diagnostics_period", 1.0, "period of /diagnostics, s of wall time")
+        self.run_id = int(declare("run_id", 0, "run id of the bridge this node serves (set by the run that "
+                                               "starts it); 0 = one run at a time, whichever pings first"))
         if self.input_mode not in ("stamped", "plain"):
             raise UserError(f"input_mode {self.input_mode!r} must be 'stamped' or 'plain'")
 
         self.file = load_controller_file(cfile or None)
         self.spec = self.file.spec(dev0)
+        for w in self.spec.pole_warnings():
+            node.get_logger().warning(f"{self.file.path}: {w}")
         self.h = float(h) if h and h > 0 else self.spec.sample_time
         self.ctrl = DiscreteController(self.spec, self.h, allow_fast_poles=allow)
         for w in self.ctrl.pole_check.warnings:
@@ -125,6 +134,9 @@ class ControllerNode:
             self.sub = node.create_subscription(Float64, self.in_topic, self._on_plain, qos, raw=True)
         self._plain_listeners = True  # re-checked at housekeeping: skip the plain publish when no one listens
         self._plain_k = 0
+        self.serving = self.run_id or None       # the run being answered (None: none yet)
+        self._last_seen = 0.0                    # monotonic time of its last accepted message
+        self.foreign: dict[int, int] = {}        # other runs' messages ignored, by run id
         self.last_nonfinite: tuple[int, float] | None = None
         self._reported_nonfinite = 0
         self._next_diag = time.monotonic()
@@ -148,29 +160,62 @@ class ControllerNode:
             self._node.get_logger().error(f"measurement with {len(d)} values ignored (expected k,t,h,y)")
             return
         k, t, h_next, y = int(d[0]), float(d[1]), float(d[2]), float(d[3])
+        run = run_id_of(d)
+        if not self._accept(run, k):
+            if k == PING_STEP:   # tell that bridge at once, instead of letting it time out
+                self._answer(k, t, math.nan, FLAG_PING | FLAG_BUSY, run)
+            return
         if k == PING_STEP:
-            self._answer(k, t, math.nan, FLAG_PING)
+            self._answer(k, t, math.nan, FLAG_PING, run)
             return
         if self.ctrl.k_last is not None and k < self.ctrl.k_last:
             # Step numbers went back: a new run (the node outlives runs under `interarea launch`).
             self._node.get_logger().info(f"step {k} after step {self.ctrl.k_last}: new run, controller state reset")
             self.ctrl.reset()
         u, flags = self.ctrl.step(k, t, h_next, y)
-        self._answer(k, t, u, flags)
+        self._answer(k, t, u, flags, run)
         if flags & FLAG_NONFINITE:
             self._nonfinite(k, y)
+
+    def _accept(self, run: int, k: int) -> bool:
+        """Whether a measurement of run ``run`` is this node's to answer (see the topics module).
+
+        A node started by a run answers that run only. A node started on its own
+        serves the first run that reaches it, and the next one once the first has
+        been silent for :data:`REBIND_IDLE` s and the new one pings (its first
+        message); meanwhile the other run's messages are ignored and reported.
+        """
+        now = time.monotonic()
+        if run == self.serving:
+            self._last_seen = now
+            return True
+        if not self.run_id and (self.serving is None
+                                or (k == PING_STEP and now - self._last_seen >= REBIND_IDLE)):
+            if self.serving is not None:
+                self._node.get_logger().info(f"run {run} after run {self.serving}: controller state reset")
+                self.ctrl.reset()
+            self.serving, self._last_seen = run, now
+            return True
+        n = self.foreign.get(run, 0)
+        self.foreign[run] = n + 1
+        if n == 0:
+            self._node.get_logger().error(
+                f"messages of another run (id {run}) on {self.in_topic} ignored: this node serves run "
+                f"{self.serving}; two runs share ROS domain {self._node.context.get_domain_id()}")
+            self.publish_diagnostics()
+        return False
 
     def _on_plain(self, raw: bytes) -> None:
         y = parse_float64(raw)
         k = self._plain_k
         self._plain_k += 1
         u, flags = self.ctrl.step(k, k * self.h, self.h, y)
-        self._answer(k, k * self.h, u, flags)
+        self._answer(k, k * self.h, u, flags, 0)
         if flags & FLAG_NONFINITE:
             self._nonfinite(k, y)
 
-    def _answer(self, k: int, t: float, u: float, flags: int) -> None:
-        self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL, (k, t, u, flags)))
+    def _answer(self, k: int, t: float, u: float, flags: int, run: int) -> None:
+        self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL, (k, t, u, flags, run)))
         if k != PING_STEP and self._plain_listeners:
             self.pub_plain.publish(cdr_float64(u))
 
@@ -190,6 +235,10 @@ class ControllerNode:
             k, y = self.last_nonfinite
             level, text = WARN, f"non-finite measurement {y!r} at step {k}: command held at {c.u:.6g}"
             self._reported_nonfinite = c.n_nonfinite
+        elif self.foreign:
+            level = WARN
+            text = (f"messages of {len(self.foreign)} other run(s) ignored (ids "
+                    f"{', '.join(map(str, self.foreign))}): two runs share this ROS domain")
         elif c.k_last is None:
             text = "waiting for measurements"
         values = {"step": c.k_last if c.k_last is not None else -1, "command": repr(c.u),
@@ -197,7 +246,8 @@ class ControllerNode:
                   "steps": c.n_steps, "step_size": repr(self.h), "discretization": c.describe(),
                   "input": self.spec.input, "input_topic": self.in_topic, "output": self.spec.output,
                   "controller_file": self.file.path, "controller_sha256": self.file.sha256,
-                  "placeholder": self.file.is_placeholder}
+                  "placeholder": self.file.is_placeholder, "run_id": self.serving or 0,
+                  "foreign_messages": sum(self.foreign.values())}
         now = self._node.get_clock().now().nanoseconds
         self.pub_diag.publish(diagnostics(now, [(level, f"{node_name(self.device)}: damping controller",
                                                  text, self.device, values)]))
@@ -267,19 +317,22 @@ def main(argv: list[str] | None = None, device: str | None = None) -> int:
     int
         0 after a clean shutdown, 2 when the node refused to start.
     """
+    # First of all, before the slow imports: stop signals and the tie to the launcher's process.
+    from .stopsignals import StopSignals, tie_to_parent
+
+    stop = StopSignals()
+    tie_to_parent(stop, say=lambda m: print(f"{device or 'controller'} node: {m}", file=sys.stderr, flush=True))
+
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
-
-    from .stopsignals import StopSignals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     defaults = _parse_cli(remove_ros_args(["prog"] + argv)[1:], device)
     defaults.ros_argv = argv
     prog = f"{device or defaults.device or 'interarea'}_controller"
-    # The node takes SIGINT/SIGTERM itself (see interarea.controllers.stopsignals for why), so the
-    # signals are blocked before rclpy starts the middleware's threads.
-    stop = StopSignals()
+    # The node takes SIGINT/SIGTERM itself (see interarea.controllers.stopsignals for why): the
+    # signals were blocked above, before rclpy starts the middleware's threads.
     rclpy.init(args=["prog"] + argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

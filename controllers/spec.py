@@ -107,6 +107,29 @@ class ControllerSpec:
     def order(self) -> int:
         return self.A.shape[0]
 
+    def pole_warnings(self) -> list[str]:
+        """One line per pole of the controller in the closed right half-plane.
+
+        A damping controller is normally stable on its own (its output must not
+        drift while the loop is open, e.g. when the device saturates or the link
+        is lost); an unstable one can still stabilize a loop, so this warns and
+        does not refuse. A pole counts as on the imaginary axis when
+        ``|Re p| <= 1e-9 max(1, |p|)`` (rounding of the file's decimals).
+        """
+        if not self.order:
+            return []
+        out = []
+        for p in np.linalg.eigvals(self.A):
+            tol = 1e-9 * max(1.0, abs(p))
+            where = f"controllers.{self.device}: pole {p.real:.4g}{p.imag:+.4g}j 1/s"
+            if p.real > tol:
+                out.append(f"{where} is unstable (real part > 0): the controller alone diverges when the "
+                           f"loop is open (saturation, a lost link); check the loop with interarea evaluate")
+            elif p.real >= -tol and p.imag >= 0:
+                out.append(f"{where} lies on the imaginary axis (an integrator or an undamped resonance): "
+                           f"its output drifts or rings when the loop is open")
+        return out
+
 
 @dataclass(frozen=True)
 class ControllerFile:
@@ -135,6 +158,10 @@ class ControllerFile:
     def is_placeholder(self) -> bool:
         return "PLACEHOLDER" in str(self.provenance.get("method", "")).upper()
 
+    def warnings(self) -> list[str]:
+        """Doubtful but valid entries, one line each (see :meth:`ControllerSpec.pole_warnings`)."""
+        return [f"{self.path}: {w}" for spec in self.controllers.values() for w in spec.pole_warnings()]
+
     def spec(self, device: str) -> ControllerSpec:
         """The entry of ``device``; UserError if the file has none."""
         if device not in self.controllers:
@@ -143,9 +170,66 @@ class ControllerFile:
         return self.controllers[device]
 
 
-def default_controller_file() -> Path:
+#: Names a controller option accepts besides a path: the committed design (the default) and the
+#: shipped placeholder (only when asked for by this name).
+COMMITTED_NAME = "committed"
+PLACEHOLDER_NAME = "placeholder"
+
+
+def committed_controller_file() -> Path:
+    """The committed, verified design (``docs/design/controllers.yaml``), also from an installed wheel.
+
+    The folder ``docs/design`` is installed as the data package
+    ``interarea.committed_design`` (see pyproject.toml), so the same lookup
+    finds it in a source checkout, an editable install and a wheel.
+    """
+    from importlib import resources
+
+    try:
+        path = Path(str(resources.files("interarea.committed_design") / "controllers.yaml"))
+    except ModuleNotFoundError:
+        path = Path(__file__).resolve().parents[1] / "docs" / "design" / "controllers.yaml"
+    if not path.is_file():
+        raise ControllerFileError(path, ["the committed design is missing from this installation "
+                                         "(give a controller file, or 'placeholder')"])
+    return path
+
+
+def placeholder_controller_file() -> Path:
     """The shipped placeholder file (washout + lead-lag per device; not a design)."""
     return Path(__file__).with_name("placeholder_controllers.yaml")
+
+
+def default_controller_file() -> Path:
+    """The controller file used when none is given: the committed design."""
+    return committed_controller_file()
+
+
+def resolve_controller_file(value: str | Path | None) -> Path:
+    """The file a controller option names.
+
+    Parameters
+    ----------
+    value : str, Path or None
+        None or ``""``: the committed design (:func:`committed_controller_file`);
+        ``committed`` or ``placeholder``: that shipped file by name; anything
+        else: a path.
+
+    Returns
+    -------
+    Path
+    """
+    if value is None or str(value) == "" or str(value) == COMMITTED_NAME:
+        return committed_controller_file()
+    if str(value) == PLACEHOLDER_NAME:
+        return placeholder_controller_file()
+    return Path(value)
+
+
+#: Help text of every ``--controllers`` option.
+CONTROLLERS_HELP = (f"controller file, or '{COMMITTED_NAME}' (the default: the committed design, "
+                    f"docs/design/controllers.yaml) or '{PLACEHOLDER_NAME}' (the shipped PLACEHOLDER "
+                    f"washout + lead-lag, not a design)")
 
 
 def load_controller_file(path: str | Path | None = None) -> ControllerFile:
@@ -154,7 +238,8 @@ def load_controller_file(path: str | Path | None = None) -> ControllerFile:
     Parameters
     ----------
     path : str or Path, optional
-        Default: :func:`default_controller_file`.
+        A path, or a name of :func:`resolve_controller_file` (default: the
+        committed design).
 
     Returns
     -------
@@ -166,7 +251,7 @@ def load_controller_file(path: str | Path | None = None) -> ControllerFile:
         One line per problem (missing file, YAML syntax, missing key, wrong
         shape, non-finite number, bad limits...).
     """
-    path = Path(path) if path is not None else default_controller_file()
+    path = resolve_controller_file(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:

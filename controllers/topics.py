@@ -9,16 +9,25 @@ Two families of topics carry the same numbers:
 * the **step-stamped** companions, ``std_msgs/Float64MultiArray`` with a fixed
   layout, that tie a command to the step it answers:
 
-  ``/<dev>/measurement``  data = [k, t_k, h_k, y_k]
-      step index, its time (s), the length of the step about to be taken (s)
-      and the raw FMU value of the device's input signal;
-  ``/<dev>/command_stamped``  data = [k, t_k, u_k, flags]
+  ``/<dev>/measurement``  data = [k, t_k, h_k, y_k, run]
+      step index, its time (s), the length of the step about to be taken (s),
+      the raw FMU value of the device's input signal, and the run id of the
+      bridge that published it;
+  ``/<dev>/command_stamped``  data = [k, t_k, u_k, flags, run]
       the step index and time of the measurement this command answers, the
-      supplementary signal and status flags (:data:`FLAG_NONFINITE` ...).
+      supplementary signal, status flags (:data:`FLAG_NONFINITE` ...) and the
+      run id of that measurement, echoed.
 
   A command whose k is not the bridge's current step is stale and is never
   applied. ``k = -1`` is the bridge's readiness ping: nodes answer it without
   touching their state, which proves both directions of the link are matched.
+
+  The **run id** (:func:`new_run_id`, an integer below 2**31, exact in a
+  float64) keeps two runs that share a ROS domain apart: a bridge drops and
+  reports commands of another run, a node started by a run (``-p run_id:=N``)
+  answers only that run, and a node started on its own (``run_id`` 0) serves
+  one run at a time and answers another run's ping with :data:`FLAG_BUSY`.
+  Messages without the fifth value (other tools) count as run 0.
 
 Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
 used, so nothing has to be built.
@@ -40,8 +49,8 @@ BRIDGE_TIMING_TOPIC = "/bridge/timing"
 
 #: Layout labels written into MultiArrayDimension.label, so a recording
 #: explains its own arrays.
-MEASUREMENT_LABEL = "k,t,h,y"
-COMMAND_LABEL = "k,t,u,flags"
+MEASUREMENT_LABEL = "k,t,h,y,run"
+COMMAND_LABEL = "k,t,u,flags,run"
 TIMING_LABEL = "k,t,lateness,busy,roundtrip"  # followed by one age per device in the loop
 
 #: Command flags (bit values; a float in the message, exact for small ints).
@@ -50,8 +59,23 @@ FLAG_SATURATED = 2   # output clipped to the controller's limits
 FLAG_FROZEN = 4      # anti-windup: state update withheld this step
 FLAG_PING = 8        # answer to the readiness ping (k = -1)
 FLAG_REPEAT = 16     # measurement for an already answered step: previous answer re-sent
+FLAG_BUSY = 32       # ping answer: this node serves another run (the ping's run id is echoed)
 
 PING_STEP = -1
+
+
+def new_run_id() -> int:
+    """A random run id in 1 .. 2**31 - 1 (exactly representable in the float64 messages)."""
+    import secrets
+
+    return 1 + secrets.randbelow(2**31 - 1)
+
+
+def run_id_of(values) -> int:
+    """The run id of a step-stamped message's values: the fifth value, 0 when absent (other tools)."""
+    if len(values) >= 5 and values[4] == values[4]:   # present and not NaN
+        return int(values[4])
+    return 0
 
 _VAR_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*(\.[A-Za-z][A-Za-z0-9_]*)+$")
 

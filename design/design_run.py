@@ -46,8 +46,24 @@ def _tf_coefficients(w) -> dict:
             "den": [float(x) for x in np.atleast_1d(np.squeeze(tf.den[0][0]))]}
 
 
+def canonical_targets(targets) -> str:
+    """The flow targets as text that does not depend on how they were typed (700 == 700.0)."""
+    fields = ("tie_flow_mw", "csc_flow_mw", "cps_flow_mw")
+    get = targets.get if isinstance(targets, dict) else (lambda f: getattr(targets, f, None))
+    vals = {f: get(f) for f in fields}
+    return json.dumps({f: None if v is None else repr(float(v)) for f, v in vals.items()}, sort_keys=True)
+
+
 def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
-    """Hash of everything the design depends on."""
+    """Hash of the design's *inputs*: the same on every machine for the same inputs.
+
+    Only what the user and the sources decide goes in: the case file, its
+    modifications, the flow targets (as numbers, not as typed), the design
+    options, the model's C sources and the design package's sources. Nothing
+    computed goes in (a dispatch factor, a compiler's version): a value that
+    differs in its last bits on another machine would call the committed
+    design stale there.
+    """
     from interarea.plant_fmu.builder import source_hash
 
     here = Path(__file__).resolve().parent
@@ -55,8 +71,8 @@ def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
     for name in _DESIGN_SOURCES:
         src.update(name.encode() + (here / name).read_bytes())
     return input_hash({
-        "case_sha256": op.case.sha256, "case_notes": op.case.notes, "targets": op.targets,
-        "dispatch_scale": f"{op.dispatch_scale:.12g}", "options": json.dumps(options.to_json(), sort_keys=True),
+        "case_sha256": op.case.sha256, "case_notes": op.case.notes, "targets": canonical_targets(op.targets),
+        "options": json.dumps(options.to_json(), sort_keys=True),
         "plant_sources": source_hash(), "design_sources": src.hexdigest(),
     })
 

@@ -11,7 +11,7 @@ step_size: 0.01
 duration: 2.0
 mode: lockstep
 devices: [csc, svc, cps]
-controllers: null
+controllers: placeholder
 command_timeout: 2.0
 on_timeout: hold
 events:
