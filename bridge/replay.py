@@ -43,6 +43,7 @@ class DeviceReplay:
 class ReplayResult:
     devices: dict
     tolerance: float
+    incomplete: str | None = None   # the recording's damage line: the verdicts cover the surviving steps only
 
     @property
     def passed(self) -> bool:
@@ -52,6 +53,8 @@ class ReplayResult:
         out = []
         for d in self.devices.values():
             verdict = "PASS" if d.over_tolerance == 0 and d.missing == 0 else "FAIL"
+            if self.incomplete:
+                verdict += " over the surviving steps only (incomplete recording)"
             line = (f"replay {d.device}: {verdict}: {d.steps} steps, largest |u_replay - u_recorded| = "
                     f"{d.max_abs_diff:.3g}")
             if d.worst_step is not None and d.max_abs_diff > 0:
@@ -74,7 +77,7 @@ def recorded_steps(rec, device: str) -> tuple[np.ndarray, dict]:
 
 
 def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain_id=None, timeout: float = 5.0,
-           log=None) -> ReplayResult:
+           log=None, allow_incomplete: bool = False) -> ReplayResult:
     """Feed a recording's measurements to new nodes and compare their commands.
 
     Parameters
@@ -91,15 +94,24 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     domain_id : int, optional
     timeout : float
         Wall seconds to wait for each answer.
+    allow_incomplete : bool
+        Replay an incomplete or damaged recording (the steps that survived); without it
+        such a recording is refused before any node is started.
 
     Returns
     -------
     ReplayResult
+
+    Raises
+    ------
+    UserError
+        Bad input, or an incomplete recording without ``allow_incomplete``.
     """
     from .recording import read_recording
 
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     rec = read_recording(path, topics=[t for d in DEVICES for t in (measurement_topic(d), command_stamped_topic(d))])
+    damage = check_complete(rec, allow_incomplete, log)
     have = [d for d in DEVICES if rec.channels.get(measurement_topic(d))]
     devices = list(devices) if devices else have
     for d in devices:
@@ -124,12 +136,30 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     load_controller_file(controllers)
     series = {d: recorded_steps(rec, d) for d in devices}
     try:
-        return _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, log)
+        result = _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, log)
+        result.incomplete = damage
+        return result
     finally:
         if tmpdir:
             for p in Path(tmpdir).iterdir():
                 p.unlink()
             os.rmdir(tmpdir)
+
+
+def check_complete(rec, allow_incomplete: bool, log) -> str | None:
+    """The damage line of an incomplete recording (warned through ``log``), None for a complete one.
+
+    A PASS over the steps that survived would read as a PASS of the run: refused (UserError)
+    unless ``allow_incomplete``.
+    """
+    line = rec.damage_line()
+    if line is None:
+        return None
+    if not allow_incomplete:
+        raise UserError(f"{line}; a replay would check only the surviving steps: give --allow-incomplete "
+                        f"to replay them, or replay a complete recording")
+    log(f"interarea replay: warning: {line}; replaying the surviving steps only (--allow-incomplete)")
+    return line
 
 
 def _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, log) -> ReplayResult:

@@ -50,6 +50,8 @@ from interarea.errors import UserError
 DEFAULT_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
 #: Default sample interval of the fit, s.
 DT_FIT = 0.05
+#: Fewest samples in a window: what :func:`interarea.design.ringdown.matrix_pencil` takes.
+MIN_SAMPLES = 10
 #: Singular-value threshold of the estimate, and those of the spread.
 SV_TOL = 1e-3
 SPREAD_TOLS = (1e-2, 3e-3, 3e-4)
@@ -160,8 +162,15 @@ class RingdownReport:
 
 
 def window(t: np.ndarray, ys: np.ndarray, start: float, end: float | None, dt_fit: float):
-    """Samples in [start, end], decimated to ``dt_fit`` (the recording's step must divide it)."""
-    t = np.asarray(t, dtype=float)
+    """Samples in [start, end], decimated to ``dt_fit`` (the recording's step must divide it).
+
+    Raises
+    ------
+    UserError
+        When the window holds fewer than :data:`MIN_SAMPLES` samples at that interval (saying
+        which --start, --end or --dt would do), or is not uniformly sampled.
+    """
+    t = t_all = np.asarray(t, dtype=float)
     sel = (t >= start - 1e-9) & ((t <= end + 1e-9) if end is not None else True)
     t, ys = t[sel], ys[:, sel]
     if t.size < 2:
@@ -171,7 +180,30 @@ def window(t: np.ndarray, ys: np.ndarray, start: float, end: float | None, dt_fi
         raise UserError("the recorded samples are not uniformly spaced in the window (an event inside it?); "
                         "choose --start after the last event")
     step = max(1, int(round(dt_fit / h)))
+    if len(t[::step]) < MIN_SAMPLES:
+        raise UserError(_too_short(t_all, t, h, step, end))
     return t[::step], ys[:, ::step], h * step
+
+
+def _too_short(t_all: np.ndarray, t: np.ndarray, h: float, step: int, end: float | None) -> str:
+    """One line: the window ``t`` (recorded step ``h``, every ``step``-th sample) is too short, and what to change."""
+    dt = h * step
+    n = len(t[::step])
+    need = (MIN_SAMPLES - 1) * dt
+    fixes = []
+    # an earlier start on the recorded grid, so that [start, end of window] spans MIN_SAMPLES samples
+    k0 = int(np.floor((t[-1] - need - t_all[0]) / h + 1e-6))
+    if k0 >= 0:
+        fixes.append(f"--start {t_all[0] + k0 * h:.10g} or earlier")
+    if end is not None and t[0] + need <= t_all[-1] + 1e-9:
+        fixes.append(f"--end {t[0] + need:.10g} or later")
+    k = int(np.floor((t[-1] - t[0]) / (MIN_SAMPLES - 1) / h + 1e-6))  # a finer dt, a multiple of the step
+    if 1 <= k < step:
+        fixes.append(f"--dt {k * h:.10g} or less")
+    todo = ("give " + ", or ".join(fixes)) if fixes else "the recording is too short: record a longer run"
+    samples = f"{n} sample{'' if n == 1 else 's'}"
+    return (f"the window {t[0]:.2f}..{t[-1]:.2f} s is too short for a ringdown: {samples} at dt = {dt:g} s, "
+            f"at least {MIN_SAMPLES} needed ({need:g} s at that dt); {todo}")
 
 
 def estimate(t, ys, dt) -> tuple:

@@ -36,7 +36,7 @@ import math
 import time
 
 from interarea.controllers import cdr
-from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, FLAG_BUSY,
+from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY,
                                           FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
                                           command_stamped_topic, measurement_topic, node_name, reliable_qos,
                                           run_id_of, signal_topic)
@@ -49,6 +49,9 @@ from .msgdefs import DIAGNOSTIC_ARRAY
 PROBE_EVERY = 100
 #: How long such a chance lasts, wall s.
 PROBE_WAIT = 0.02
+#: How long nodes may answer "busy with another run" before the bridge refuses, wall s: a node started
+#: on its own frees itself one second after its last run fell silent (controllers.node.REBIND_IDLE).
+BUSY_PATIENCE = 2.5
 
 
 class RosLink:
@@ -103,7 +106,7 @@ class RosLink:
         self.stale = {d: 0 for d in devices}
         self.answered = {d: 0 for d in devices}
         self.ping_ok: set = set()
-        self.busy: set = set()                 # devices whose node answered the ping "busy with another run"
+        self.busy: dict = {}                   # device -> when its node first answered "busy with another run"
         self.foreign: dict = {}                # (device, run id) -> commands of another run dropped
         self._other_bridge = False
         self._diag_in: list = []
@@ -134,7 +137,11 @@ class RosLink:
                 self._foreign(dev, a.run)
                 continue
             if a.k == PING_STEP and a.flags & FLAG_PING:
-                (self.busy if a.flags & FLAG_BUSY else self.ping_ok).add(dev)
+                if a.flags & FLAG_BUSY:
+                    self.busy.setdefault(dev, time.monotonic())
+                else:
+                    self.ping_ok.add(dev)
+                    self.busy.pop(dev, None)
                 continue
             now = time.perf_counter()
             self.latest[dev] = a
@@ -166,7 +173,8 @@ class RosLink:
     def _refuse_if_shared(self) -> None:
         """UserError when another run uses this domain: a busy node, or another bridge's publisher."""
         dom = self.node.context.get_domain_id()
-        if self.busy:
+        now = time.monotonic()
+        if any(now - t0 > BUSY_PATIENCE for t0 in self.busy.values()):
             names = ", ".join(node_name(d) for d in self.devices if d in self.busy)
             raise UserError(f"{names} in ROS domain {dom} serve(s) another run: two runs cannot share "
                             f"one domain; give this run another --domain-id")
@@ -390,6 +398,10 @@ class RosLink:
     _t_start = 0.0
 
     def close(self) -> None:
+        """Say goodbye on the measurement topics (nodes started on their own are free at once), then leave."""
+        for d in self.devices:
+            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (END_STEP, 0.0, 0.0, math.nan,
+                                                                                self.run_id)))
         self.waiter.destroy()
 
 

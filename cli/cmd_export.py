@@ -18,12 +18,52 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: The message types export writes as CSV.
+WRITTEN_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64MultiArray", "rosgraph_msgs/msg/Clock",
+                 "std_msgs/msg/String", "diagnostic_msgs/msg/DiagnosticArray")
+
+
+def expected_type(topic: str) -> str | None:
+    """The type ``interarea run`` records ``topic`` as (None for a topic it does not write)."""
+    from interarea.bridge import msgdefs
+    from interarea.controllers import topics as tp
+
+    if topic.startswith("/plant/") or topic in {tp.command_topic(d) for d in tp.DEVICES}:
+        return msgdefs.FLOAT64
+    stamped = {f(d) for d in tp.DEVICES for f in (tp.measurement_topic, tp.command_stamped_topic)}
+    if topic in stamped or topic == tp.BRIDGE_TIMING_TOPIC:
+        return msgdefs.FLOAT64_ARRAY
+    return {tp.CLOCK_TOPIC: msgdefs.CLOCK, tp.DIAGNOSTICS_TOPIC: msgdefs.DIAGNOSTIC_ARRAY,
+            tp.SCENARIO_EVENTS_TOPIC: msgdefs.STRING, tp.BRIDGE_FAULTS_TOPIC: msgdefs.STRING}.get(topic)
+
+
+def skipped_topics(rec) -> dict[str, str]:
+    """Topic -> why export does not write it (an encoding, type or decoding it cannot turn into CSV)."""
+    from interarea.bridge.recording import CDR
+
+    out = {}
+    for topic in rec.topics():
+        typ = rec.channels.get(topic, ("",))[0]
+        enc = rec.encodings.get(topic, ("", ""))[0]
+        if enc != CDR:
+            out[topic] = f"message encoding {enc or 'none'}, not {CDR}"
+        elif topic in rec.undecoded:
+            out[topic] = f"not decoded ({rec.undecoded[topic]})"
+        elif typ not in WRITTEN_TYPES:
+            want = expected_type(topic)
+            out[topic] = f"type {typ or 'none'}, expected {want or 'one of ' + ', '.join(WRITTEN_TYPES)}"
+    return out
+
+
 def csv_tables(rec) -> dict:
-    """Topic -> (header, rows) of a read recording."""
+    """Topic -> (header, rows) of a read recording (without the :func:`skipped_topics`)."""
     import json
 
+    skip = skipped_topics(rec)
     tables: dict[str, tuple[list, list]] = {}
     for topic, typ, t_ns, m in rec.messages:
+        if topic in skip:
+            continue
         t = t_ns * 1e-9
         if typ == "std_msgs/msg/Float64":
             head, row = ["t_s", "value"], [[t, m.data]]
@@ -60,6 +100,13 @@ def run(args: argparse.Namespace) -> int:
     from .fileio import write_atomic
 
     rec = read_recording(args.file)
+    rec.require_ros2()
+    if rec.damage:
+        print(f"interarea export: warning: {rec.damage_line()}", file=sys.stderr)
+    skip = skipped_topics(rec)
+    counts = rec.topics()
+    for topic, why in skip.items():
+        print(f"interarea export: warning: skipped {topic} ({counts[topic]} messages): {why}", file=sys.stderr)
     try:
         args.csv.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -75,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
         n += 1
     meta = dict(rec.metadata)
     meta["_truncated"] = rec.truncated
+    meta["_skipped_topics"] = skip
     write_atomic(args.csv / "metadata.json", json.dumps(meta, indent=1) + "\n")
-    print(f"wrote {n} CSV files and metadata.json to {args.csv}", file=sys.stderr)
+    print(f"wrote {n} CSV files and metadata.json to {args.csv}"
+          + (f" ({len(skip)} topic{'s' if len(skip) != 1 else ''} skipped)" if skip else ""), file=sys.stderr)
     return 0

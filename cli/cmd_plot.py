@@ -47,15 +47,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def resolve_signal(name: str, topics) -> str:
-    """Topic of a signal given as a topic or an FMU variable name; UserError listing what exists."""
+def resolve_signal(name: str, rec) -> str:
+    """Topic of a signal given as a topic or an FMU variable name; UserError if ``rec`` cannot plot it.
+
+    The error says why: not in the recording (listing the signals that are), or recorded
+    with another type or encoding than a ROS 2 std_msgs/msg/Float64.
+    """
     from interarea.errors import UserError
 
     topic = _topic_of(name)
-    if topic not in topics:
-        have = ", ".join(t for t in topics if t.startswith("/plant/") or t.endswith("/command"))
-        raise UserError(f"signal {name!r} ({topic}) is not in the recording; it has: {have}")
+    why = signal_problem(name, topic, rec)
+    if why:
+        raise UserError(why)
     return topic
+
+
+def signal_problem(name: str, topic: str, rec) -> str | None:
+    """Why ``rec`` has no Float64 series for signal ``name`` (``topic``), as one sentence; None if it has."""
+    from interarea.bridge.recording import FLOAT64
+
+    why = rec.topic_problem(topic, FLOAT64)
+    if why is None:
+        return None
+    if topic not in rec.channels:
+        why += f"; it has: {', '.join(_signal_names(rec)) or 'no std_msgs/msg/Float64 signal'}"
+    return f"signal {name} ({topic}) {why}"
+
+
+def _signal_names(rec) -> list[str]:
+    """The plottable signals of a recording, as FMU names where a topic is one (the rest as topics)."""
+    from interarea.controllers.topics import topic_variable
+
+    return [topic_variable(t) or t for t in rec.float64_topics()]
 
 
 def _topic_of(name: str) -> str:
@@ -160,7 +183,6 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from interarea.bridge.recording import read_recording
     from interarea.errors import UserError
 
     from .fileio import write_atomic
@@ -175,16 +197,16 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     files = [Path(f) for f in files]
     if labels is not None and len(labels) != len(files):
         raise UserError(f"--labels: {len(labels)} labels for {len(files)} recordings")
-    recs = [read_recording(f) for f in files]
-    topic_sets = [[t for t, (typ, _md) in r.channels.items() if typ == "std_msgs/msg/Float64"] for r in recs]
+    recs = [_read(f) for f in files]
+    topic_sets = [r.float64_topics() for r in recs]
     if len(recs) == 1:
-        chosen = [resolve_signal(n, topic_sets[0]) for n in signals]
+        chosen = [resolve_signal(n, recs[0]) for n in signals]
     else:
         chosen = []
         for n in signals:
             topic = _topic_of(n)
             if not any(topic in ts for ts in topic_sets):
-                resolve_signal(n, topic_sets[0])  # raises, naming what the first one has
+                resolve_signal(n, recs[0])  # raises, naming what the first one has
             chosen.append(topic)
     lims = dict(device_limits(recs[0])) if device_lims else {}
     lims.update(limits or {})
@@ -196,7 +218,8 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
         conv = np.degrees if deg else (lambda v: v)
         for i, (rec, ts) in enumerate(zip(recs, topic_sets)):
             if topic not in ts:
-                print(f"interarea plot: note: {topic} is not in {files[i]}", file=sys.stderr)
+                why = rec.topic_problem(topic, "std_msgs/msg/Float64")
+                print(f"interarea plot: note: {files[i]}: {topic} {why}: not drawn", file=sys.stderr)
                 continue
             t, y = rec.series(topic)
             ax.plot(t, conv(y), lw=1.0, ls=_STYLES[i % len(_STYLES)], color=f"C{i}",
@@ -226,6 +249,19 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     plt.close(fig)
     write_atomic(output, buf.getvalue())
     return output
+
+
+def _read(path: Path):
+    """The recording at ``path``, which must be ROS 2; a damaged one is read up to the damage, with a warning."""
+    import sys
+
+    from interarea.bridge.recording import read_recording
+
+    rec = read_recording(path)
+    rec.require_ros2()
+    if rec.damage:
+        print(f"interarea plot: warning: {rec.damage_line()}", file=sys.stderr)
+    return rec
 
 
 def run(args: argparse.Namespace) -> int:

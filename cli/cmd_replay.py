@@ -12,7 +12,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Start the controller nodes, feed them the recorded step-stamped measurements in step "
                     "order (lockstep, as the bridge does), and compare each command with the one recorded "
                     "for the same step. Exit status 0 when every command agrees within the tolerance, 1 "
-                    "otherwise (one line per device says where and by how much), 2 for bad input.")
+                    "otherwise (one line per device says where and by how much), 2 for bad input (also an "
+                    "incomplete or damaged recording, unless --allow-incomplete).")
     p.add_argument("file", type=Path, metavar="FILE")
     p.add_argument("--devices", default=None, metavar="LIST",
                    help="devices to replay, e.g. csc,svc (default: all in the recording)")
@@ -21,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tolerance", type=float, default=1e-9, metavar="X",
                    help="largest allowed |u_replay - u_recorded| (default 1e-9)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID")
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="replay an incomplete or damaged recording (a killed run) over the steps that survived; "
+                        "without it such a recording is refused (exit 2); the verdicts then say they cover "
+                        "only those steps")
     p.set_defaults(func=run)
 
 
@@ -33,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.tolerance >= 0:
         raise UserError(f"--tolerance {args.tolerance} must be >= 0")
     res = replay(args.file, devices=devices, controllers=args.controllers, tolerance=args.tolerance,
-                 domain_id=args.domain_id)
+                 domain_id=args.domain_id, allow_incomplete=args.allow_incomplete)
     for line in res.lines():
         print(line)
     return 0 if res.passed else 1

@@ -34,7 +34,8 @@ import time
 from interarea.errors import UserError
 
 from .cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
-from .topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING, PING_STEP,
+from .topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING,
+                     PING_STEP,
                      command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos, run_id_of,
                      signal_topic)
 
@@ -136,6 +137,7 @@ class ControllerNode:
         self._plain_k = 0
         self.serving = self.run_id or None       # the run being answered (None: none yet)
         self._last_seen = 0.0                    # monotonic time of its last accepted message
+        self._last_run = self.serving            # the run answered last (for the log)
         self.foreign: dict[int, int] = {}        # other runs' messages ignored, by run id
         self.last_nonfinite: tuple[int, float] | None = None
         self._reported_nonfinite = 0
@@ -161,6 +163,10 @@ class ControllerNode:
             return
         k, t, h_next, y = int(d[0]), float(d[1]), float(d[2]), float(d[3])
         run = run_id_of(d)
+        if k == END_STEP:           # the run is over: a node started on its own is free again
+            if run == self.serving and not self.run_id:
+                self.serving = None
+            return
         if not self._accept(run, k):
             if k == PING_STEP:   # tell that bridge at once, instead of letting it time out
                 self._answer(k, t, math.nan, FLAG_PING | FLAG_BUSY, run)
@@ -191,10 +197,11 @@ class ControllerNode:
             return True
         if not self.run_id and (self.serving is None
                                 or (k == PING_STEP and now - self._last_seen >= REBIND_IDLE)):
-            if self.serving is not None:
-                self._node.get_logger().info(f"run {run} after run {self.serving}: controller state reset")
+            if self.ctrl.k_last is not None:
+                self._node.get_logger().info(f"run {run} after run {self._last_run}: controller state reset")
                 self.ctrl.reset()
             self.serving, self._last_seen = run, now
+            self._last_run = run
             return True
         n = self.foreign.get(run, 0)
         self.foreign[run] = n + 1

@@ -26,7 +26,8 @@ Two families of topics carry the same numbers:
   float64) keeps two runs that share a ROS domain apart: a bridge drops and
   reports commands of another run, a node started by a run (``-p run_id:=N``)
   answers only that run, and a node started on its own (``run_id`` 0) serves
-  one run at a time and answers another run's ping with :data:`FLAG_BUSY`.
+  one run at a time and answers another run's ping with :data:`FLAG_BUSY`
+  (until that run says goodbye, ``k = -2``, or has been silent for a second).
   Messages without the fifth value (other tools) count as run 0.
 
 Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
@@ -62,6 +63,8 @@ FLAG_REPEAT = 16     # measurement for an already answered step: previous answer
 FLAG_BUSY = 32       # ping answer: this node serves another run (the ping's run id is echoed)
 
 PING_STEP = -1
+#: The bridge's goodbye (k = -2, its run id): a node started on its own is free for the next run at once.
+END_STEP = -2
 
 
 def new_run_id() -> int:

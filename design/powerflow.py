@@ -29,6 +29,10 @@ evaluation is one converged NR solution, about a millisecond here):
 
 Reactive-power limits of the generators are not enforced: the data's limits
 (+-999 pu) mean none.
+
+When NR or an outer problem fails, :mod:`.pfdiagnosis` looks for the reason
+(a transfer bottleneck, voltage collapse, a dispatch that cannot reach its
+target) before the error is raised; a converging solution never runs it.
 """
 
 from __future__ import annotations
@@ -273,8 +277,68 @@ def newton_raphson(ybus: sp.csr_matrix, sbus: np.ndarray, v0: np.ndarray,
     return v, it, norm
 
 
+@dataclass
+class PowerFlowProblem:
+    """The NR equations of a case at given settings: what :func:`newton_raphson` takes.
+
+    Attributes
+    ----------
+    case : Case
+    devices : DeviceSettings
+    gen_scale : float
+        Factor on the scheduled active power of ``case.dispatch_buses``.
+    ybus : sparse matrix
+    branches : BranchAdmittances
+    sbus : ndarray of complex
+        Scheduled net injections (pu).
+    pv, pq : ndarray of int
+        Row indices of the PV and PQ buses.
+    v_flat : ndarray of complex
+        Flat start: set-point magnitudes at PV/slack buses, the case's angles.
+    """
+
+    case: Case
+    devices: DeviceSettings
+    gen_scale: float
+    ybus: sp.csr_matrix
+    branches: BranchAdmittances
+    sbus: np.ndarray
+    pv: np.ndarray
+    pq: np.ndarray
+    v_flat: np.ndarray
+
+    @property
+    def held(self) -> np.ndarray:
+        """Mask of the buses whose voltage magnitude is held (PV and slack)."""
+        mask = np.ones(len(self.v_flat), dtype=bool)
+        mask[self.pq] = False
+        return mask
+
+    def start(self, v_init: np.ndarray | None = None) -> np.ndarray:
+        """Initial voltages: the flat start, or ``v_init`` with held magnitudes at their set points."""
+        if v_init is None:
+            return self.v_flat
+        return np.where(self.held, np.abs(self.v_flat) * np.exp(1j * np.angle(v_init)), v_init)
+
+    def result(self, v: np.ndarray, iterations: int, max_mismatch: float) -> PowerFlowResult:
+        """The :class:`PowerFlowResult` of a solution ``v`` of these equations."""
+        return _result(self.case, self.devices, self.ybus, self.branches, v, iterations,
+                       max_mismatch, self.gen_scale)
+
+
+def power_flow_problem(case: Case, devices: DeviceSettings, gen_scale: float = 1.0) -> PowerFlowProblem:
+    """Set up the power-flow equations of ``case`` (no connectivity check, no solution)."""
+    ybus, ba = build_ybus(case, devices)
+    sbus = _scheduled_injections(case, devices, gen_scale)
+    types = np.array([b.type for b in case.buses])
+    return PowerFlowProblem(case=case, devices=devices, gen_scale=gen_scale, ybus=ybus, branches=ba,
+                            sbus=sbus, pv=np.flatnonzero(types == "PV"),
+                            pq=np.flatnonzero(types == "PQ"), v_flat=_initial_voltages(case))
+
+
 def solve_power_flow(case: Case, devices: DeviceSettings | None = None,
-                     gen_scale: float = 1.0, v_init: np.ndarray | None = None) -> PowerFlowResult:
+                     gen_scale: float = 1.0, v_init: np.ndarray | None = None,
+                     diagnose: bool = True) -> PowerFlowResult:
     """Solve the AC power flow of a case at given device settings.
 
     Parameters
@@ -287,6 +351,10 @@ def solve_power_flow(case: Case, devices: DeviceSettings | None = None,
         Factor on the scheduled active power of ``case.dispatch_buses``.
     v_init : ndarray of complex, optional
         Warm start (PV/slack magnitudes are reset to their set points).
+    diagnose : bool
+        On failure, run :func:`~.pfdiagnosis.diagnose_power_flow` (a few
+        tenths of a second) so that the error says why; False gives the bare
+        NR error at once (for callers that retry, e.g. a line search).
 
     Returns
     -------
@@ -295,21 +363,22 @@ def solve_power_flow(case: Case, devices: DeviceSettings | None = None,
     Raises
     ------
     UserError
-        If the network is islanded; ConvergenceError if NR does not converge.
+        If the network is islanded; ConvergenceError if NR does not converge
+        (with ``diagnose``, a :class:`~.pfdiagnosis.PowerFlowFailure` whose
+        message gives the likely cause).
     """
     check_connected(case)
     dev = devices or DeviceSettings.from_case(case)
-    ybus, ba = build_ybus(case, dev)
-    sbus = _scheduled_injections(case, dev, gen_scale)
-    types = np.array([b.type for b in case.buses])
-    pv = np.flatnonzero(types == "PV")
-    pq = np.flatnonzero(types == "PQ")
-    v0 = _initial_voltages(case)
-    if v_init is not None:
-        held = types != "PQ"
-        v0 = np.where(held, np.abs(v0) * np.exp(1j * np.angle(v_init)), v_init)
-    v, it, norm = newton_raphson(ybus, sbus, v0, pv, pq)
-    return _result(case, dev, ybus, ba, v, it, norm, gen_scale)
+    prob = power_flow_problem(case, dev, gen_scale)
+    try:
+        v, it, norm = newton_raphson(prob.ybus, prob.sbus, prob.start(v_init), prob.pv, prob.pq)
+    except ConvergenceError as exc:
+        if not diagnose:
+            raise
+        # Imported here: the diagnosis is only needed once something failed.
+        from .pfdiagnosis import diagnose_power_flow
+        raise diagnose_power_flow(prob, exc) from exc
+    return prob.result(v, it, norm)
 
 
 def _result(case: Case, dev: DeviceSettings, ybus, ba: BranchAdmittances, v, it, norm,
@@ -399,8 +468,10 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
         When a target is out of reach within the device limits (the message
         gives the reachable range) or the flow does not respond to the device.
     ConvergenceError
-        When the outer Newton loop or an inner NR solution does not converge
-        (the message gives the last mismatch and the iteration count).
+        When the outer Newton loop or an inner NR solution does not converge:
+        a :class:`~.pfdiagnosis.PowerFlowFailure` whose message gives the
+        likely cause (:func:`~.pfdiagnosis.diagnose_targets`), then the last
+        mismatch and the iteration count.
     """
     targets = targets or FlowTargets()
     for name in ("tie_flow_mw", "csc_flow_mw", "cps_flow_mw"):
@@ -408,7 +479,38 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
     base = DeviceSettings.from_case(case)
     if not targets.any():
         return solve_power_flow(case, base)
+    track = OuterTrack()
+    try:
+        return _solve_targets(case, targets, base, progress, track)
+    except ConvergenceError as exc:
+        if getattr(exc, "reason", None) is not None:  # already diagnosed
+            raise
+        from .pfdiagnosis import diagnose_targets
+        raise diagnose_targets(case, targets, track, exc) from exc
 
+
+@dataclass
+class OuterTrack:
+    """Where the outer (dispatch / line-flow) iteration got to, for the diagnosis of a failure.
+
+    Attributes
+    ----------
+    first : PowerFlowResult, optional
+        The solution at the starting point (scheduled dispatch, case devices).
+    last : PowerFlowResult, optional
+        The last accepted iterate.
+    trying : tuple, optional
+        ``(devices, gen_scale)`` of the last NR solution attempted.
+    """
+
+    first: PowerFlowResult | None = None
+    last: PowerFlowResult | None = None
+    trying: tuple | None = None
+
+
+def _solve_targets(case: Case, targets: FlowTargets, base: DeviceSettings, progress,
+                   track: OuterTrack) -> PowerFlowResult:
+    """The outer Newton loop of :func:`solve_operating_point`, recording its progress in ``track``."""
     mva = case.base_mva
     unknowns: list[str] = []
     goal: list[float] = []
@@ -441,7 +543,11 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
         dev = replace(base, kc=vals.get("kc", base.kc), phi_deg=vals.get("phi", base.phi_deg))
         if dev.kc >= 0.999:
             raise UserError(f"CSC compensation kc = {dev.kc:.3f} would cancel the line reactance")
-        return solve_power_flow(case, dev, gen_scale=vals.get("scale", 1.0), v_init=v_init)
+        track.trying = (dev, vals.get("scale", 1.0))
+        # No diagnosis here: the line search below retries failed steps, and
+        # solve_operating_point diagnoses the failure that ends the loop.
+        return solve_power_flow(case, dev, gen_scale=vals.get("scale", 1.0), v_init=v_init,
+                                diagnose=False)
 
     x = np.array([{"scale": 1.0, "kc": base.kc, "phi": base.phi_deg}[u] for u in unknowns])
     steps = np.array([{"scale": 1e-4, "kc": 1e-5, "phi": 1e-3}[u] for u in unknowns])
@@ -451,13 +557,14 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
     upper = np.array([{"scale": np.inf, "kc": case.csc.kc_max, "phi": case.cps.phi_max_deg}[u]
                       for u in unknowns])
     res = evaluate(x)
+    track.first = track.last = res
     err = measure(res) - goal_arr
     it = 0
     while np.max(np.abs(err)) > TARGET_TOLERANCE_PU:
         if it >= TARGET_MAX_ITERATIONS:
             raise ConvergenceError(
                 f"flow targets not met after {it} iterations: largest error "
-                f"{np.max(np.abs(err)) * mva:.4g} MW (last NR mismatch {res.max_mismatch_pu:.1e} pu)",
+                f"{np.max(np.abs(err)) * mva:.4g} MW, last NR mismatch {res.max_mismatch_pu:.1e} pu",
                 iterations=it, mismatch=float(np.max(np.abs(err))))
         it += 1
         jac = np.empty((len(x), len(x)))
@@ -489,10 +596,10 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
             if lam < 1e-3:
                 raise ConvergenceError(
                     f"flow targets: no converging step after {it} iterations, largest error "
-                    f"{np.max(np.abs(err)) * mva:.4g} MW, last NR mismatch {res.max_mismatch_pu:.1e} pu "
-                    f"(the target is probably beyond what the network can carry)",
+                    f"{np.max(np.abs(err)) * mva:.4g} MW, last NR mismatch {res.max_mismatch_pu:.1e} pu",
                     iterations=it, mismatch=float(np.max(np.abs(err))))
         x, res, err = trial, res_trial, err_trial
+        track.last = res
         if progress is not None:
             progress(it, float(np.max(np.abs(err))) * mva)
     res.outer_iterations = it
@@ -541,7 +648,7 @@ def _raise_out_of_reach(case: Case, blocked: list[str], targets: FlowTargets,
 
 
 def _flow_at(case: Case, dev: DeviceSettings, which: str, gen_scale: float = 1.0) -> float:
-    res = solve_power_flow(case, dev, gen_scale=gen_scale)
+    res = solve_power_flow(case, dev, gen_scale=gen_scale, diagnose=False)
     if which == "kc":
         return res.branch_flow(case.csc.from_bus, case.csc.to_bus, case.csc.circuit).real * case.base_mva
     return res.branch_flow(case.cps.from_bus, case.cps.to_bus, case.cps.circuit).real * case.base_mva

@@ -79,8 +79,14 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
         assert [x for x, _ in ra] == [x for x, _ in rb], t              # same log times
         if t == "/clock":
             continue
-        va = a.arrays(t) if t.endswith(("measurement", "stamped")) else a.series(t)[1]
-        vb = b.arrays(t) if t.endswith(("measurement", "stamped")) else b.series(t)[1]
+        if t.endswith(("measurement", "stamped")):
+            # the fifth value is each run's own id (random): compared with the metadata, not across runs
+            va, vb = a.arrays(t), b.arrays(t)
+            assert np.all(va[:, 4] == int(a.metadata["run"]["run_id"])), t
+            assert np.all(vb[:, 4] == int(b.metadata["run"]["run_id"])), t
+            va, vb = va[:, :4], vb[:, :4]
+        else:
+            va, vb = a.series(t)[1], b.series(t)[1]
         assert va.shape == vb.shape and va.size > 0, t
         assert np.max(np.abs(va - vb)) <= 1e-12, t
     # the controllers actually did something (the placeholder CSC even saturates after the fault)

@@ -166,7 +166,8 @@ def test_a_late_command_is_stale_and_never_applied(tmp_path):
         try:
             while run.p.poll() is None:
                 for _s, raw in waiter.wait(0.1):
-                    k, t, _h, _y = cdr.parse_float64_array(raw)[1]
+                    # a controller of another tool: reads k, t, h, y and does not echo the run id
+                    k, t, _h, _y = cdr.parse_float64_array(raw)[1][:4]
                     if k == -1:
                         pub.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, t, 0.0, FLAG_PING)))
                         continue

@@ -8,7 +8,7 @@ import time
 import yaml
 
 from interarea.controllers import cdr
-from interarea.controllers.spec import default_controller_file
+from interarea.controllers.spec import placeholder_controller_file
 from interarea.controllers.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
 from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
 
@@ -16,7 +16,7 @@ import subprocess
 
 
 def test_malformed_controller_file_refuses_to_start(tmp_path):
-    doc = yaml.safe_load(default_controller_file().read_text())
+    doc = yaml.safe_load(placeholder_controller_file().read_text())
     doc["controllers"]["csc"]["B"] = [[0.1], [20.0], [3.0]]
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(doc))
@@ -31,8 +31,8 @@ def test_malformed_controller_file_refuses_to_start(tmp_path):
 def test_fast_pole_refused_via_ros_parameter():
     """-p step_size:=... is honoured; a step the controller cannot be run at is refused in one line."""
     dom = domain_id()
-    p = subprocess.run([PYTHON, "-m", "interarea.controllers.node", "--device", "svc", "--ros-args", "-p",
-                        "step_size:=0.2"], env=ros_env(dom), capture_output=True, text=True, timeout=60)
+    p = subprocess.run([PYTHON, "-m", "interarea.controllers.node", "--device", "svc", "--controllers",
+                        "placeholder", "--ros-args", "-p", "step_size:=0.2"], env=ros_env(dom), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "svc controller pole -20 rad/s at step 0.2 s: |p|h = 4 > 2" in lines[0]
@@ -45,7 +45,7 @@ def test_answers_each_step_and_holds_on_nonfinite():
     from interarea.controllers.waitset import SubscriptionWaiter
 
     dom = domain_id()
-    node_proc = start_node("csc", "--ros-args", "-p", "step_size:=0.02", dom=dom)
+    node_proc = start_node("csc", "--controllers", "placeholder", "--ros-args", "-p", "step_size:=0.02", dom=dom)
     try:
         with ros_node(dom) as node:
             pub = node.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
@@ -107,7 +107,8 @@ def test_plain_input_mode_for_other_adapters():
     from interarea.controllers.waitset import SubscriptionWaiter
 
     dom = domain_id()
-    node_proc = start_node("cps", "--ros-args", "-p", "input_mode:=plain", dom=dom, console_script=False)
+    node_proc = start_node("cps", "--controllers", "placeholder", "--ros-args", "-p", "input_mode:=plain", dom=dom,
+                           console_script=False)
     try:
         with ros_node(dom) as node:
             pub = node.create_publisher(Float64, "/plant/line_37_65/P", reliable_qos())
@@ -144,7 +145,7 @@ def test_stop_signals_in_quick_succession_stop_cleanly():
     for first, second, gap in ((signal.SIGINT, None, 0), (signal.SIGTERM, None, 0),
                                (signal.SIGINT, signal.SIGINT, 0.002), (signal.SIGINT, signal.SIGINT, 0.02),
                                (signal.SIGTERM, signal.SIGINT, 0.005)):
-        p = start_node("svc", dom=dom)
+        p = start_node("svc", "--controllers", "placeholder", dom=dom)
         try:
             p.wait_for(r"svc: order 2", timeout=60)
             p.p.send_signal(first)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from interarea.controllers.spec import (ControllerFileError, default_controller_file, load_controller_file,
-                                        parse_controller_text)
+from interarea.controllers.spec import (ControllerFileError, load_controller_file, parse_controller_text,
+                                        placeholder_controller_file)
 
 GOOD = {
     "format": "interarea-controllers", "version": 1, "created": "2026-12-13T10:00:00Z",
@@ -37,7 +37,7 @@ def _text(**changes) -> str:
 
 
 def test_placeholder_loads_and_is_labelled():
-    f = load_controller_file(default_controller_file())
+    f = load_controller_file(placeholder_controller_file())
     assert f.is_placeholder
     assert set(f.controllers) == {"csc", "svc", "cps"}
     assert f.controllers["csc"].input == "line_50_51.P"
@@ -114,3 +114,19 @@ def test_missing_device_entry():
     f = parse_controller_text(_text(), "x.yaml")
     with pytest.raises(ControllerFileError, match="no entry for device 'svc'"):
         f.spec("svc")
+
+
+@pytest.mark.parametrize("A, expect", [
+    ([[-1.0]], []),                                             # stable: nothing to say
+    ([[0.5]], ["pole 0.5+0j 1/s is unstable"]),                 # right half-plane
+    ([[0.0]], ["lies on the imaginary axis"]),                  # an integrator
+    ([[0.0, 2.0], [-2.0, 0.0]], ["lies on the imaginary axis"]),   # undamped resonance at 2 rad/s, one line
+    ([[0.1, 2.0], [-2.0, 0.1]], ["pole 0.1+2j 1/s is unstable", "pole 0.1-2j 1/s is unstable"]),
+])
+def test_controller_poles_in_the_closed_right_half_plane_are_warned(A, expect):
+    n = len(A)
+    f = parse_controller_text(_text(A=A, B=[[1.0]] * n, C=[[1.0] * n]), "f.yaml")
+    got = f.warnings()
+    assert len(got) == len(expect), got
+    for line, needle in zip(sorted(got), sorted(expect)):
+        assert line.startswith("f.yaml: controllers.csc: pole") and needle in line, line

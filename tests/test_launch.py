@@ -15,7 +15,8 @@ from ros_helpers import domain_id, interarea, pid_alive, ros_node, start_interar
 
 def test_launch_and_clean_shutdown(tmp_path):
     dom = domain_id()
-    p = start_interarea("launch", "--devices", "csc,svc,cps", "--domain-id", dom, dom=dom)
+    p = start_interarea("launch", "--devices", "csc,svc,cps", "--controllers", "placeholder", "--domain-id", dom,
+                        dom=dom)
     try:
         p.wait_for(r"\[launch\] running", timeout=90)
         pids = p.node_pids()
@@ -34,12 +35,14 @@ def test_launch_and_clean_shutdown(tmp_path):
         # two runs against the launched nodes (--no-launch): the nodes reset between runs
         sc = write_scenario(tmp_path / "reuse.yaml", duration=0.5)
         for i in (1, 2):
-            r = interarea("run", sc, "--no-launch", "--domain-id", dom, "-o", tmp_path / f"r{i}.mcap",
-                          "--no-progress", dom=dom)
+            r = interarea("run", sc, "--no-launch", "--controllers", "placeholder", "--domain-id", dom, "-o",
+                          tmp_path / f"r{i}.mcap", "--no-progress", dom=dom)
             assert r.returncode == 0, r.stderr
-        p.wait_for(r"step 0 after step 49: new run, controller state reset")
+        ids = [read_recording(tmp_path / f"r{i}.mcap").metadata["run"]["run_id"] for i in (1, 2)]
+        p.wait_for(rf"run {ids[1]} after run {ids[0]}: controller state reset")
         one, two = (read_recording(tmp_path / f"r{i}.mcap") for i in (1, 2))
-        assert one.arrays("/cps/command_stamped").tolist() == two.arrays("/cps/command_stamped").tolist()
+        # the same commands (the fifth value is each run's own id)
+        assert one.arrays("/cps/command_stamped")[:, :4].tolist() == two.arrays("/cps/command_stamped")[:, :4].tolist()
         p.p.send_signal(signal.SIGINT)
         assert p.wait(timeout=30) == 0, p.text()
         assert "stopped all nodes cleanly" in p.text()

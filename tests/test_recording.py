@@ -24,8 +24,8 @@ def _write(path: Path, steps: int = 300, close: bool = True) -> Path:
         t = k * 10_000_000
         r.clock(t)
         r.float64("/plant/line_50_51/P", t, 11.5 + math.sin(0.1 * k))
-        r.array("/csc/measurement", t, MEASUREMENT_LABEL, (k, k * 0.01, 0.01, 11.5 + k))
-        r.array("/csc/command_stamped", t, COMMAND_LABEL, (k, k * 0.01, -0.001 * k, 0))
+        r.array("/csc/measurement", t, MEASUREMENT_LABEL, (k, k * 0.01, 0.01, 11.5 + k, 77))   # run id 77
+        r.array("/csc/command_stamped", t, COMMAND_LABEL, (k, k * 0.01, -0.001 * k, 0, 77))
         if k % 100 == 0:
             r.string("/scenario/events", t, json.dumps({"k": k}))
             r.message("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", t,
@@ -89,7 +89,7 @@ def test_mcap_layout_and_independent_readers(tmp_path):
         diag = [ar.deserialize(raw, c.msgtype) for c, _t, raw in ar.messages(connections=[conns["/diagnostics"]])]
         assert diag[0].status[0].name == "csc_controller: damping controller"
         meas = [ar.deserialize(raw, c.msgtype) for c, _t, raw in ar.messages(connections=[conns["/csc/measurement"]])]
-        assert meas[7].layout.dim[0].label == "k,t,h,y" and list(meas[7].data) == [7, 0.07, 0.01, 18.5]
+        assert meas[7].layout.dim[0].label == "k,t,h,y,run" and list(meas[7].data) == [7, 0.07, 0.01, 18.5, 77]
     rec = read_recording(p)
     assert rec.truncated is None and rec.statistics.message_count == 1206
     t, y = rec.series("/plant/line_50_51/P")
@@ -128,7 +128,7 @@ def test_inspect_export_plot(tmp_path, capsys):
     assert s["settling_time_s"] is None                  # an undamped sine never settles
     assert main(["export", str(p), "--csv", str(tmp_path / "csv")]) == 0
     rows = (tmp_path / "csv" / "csc.command_stamped.csv").read_text().splitlines()
-    assert rows[0] == "t_s,k,t,u,flags" and len(rows) == 301
+    assert rows[0] == "t_s,k,t,u,flags,run" and len(rows) == 301
     assert (tmp_path / "csv" / "metadata.json").is_file()
     assert main(["plot", str(p), "--signals", "line_50_51.P", "-o", str(tmp_path / "f.png")]) == 0
     assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

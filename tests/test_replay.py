@@ -29,7 +29,14 @@ def test_replay_passes_on_the_reference_recording():
     lines = r.stdout.strip().splitlines()
     assert [ln.split(":")[0:2] for ln in lines] == [["replay csc", " PASS"], ["replay svc", " PASS"],
                                                     ["replay cps", " PASS"]]
-    assert all("200 steps, largest |u_replay - u_recorded| = 0" in ln for ln in lines)
+    # Not bit-exact: the recording was made on another machine (other CPU, compiler, BLAS), whose
+    # rounding differs. The commands are O(1e-2) and each step is a few dozen multiply-adds, so
+    # rounding leaves them equal to ~1e-16; 1e-12 is far above that and far below the 1e-9 the
+    # replay allows (a 1 % change of one gain moves them by more than 1e-6, see the next test).
+    for ln in lines:
+        assert "200 steps, largest |u_replay - u_recorded| = " in ln, ln
+        diff = float(ln.split("= ")[1].split()[0])
+        assert diff <= 1e-12, ln
 
 
 def test_replay_fails_when_the_controller_file_changes(tmp_path: Path):
