@@ -59,9 +59,9 @@ def ensure_fmu(scenario, progress=None) -> Path:
         if not Path(scenario.fmu).is_file():
             raise UserError(f"scenario {scenario.path}: FMU {scenario.fmu} does not exist")
         return Path(scenario.fmu)
-    from interarea.plant_fmu.builder import build_fmu, source_hash
+    from interarea.plant_fmu.builder import binary_hash, build_fmu
 
-    key = hashlib.sha256((source_hash() + json.dumps(scenario.operating_point, sort_keys=True)).encode()).hexdigest()
+    key = hashlib.sha256((binary_hash() + json.dumps(scenario.operating_point, sort_keys=True)).encode()).hexdigest()
     out = _cache_root() / "fmu" / f"NetsNyps68-{key[:16]}.fmu"
     if out.is_file():
         return out
@@ -88,11 +88,19 @@ class FmuPlant:
         The ``.fmu``.
     instance_name : str
 
+    Attributes
+    ----------
+    messages : list of (int, str)
+        The FMU's log messages (fmi2Status, text), in order; nothing is
+        printed. Every :class:`UserError` raised here ends with the FMU's own
+        error messages of the failed call.
+
     Notes
     -----
-    ``do_step`` accepts any communication step length (the FMU declares
+    ``do_step`` accepts any communication step length up to the FMU's limit
+    of internal steps per call (the FMU declares
     ``canHandleVariableCommunicationStepSize``); the bridge shortens steps to
-    land on event times.
+    land on event times. A step must start at the end of the previous one.
     """
 
     def __init__(self, path, instance_name: str = "plant"):
@@ -100,6 +108,8 @@ class FmuPlant:
         from fmpy.fmi2 import FMU2Slave
 
         self.path = Path(path)
+        self.messages: list[tuple[int, str]] = []
+        self._closed = True
         try:
             md = read_model_description(str(self.path))
         except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a bad file
@@ -109,13 +119,52 @@ class FmuPlant:
         self.model_description = md
         self.vars = {v.name: v for v in md.modelVariables}
         self._dir = extract(str(self.path))
+        self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
-        self._fmu.instantiate()
-        self._fmu.setupExperiment(startTime=0.0)
-        self._fmu.enterInitializationMode()
-        self._fmu.exitInitializationMode()
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises Exception when fmi2Instantiate returns NULL
+            why = self._errors_since(0, exc)
+            self._fmu.freeLibrary()
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise UserError(f"{self.path}: the plant FMU could not be instantiated{why}") from None
+        try:
+            self._fmu.setupExperiment(startTime=0.0)
+            self._fmu.enterInitializationMode()
+            self._fmu.exitInitializationMode()
+        except Exception as exc:  # noqa: BLE001 - fmpy raises FMICallException on fmi2Error
+            why = self._errors_since(0, exc)
+            self._fmu.freeInstance()   # not initialized: nothing to terminate
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise UserError(f"{self.path}: the plant FMU failed to initialize{why}") from None
         self._closed = False
+
+    def _make_callbacks(self):
+        """fmi2CallbackFunctions whose logger appends to :attr:`messages` (fmpy formats the message)."""
+        from ctypes import byref
+
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        def logger(_env, _name, status, _category, message):
+            self.messages.append((int(status), message.decode("utf-8", "replace")))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        return cb
+
+    def _errors_since(self, mark: int, exc: Exception | None = None) -> str:
+        """``": <the FMU's error messages after message number mark>"``, or fmpy's exception text."""
+        errs = [m for st, m in self.messages[mark:] if st >= 2]   # discard, error, fatal
+        if errs:
+            return ": " + "; ".join(errs)
+        return f": {exc}" if exc is not None else ""
 
     def vr(self, name: str, causality: str | None = None) -> int:
         """Value reference of a variable; UserError naming it if absent or of the wrong causality."""
@@ -141,7 +190,14 @@ class FmuPlant:
         return lambda values: fmu.setReal(vrs, values)
 
     def apply_event(self, ev) -> None:
-        """Apply a scenario event (fault on/off, circuit open/close) through the FMU inputs."""
+        """Apply a scenario event (fault on/off, circuit open/close) through the FMU inputs.
+
+        Raises
+        ------
+        UserError
+            The FMU refused it: names the event and ends with the FMU's message.
+        """
+        mark = len(self.messages)
         try:
             if ev.action == "fault_on":
                 self._fmu.setInteger([self.vr("fault.bus", "input")], [int(ev.bus)])
@@ -153,16 +209,25 @@ class FmuPlant:
         except UserError:
             raise
         except Exception as exc:  # noqa: BLE001 - fmpy raises Exception on fmi2Error
-            raise UserError(f"the plant FMU refused event {ev.describe()}: {exc}") from None
+            raise UserError(f"the plant FMU refused event {ev.describe()}{self._errors_since(mark, exc)}") from None
 
     def do_step(self, t: float, h: float) -> None:
-        """Advance from t by h; UserError on fmi2Error/Discard."""
+        """Advance from t by h.
+
+        Raises
+        ------
+        UserError
+            On fmi2Discard/fmi2Error: names t and h and ends with the FMU's message.
+        """
+        mark = len(self.messages)
         try:
             status = self._fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         except Exception as exc:  # noqa: BLE001
-            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s: {exc}") from None
+            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s"
+                            f"{self._errors_since(mark, exc)}") from None
         if status not in (0, 1, None):
-            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s (status {status})")
+            raise UserError(f"the plant FMU failed to step from t = {t:.6g} s by {h:g} s (status {status})"
+                            f"{self._errors_since(mark)}")
 
     def close(self) -> None:
         if self._closed:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.controllers.topics import DEVICES, command_stamped_topic, measurement_topic
+from interarea.controllers.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
 from interarea.errors import UserError
 
 
@@ -169,13 +169,14 @@ def _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, 
     from .rosio import RosLink
 
     domain_id = choose_domain_id(domain_id)
-    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=h, log=log)
+    run_id = new_run_id()   # the replay is a run of its own: another run in the domain cannot steer it
+    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=h, log=log, run_id=run_id)
     launcher.start()
     node, close = graph_watcher(domain_id)
     link = None
     try:
         launcher.wait_in_graph(node)
-        link = RosLink(node, devices, [], timeout, lockstep=True)
+        link = RosLink(node, devices, [], timeout, lockstep=True, run_id=run_id)
         link.wait_ready()
         link.start()
         res = {d: DeviceReplay(d) for d in devices}

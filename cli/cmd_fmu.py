@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from interarea.plant_fmu.layout import STEP_SIZE_MAX
+
 from .oparg import add_operating_point_args, operating_point_from_args
 
 
@@ -25,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("-o", "--output", required=True, metavar="PATH.fmu", help="FMU file to write")
     b.add_argument("--step-size", type=float, default=None, metavar="S",
                    help="default of the co-simulation step parameter solver.step_size "
-                        "(default 0.005 s, see the README's step-size study)")
+                        f"(default 0.005 s, see the README's step-size study; at most {STEP_SIZE_MAX:g} s, "
+                        "the largest stable step of the plant's RK4 integrator)")
     b.set_defaults(func=run_build)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -33,10 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_build(args: argparse.Namespace) -> int:
     """Solve the operating point, build the FMU, print one summary line; 0 on success."""
     from interarea.errors import UserError
-    from interarea.plant_fmu.builder import build_fmu
+    from interarea.plant_fmu.builder import build_fmu, check_step_size
 
     if not args.output.endswith(".fmu"):
         raise UserError(f"output {args.output} must end in .fmu")
+    check_step_size(args.step_size)   # before the power flow: a bad step is refused at once
 
     def progress(msg):
         print(f"  {msg}", file=sys.stderr)

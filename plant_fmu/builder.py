@@ -21,18 +21,30 @@ from pathlib import Path
 
 from interarea.errors import UserError
 
-from .layout import MODEL_IDENTIFIER, SRC, model_description, state_layout
+from .layout import MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, model_description, state_layout
 from .opfile import write_operating_point
 
 #: Default co-simulation step (s): from the step-halving study in the README
 #: ("The plant FMU"): at 5 ms the fault scenario's angles are within 1e-4 deg
 #: of the 2.5 ms run and of CVode at rtol 1e-8.
 DEFAULT_STEP_SIZE = 0.005
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall"]
+CFLAGS = ["-std=c99", "-fPIC", "-shared", "-Wall"]
+#: Optimization flags of the shipped build.
+OPT_FLAGS = ["-O2"]
 #: Safe speed-ups, dropped if the compiler rejects them: no errno from sqrt
 #: (so it inlines), and textbook complex products/quotients (the model's
 #: values are far from overflow; C99's NaN-recovery paths cost ~8 %).
 CFLAGS_OPTIONAL = ["-fno-math-errno", "-fcx-limited-range"]
+#: Environment variable that replaces :data:`OPT_FLAGS` (e.g. ``-O0`` or ``-O3 -march=native
+#: -ffp-contract=fast``): a build whose rounding differs from the shipped one, to check that the
+#: project's tolerances hold on "another machine" (see docs/reliability.md).
+OPT_FLAGS_ENV = "INTERAREA_PLANT_OPT_FLAGS"
+
+
+def opt_flags() -> list[str]:
+    """The optimization flags of this build: ``$INTERAREA_PLANT_OPT_FLAGS`` or :data:`OPT_FLAGS`."""
+    text = os.environ.get(OPT_FLAGS_ENV, "").strip()
+    return text.split() if text else list(OPT_FLAGS)
 
 
 def fmi2_headers() -> Path:
@@ -73,17 +85,31 @@ def _suffix() -> str:
     return {"Linux": ".so", "Darwin": ".dylib", "Windows": ".dll"}[platform.system()]
 
 
-def source_hash(cc: str | None = None) -> str:
-    """SHA-256 over the sources, the compiler's version line and the flags."""
-    cc = cc or _compiler()
+def source_hash() -> str:
+    """SHA-256 over the model's C sources (names and bytes): what the model *is*.
+
+    The same on every machine; the design's input hash and the FMU's GUID use
+    it. The compiled binary's cache key is :func:`binary_hash`.
+    """
     h = hashlib.sha256()
     for p in source_files():
         h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def binary_hash(cc: str | None = None) -> str:
+    """SHA-256 over the sources, the compiler's version line, the flags and the FMI headers.
+
+    The key of the compiled-library cache: a new compiler or other flags give
+    a new binary (whose rounding may differ), never a stale one.
+    """
+    cc = cc or _compiler()
+    h = hashlib.sha256(source_hash().encode())
     try:
         ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout.splitlines()[:1]
     except (OSError, subprocess.SubprocessError):
         ver = []
-    h.update(("|".join(ver) + "|" + " ".join(CFLAGS + CFLAGS_OPTIONAL)).encode())
+    h.update(("|".join(ver) + "|" + " ".join(CFLAGS + opt_flags() + CFLAGS_OPTIONAL)).encode())
     h.update((fmi2_headers() / "fmi2FunctionTypes.h").read_bytes())
     return h.hexdigest()
 
@@ -118,20 +144,20 @@ def compile_model(progress=None) -> Path:
         If the compiler fails (its messages are included).
     """
     cc = _compiler()
-    digest = source_hash(cc)
+    digest = binary_hash(cc)
     out_dir = cache_dir() / "plant_fmu" / digest[:16]
     lib = out_dir / (MODEL_IDENTIFIER + _suffix())
     if lib.is_file():
         return lib
     out_dir.mkdir(parents=True, exist_ok=True)
     if progress:
-        progress(f"compiling the plant model ({cc}, -O2)")
+        progress(f"compiling the plant model ({cc}, {' '.join(opt_flags())})")
     fd, tmp = tempfile.mkstemp(prefix=".build.", suffix=_suffix(), dir=out_dir)
     os.close(fd)
     srcs = [str(p) for p in source_files() if p.suffix == ".c"]
     try:
         for extra in (CFLAGS_OPTIONAL, []):
-            cmd = [cc, *CFLAGS, *extra, "-I", str(fmi2_headers()), "-o", tmp, *srcs, "-lm"]
+            cmd = [cc, *CFLAGS, *opt_flags(), *extra, "-I", str(fmi2_headers()), "-o", tmp, *srcs, "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
             if res.returncode == 0:
                 break
@@ -142,6 +168,33 @@ def compile_model(progress=None) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return lib
+
+
+def check_step_size(step_size: float | None) -> float:
+    """The FMU's default internal step: ``step_size`` checked, or :data:`DEFAULT_STEP_SIZE`.
+
+    Parameters
+    ----------
+    step_size : float or None
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    UserError
+        Unless ``0 < step_size <= STEP_SIZE_MAX`` (the largest stable RK4
+        step, ``src/model.h``): the FMU would refuse it at initialization.
+    """
+    import math
+
+    h = DEFAULT_STEP_SIZE if step_size is None else float(step_size)
+    if not (math.isfinite(h) and 0.0 < h <= STEP_SIZE_MAX):
+        raise UserError(f"step size {h:g} s is invalid: it must lie in (0, {STEP_SIZE_MAX:g}] s "
+                        f"({STEP_SIZE_MAX:g} s is the largest stable step of the plant's RK4 integrator, "
+                        f"see solver.step_size in the FMU's modelDescription.xml)")
+    return h
 
 
 def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) -> Path:
@@ -156,7 +209,9 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
         The ``.fmu`` to write (atomically).
     step_size : float, optional
         Default of the co-simulation step parameter ``solver.step_size``, s
-        (default :data:`DEFAULT_STEP_SIZE`).
+        (default :data:`DEFAULT_STEP_SIZE`); at most
+        :data:`~interarea.plant_fmu.layout.STEP_SIZE_MAX`, the largest stable
+        RK4 step of the plant (the FMU refuses larger ones too).
     progress : callable, optional
         Called with one-line messages.
 
@@ -170,13 +225,9 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
     UserError
         For a bad step size, a missing compiler or a failed compilation.
     """
-    import math
-
     from interarea import __version__
 
-    h = DEFAULT_STEP_SIZE if step_size is None else float(step_size)
-    if not (math.isfinite(h) and 0.0 < h <= 1.0):
-        raise UserError(f"step size {step_size} s is invalid: it must lie in (0, 1] s")
+    h = check_step_size(step_size)
     out_path = Path(out_path)
     if not out_path.parent.is_dir():
         raise UserError(f"cannot write {out_path}: folder {out_path.parent} does not exist")

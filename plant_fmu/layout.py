@@ -1,8 +1,10 @@
 """Variables of the plant FMU: state layout, value references, modelDescription.xml.
 
-The value references come from ``src/vrefs.h`` (parsed here, so the C code
-and the XML share one definition); the state order mirrors ``layout()`` in
-``src/model.c`` and the C model checks the count at instantiation.
+The value references come from ``src/vrefs.h`` and the integrator's limits
+(largest stable step, internal steps per communication step) from
+``src/model.h`` (both parsed here, so the C code and the XML share one
+definition); the state order mirrors ``layout()`` in ``src/model.c`` and the
+C model checks the count at instantiation.
 """
 
 from __future__ import annotations
@@ -24,6 +26,35 @@ def value_references() -> dict[str, int]:
     return {m.group(1): int(m.group(2)) for m in re.finditer(r"#define\s+(VR_\w+)\s+(\d+)", text)}
 
 
+def _model_h_constant(name: str) -> float:
+    text = (SRC / "model.h").read_text()
+    m = re.search(rf"^#define\s+{name}\s+([0-9.eE+-]+)\s*$", text, re.M)
+    if not m:
+        raise RuntimeError(f"src/model.h defines no numeric {name}")
+    return float(m.group(1))
+
+
+#: Largest internal RK4 step ``solver.step_size`` (s): ``STEP_SIZE_MAX`` of
+#: ``src/model.h``, where its derivation is (RK4's stability bound for the
+#: plant's fastest eigenvalue, 27.6 ms, with at least a factor-2 margin).
+STEP_SIZE_MAX = _model_h_constant("STEP_SIZE_MAX")
+#: Largest number of internal steps in one communication step:
+#: ``COMM_MAX_SUBSTEPS`` of ``src/model.h``; a longer ``fmi2DoStep`` is refused.
+COMM_MAX_SUBSTEPS = int(_model_h_constant("COMM_MAX_SUBSTEPS"))
+
+
+def step_size_description() -> str:
+    """Description of the ``solver.step_size`` parameter: its maximum and why, and the step bound."""
+    return (f"internal fixed step of the co-simulation's RK4 integrator, in (0, {STEP_SIZE_MAX:g}] s: "
+            f"{STEP_SIZE_MAX:g} s is the largest stable step with at least a factor-2 margin (RK4 is "
+            f"stable while |R(h lambda)| <= 1; the plant's fastest eigenvalue, the SVC's at about -100 +- 21j 1/s, "
+            f"puts the bound at 27.6 ms at every operating point, fault and outage analysed), and larger "
+            f"values are refused at fmi2ExitInitializationMode. A communication step is cut into equal "
+            f"sub-steps of at most this length; one needing more than {COMM_MAX_SUBSTEPS} sub-steps "
+            f"(longer than {COMM_MAX_SUBSTEPS} x step_size) is refused with fmi2Error: split it into "
+            f"shorter fmi2DoStep calls")
+
+
 @dataclass
 class Var:
     """One ScalarVariable of modelDescription.xml."""
@@ -38,7 +69,7 @@ class Var:
     start: object = None
     initial: str | None = None
     derivative_of: str | None = None   # name of the state
-    attrs: dict = field(default_factory=dict)
+    attrs: dict = field(default_factory=dict)   # more attributes of the type element, e.g. max
 
 
 def state_layout(case) -> list[tuple[str, str, str]]:
@@ -89,8 +120,7 @@ def variables(case, step_size: float) -> list[Var]:
     mva = case.base_mva
     v: list[Var] = [
         Var("solver.step_size", R["VR_STEP_SIZE"], "Real", "parameter", "fixed",
-            "co-simulation fixed step of the RK4 integrator (communication steps may be any length)",
-            "s", step_size),
+            step_size_description(), "s", step_size, attrs={"max": repr(STEP_SIZE_MAX)}),
         Var("fault.R", R["VR_FAULT_R"], "Real", "parameter", "fixed",
             f"fault resistance, pu on {mva:g} MVA (R = X = 0: bolted fault, the bus grounded)", "pu", 0.0),
         Var("fault.X", R["VR_FAULT_X"], "Real", "parameter", "fixed", "fault reactance, pu", "pu", 0.0),
@@ -234,6 +264,7 @@ def model_description(case, guid: str, step_size: float, sources: list[str], des
             inner.append(f'unit="{v.unit}"')
         if v.derivative_of:
             inner.append(f'derivative="{index[v.derivative_of]}"')
+        inner += [f'{k}={quoteattr(str(val))}' for k, val in v.attrs.items()]
         if v.start is not None:
             inner.append(f'start={quoteattr(_fmt(v.start, v.type))}')
         lines.append(f'    <!-- {i + 1} --><ScalarVariable {" ".join(attrs)}>'

@@ -102,8 +102,8 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
         k = WATCH[t]
         if k == "f64":
             return [cdr.parse_float64(r) for r in raws]
-        if k == "arr":  # without the readiness pings (k = -1), which are not part of the run
-            return [v for v in (list(cdr.parse_float64_array(r)[1]) for r in raws) if v[0] != -1]
+        if k == "arr":  # without the readiness pings (k = -1) and the goodbye (k = -2): not steps of the run
+            return [v for v in (list(cdr.parse_float64_array(r)[1]) for r in raws) if v[0] >= 0]
         import struct
         return [struct.unpack_from("<iI", r, 4) for r in raws]
 

@@ -28,8 +28,10 @@ def test_the_hash_does_not_depend_on_how_the_targets_were_typed():
 
 
 def test_the_hash_does_not_depend_on_the_last_bits_of_computed_values():
+    """Another machine's Newton iterations stop elsewhere inside the 1e-10 pu tolerance: the dispatch
+    factor may differ by ~1e-10 relative (it was hashed to 12 digits, which such a change can flip)."""
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
-    nudged = dataclasses.replace(op, dispatch_scale=op.dispatch_scale * (1 + 4e-16),
+    nudged = dataclasses.replace(op, dispatch_scale=op.dispatch_scale * (1 + 1e-10),
                                  v=op.v * (1 + 1e-15), max_mismatch_pu=op.max_mismatch_pu * 3)
     assert design_input_hash(nudged, DesignOptions()) == design_input_hash(op, DesignOptions())
 

@@ -59,9 +59,14 @@ def test_sigkill_of_the_run_leaves_no_node_running(tmp_path):
         assert _wait_gone(pids.values()) == [], "controller nodes outlived the killed run"
     finally:
         run.kill_all()
-    # what the killed bridge recorded is readable up to its last complete chunk
+    # what the killed bridge recorded is readable up to its last complete chunk, and a repaired copy
+    # opens in rosbags (which needs the summary and footer the killed writer never wrote)
     rec = read_recording(tmp_path / "killed.mcap")
     assert rec.truncated is not None and rec.of("/clock")
+    r = interarea("inspect", tmp_path / "killed.mcap", "--repair", tmp_path / "repaired.mcap", dom=domain_id())
+    assert r.returncode == 0, r.stderr
+    counts = _rosbags_messages(tmp_path / "repaired.mcap")
+    assert counts == rec.topics()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -8,6 +8,24 @@
  * variable and the value (non-finite inputs, bad parameters, an opening
  * that would island the network, a singular network).  The instance then
  * keeps its last good state: fmi2SetFMUstate can bring back an earlier one.
+ *
+ * The FMI 2.0 instance state machine (modes below) is enforced for every
+ * call that changes or advances the instance: parameters only before
+ * initialization ends; fmi2DoStep only in step mode (initialized, not
+ * terminated, not after a failed step); the Model Exchange calls only after
+ * initialization; after fmi2Terminate only the fmi2Get* calls, fmi2Reset
+ * and fmi2FreeInstance.  A refused call changes nothing.  A refused input
+ * or parameter leaves the instance usable; a failed step (the integration
+ * itself failed: divergence guard, singular network, scheduled islanding)
+ * puts it in the error state with the state of the step's start, from which
+ * fmi2SetFMUstate or fmi2Reset bring it back.  A NULL component is
+ * fmi2Error (nothing can be logged without the instance's logger).
+ *
+ * Co-simulation steps: a step starts at the instance's own time (within
+ * COMM_T_TOL_ABS + COMM_T_TOL_REL |t| = 1e-9 s + 1e-12 |t|) and needs at
+ * most COMM_MAX_SUBSTEPS (model.h: 10000) internal steps of
+ * solver.step_size (itself at most STEP_SIZE_MAX, model.h: 0.01 s); other
+ * steps are refused, a long one to be split by the caller.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -18,7 +36,31 @@
 #include "model.h"
 #include "vrefs.h"
 
-enum { M_INSTANTIATED, M_INIT, M_EVENT, M_CT, M_STEP, M_TERMINATED };
+/* Modes of an instance.  M_ERROR: a step failed (state of the step's start
+ * kept); M_BROKEN: fmi2Reset could not rebuild the model, only fmi2Reset
+ * and fmi2FreeInstance remain. */
+enum { M_INSTANTIATED, M_INIT, M_EVENT, M_CT, M_STEP, M_TERMINATED, M_ERROR, M_BROKEN, N_MODES };
+
+#define BIT(mode) (1u << (mode))
+#define S_BEFORE_INIT (BIT(M_INSTANTIATED) | BIT(M_INIT))
+#define S_RUNNING (BIT(M_EVENT) | BIT(M_CT) | BIT(M_STEP))
+#define S_GET (S_BEFORE_INIT | S_RUNNING | BIT(M_TERMINATED) | BIT(M_ERROR))
+#define S_ME_GET (BIT(M_EVENT) | BIT(M_CT) | BIT(M_TERMINATED) | BIT(M_ERROR))
+
+static const char *const mode_name[N_MODES] = {
+    "the instantiated state", "initialization mode", "event mode", "continuous-time mode", "step mode",
+    "the terminated state", "the error state", "the broken state"};
+
+/* A master's currentCommunicationPoint must equal the instance's time to
+ * within COMM_T_TOL_ABS + COMM_T_TOL_REL |t| s.  Masters compute t + h, or
+ * k h, or t_ns / 1e9 (fmpy: the next output point minus the current one,
+ * then that point): they differ from the instance's t + h by a few units in
+ * the last place (2.2e-16 |t|), and the instance takes the master's t at
+ * every step, so the difference never accumulates.  1e-9 s is also the
+ * event logic's resolution (EV_EPS in model.c): a master within it cannot
+ * move a step across a scheduled event. */
+#define COMM_T_TOL_ABS 1e-9
+#define COMM_T_TOL_REL 1e-12
 
 typedef struct {
     Model m;
@@ -30,7 +72,12 @@ typedef struct {
     char st_line[NAME_LEN];
 } Inst;
 
-typedef struct { Dyn d; char st_line[NAME_LEN]; } Saved;
+/* An FMU state: the evolution data, the trip line's name and the mode it
+ * was taken in (so that a state restored into a fresh instance can step). */
+typedef struct { Dyn d; char st_line[NAME_LEN]; int mode; } Saved;
+
+/* Every entry point starts with this: a NULL component is an error. */
+#define GET_INST Inst *s = (Inst *)c; if (!s) return fmi2Error
 
 /* Memory through the importer's callbacks (FMI 2.0 default), else the C library. */
 static void *mem_alloc(const fmi2CallbackFunctions *cb, size_t n)
@@ -71,6 +118,33 @@ static fmi2Status model_fail(Inst *s, const char *where)
 {
     return fail(s, "%s at t = %g: %s", where, s->m.d.t, s->m.msg);
 }
+
+/* Is function fn allowed in the instance's mode (a mask of BIT(mode))?
+ * If not, log why and what would make it allowed. */
+static int allowed(Inst *s, const char *fn, unsigned modes, const char *when)
+{
+    if (modes & BIT(s->mode)) return 1;
+    const char *hint = "";
+    if (s->mode == M_INIT) hint = "; fmi2ExitInitializationMode has not succeeded";
+    else if (s->mode == M_TERMINATED) hint = "; after fmi2Terminate only fmi2Get*, fmi2Reset and fmi2FreeInstance";
+    else if (s->mode == M_ERROR) hint = "; a step failed: restore a good state with fmi2SetFMUstate, or fmi2Reset";
+    else if (s->mode == M_BROKEN) hint = "; fmi2Reset failed: only fmi2Reset and fmi2FreeInstance";
+    fail(s, "%s is not allowed in %s (only %s)%s", fn, mode_name[s->mode], when, hint);
+    return 0;
+}
+
+/* Model Exchange calls: an ME instance, after initialization. */
+static int me_allowed(Inst *s, const char *fn, unsigned modes, const char *when)
+{
+    if (s->type != fmi2ModelExchange) {
+        fail(s, "%s is a Model Exchange function; this is a co-simulation instance", fn);
+        return 0;
+    }
+    return allowed(s, fn, modes, when);
+}
+
+#define ME_AFTER_INIT "after fmi2ExitInitializationMode, before fmi2Terminate"
+#define ME_GET_WHEN "after fmi2ExitInitializationMode"
 
 /* file:///a%20b/c -> /a b/c */
 static int uri_to_path(const char *uri, char *out, size_t n)
@@ -172,7 +246,8 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String cats[])
 {
     (void)n; (void)cats;
-    ((Inst *)c)->logging = loggingOn;
+    GET_INST;
+    s->logging = loggingOn;
     return fmi2OK;
 }
 
@@ -180,13 +255,22 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
                                fmi2Boolean stopDef, fmi2Real tstop)
 {
     (void)tolDef; (void)tol; (void)stopDef; (void)tstop;
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2SetupExperiment", BIT(M_INSTANTIATED), "after fmi2Instantiate or fmi2Reset"))
+        return fmi2Error;
     if (!isfinite(t0)) return fail(s, "fmi2SetupExperiment: start time %g is not finite", t0);
     s->m.d.t = t0;
     return fmi2OK;
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Inst *)c)->mode = M_INIT; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    GET_INST;
+    if (!allowed(s, "fmi2EnterInitializationMode", BIT(M_INSTANTIATED), "after fmi2Instantiate or fmi2Reset"))
+        return fmi2Error;
+    s->mode = M_INIT;
+    return fmi2OK;
+}
 
 static int find_branch(const Case *cs, const char *name)
 {
@@ -200,12 +284,19 @@ static int find_bus(const Case *cs, int number)
     return -1;
 }
 
+/* A refusal leaves the instance in initialization mode: nothing has been
+ * applied, the parameters can be corrected and the call repeated. */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2ExitInitializationMode", BIT(M_INIT), "after fmi2EnterInitializationMode"))
+        return fmi2Error;
     Dyn *d = &s->m.d;
-    if (!(isfinite(d->h) && d->h > 0.0 && d->h <= 1.0))
-        return fail(s, "solver.step_size = %g s is invalid: it must lie in (0, 1] s", d->h);
+    if (!(isfinite(d->h) && d->h > 0.0 && d->h <= STEP_SIZE_MAX))
+        return fail(s, "solver.step_size = %g s is invalid: it must lie in (0, %g] s (%g s is the largest "
+                    "stable step of the plant's RK4 integrator, with at least a factor-2 margin: its fastest "
+                    "eigenvalue, ~ -100 1/s, makes RK4 unstable above about 27.6 ms)",
+                    d->h, STEP_SIZE_MAX, STEP_SIZE_MAX);
     if (!(isfinite(d->fault_R) && d->fault_R >= 0.0)) return fail(s, "fault.R = %g pu is invalid: it must be finite and >= 0", d->fault_R);
     if (!(isfinite(d->fault_X) && d->fault_X >= 0.0)) return fail(s, "fault.X = %g pu is invalid: it must be finite and >= 0", d->fault_X);
     if (!isfinite(d->sf_start)) return fail(s, "sched.fault_start = %g s is not finite", d->sf_start);
@@ -225,12 +316,24 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     return fmi2OK;
 }
 
-fmi2Status fmi2Terminate(fmi2Component c) { ((Inst *)c)->mode = M_TERMINATED; return fmi2OK; }
+/* Also from the error state: ending a run after a failed step is not a
+ * second error. */
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    GET_INST;
+    if (!allowed(s, "fmi2Terminate", S_RUNNING | BIT(M_ERROR), "after fmi2ExitInitializationMode"))
+        return fmi2Error;
+    s->mode = M_TERMINATED;
+    return fmi2OK;
+}
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    Inst *s = c;
-    if (setup(s)) return fail(s, "fmi2Reset: %s", s->m.msg);
+    GET_INST;
+    if (setup(s)) {
+        s->mode = M_BROKEN;    /* the model was cleared and could not be rebuilt */
+        return fail(s, "fmi2Reset: %s", s->m.msg);
+    }
     s->mode = M_INSTANTIATED;
     return fmi2OK;
 }
@@ -239,7 +342,8 @@ static int ensure_eval(Inst *s) { return s->m.eval_valid ? 0 : model_eval(&s->m)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2GetReal", S_GET, "while the model is intact")) return fmi2Error;
     Model *m = &s->m;
     int nx = m->c.nx;
     for (size_t i = 0; i < nvr; i++) {
@@ -280,6 +384,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                 else return fail(s, "fmi2GetReal: unknown value reference %u", r);
             }
         }
+        /* second line of defence behind the divergence guard: no NaN or inf leaves the FMU */
+        if (!isfinite(value[i]))
+            return fail(s, "fmi2GetReal: value reference %u is %g at t = %g (not finite)", r, value[i], m->d.t);
     }
     return fmi2OK;
 }
@@ -300,9 +407,12 @@ static const char *real_name(unsigned r)
     }
 }
 
+#define SET_WHEN "before fmi2Terminate, and not after a failed step"
+
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2SetReal", S_BEFORE_INIT | S_RUNNING, SET_WHEN)) return fmi2Error;
     Dyn *d = &s->m.d;
     int before_init = (s->mode == M_INSTANTIATED || s->mode == M_INIT);
     for (size_t i = 0; i < nvr; i++) {
@@ -331,7 +441,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2GetInteger", S_GET, "while the model is intact")) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_FAULT_BUS) value[i] = s->m.d.fault_bus;
         else if (vr[i] == VR_SF_BUS) value[i] = s->m.d.sf_bus;
@@ -340,12 +451,25 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
+/* Discrete inputs change the equations at once: not in continuous-time
+ * mode, where the importer's integrator assumes a smooth right-hand side
+ * (FMI 2.0: enter event mode first). */
+#define SET_DISCRETE (S_BEFORE_INIT | BIT(M_EVENT) | BIT(M_STEP))
+#define SET_DISCRETE_WHEN "before fmi2Terminate, in event mode for Model Exchange, not after a failed step"
+
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2SetInteger", SET_DISCRETE, SET_DISCRETE_WHEN)) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_FAULT_BUS) {
             if (find_bus(&s->m.c, value[i]) < 0) return fail(s, "fmi2SetInteger: fault.bus = %d is not a bus of the case", value[i]);
+            /* Moving a fault that is on would silently clear one fault and
+             * start another without either event: refused. */
+            if (s->m.d.fault_active && value[i] != s->m.d.fault_bus)
+                return fail(s, "fmi2SetInteger: fault.bus = %d refused: the fault at bus %d is on (fault.active = "
+                            "true); clear it first (fault.active = false), then set the new bus",
+                            value[i], s->m.d.fault_bus);
             s->m.d.fault_bus = value[i];
         } else if (vr[i] == VR_SF_BUS) {
             if (!(s->mode == M_INSTANTIATED || s->mode == M_INIT))
@@ -361,7 +485,8 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2GetBoolean", S_GET, "while the model is intact")) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         unsigned r = vr[i];
         if (r == VR_FAULT_ACTIVE) value[i] = s->m.d.fault_active;
@@ -373,7 +498,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2SetBoolean", SET_DISCRETE, SET_DISCRETE_WHEN)) return fmi2Error;
     Model *m = &s->m;
     for (size_t i = 0; i < nvr; i++) {
         unsigned r = vr[i];
@@ -399,7 +525,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2GetString", S_GET, "while the model is intact")) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == VR_ST_LINE) value[i] = s->st_line;
         else return fail(s, "fmi2GetString: unknown value reference %u", vr[i]);
@@ -409,7 +536,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    Inst *s = c;
+    GET_INST;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] != VR_ST_LINE) return fail(s, "fmi2SetString: value reference %u is not a parameter", vr[i]);
         if (!(s->mode == M_INSTANTIATED || s->mode == M_INIT))
@@ -426,44 +553,73 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2GetFMUstate", S_GET, "while the model is intact")) return fmi2Error;
+    if (!state) return fail(s, "fmi2GetFMUstate: null pointer");
     Saved *p = *state ? (Saved *)*state : mem_alloc(&s->cb, sizeof(Saved));
     if (!p) return fail(s, "fmi2GetFMUstate: out of memory");
     p->d = s->m.d;
     memcpy(p->st_line, s->st_line, NAME_LEN);
+    p->mode = s->mode;
     *state = p;
     return fmi2OK;
 }
 
+/* The mode after restoring a state saved in mode `saved`: a state from
+ * before initialization brings that mode back (its parameters are still to
+ * be checked by fmi2ExitInitializationMode); an initialized one (saved
+ * while stepping, terminated or after a failed step: its evolution data are
+ * the last good ones) makes this instance initialized -- step mode for
+ * co-simulation, event mode for Model Exchange unless it is in
+ * continuous-time mode already. */
+static int mode_after_restore(const Inst *s, int saved)
+{
+    if (saved == M_INSTANTIATED || saved == M_INIT) return saved;
+    if (s->type == fmi2CoSimulation) return M_STEP;
+    return s->mode == M_CT ? M_CT : M_EVENT;
+}
+
+/* The instance's time becomes the state's: a co-simulation master goes on
+ * from there (rollback). */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!allowed(s, "fmi2SetFMUstate", S_BEFORE_INIT | S_RUNNING | BIT(M_ERROR), "before fmi2Terminate"))
+        return fmi2Error;
     if (!state) return fail(s, "fmi2SetFMUstate: null state");
     const Saved *p = state;
+    if (p->mode < 0 || p->mode >= N_MODES || p->mode == M_BROKEN)
+        return fail(s, "fmi2SetFMUstate: not a state of this FMU (mode %d)", p->mode);
     s->m.d = p->d;
     memcpy(s->st_line, p->st_line, NAME_LEN);
+    s->mode = mode_after_restore(s, p->mode);
     s->m.eval_valid = s->m.out_valid = 0;   /* the network cache checks its own topology key */
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
-    if (state && *state) { mem_free(&((Inst *)c)->cb, *state); *state = NULL; }
+    GET_INST;
+    if (state && *state) { mem_free(&s->cb, *state); *state = NULL; }
     return fmi2OK;
 }
 
-#define SER_MAGIC 0x1A7EA68u
+/* Version tag of serialized states (bumped when Saved changes). */
+#define SER_MAGIC 0x1A7EA69u
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 {
-    (void)c; (void)state;
+    (void)state;
+    GET_INST;
+    if (!size) return fail(s, "fmi2SerializedFMUstateSize: null pointer");
     *size = sizeof(unsigned) + sizeof(Saved);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!state || !bytes) return fail(s, "fmi2SerializeFMUstate: null state or buffer");
     if (size < sizeof(unsigned) + sizeof(Saved)) return fail(s, "fmi2SerializeFMUstate: buffer too small");
     unsigned magic = SER_MAGIC;
     memcpy(bytes, &magic, sizeof magic);
@@ -473,8 +629,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
 {
-    Inst *s = c;
+    GET_INST;
     unsigned magic;
+    if (!bytes || !state) return fail(s, "fmi2DeSerializeFMUstate: null buffer or state");
     if (size != sizeof(unsigned) + sizeof(Saved)) return fail(s, "fmi2DeSerializeFMUstate: wrong size %zu", size);
     memcpy(&magic, bytes, sizeof magic);
     if (magic != SER_MAGIC) return fail(s, "fmi2DeSerializeFMUstate: not a state of this FMU");
@@ -489,16 +646,27 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2ValueReference vk[], size_t nk, const fmi2Real dvk[], fmi2Real dvu[])
 {
     (void)vu; (void)nu; (void)vk; (void)nk; (void)dvk; (void)dvu;
-    return fail((Inst *)c, "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative = false)");
+    GET_INST;
+    return fail(s, "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative = false)");
 }
 
 /* ---- Model Exchange ----------------------------------------------------- */
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { ((Inst *)c)->mode = M_EVENT; return fmi2OK; }
+#define ME_MODES (BIT(M_EVENT) | BIT(M_CT))
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    GET_INST;
+    if (!me_allowed(s, "fmi2EnterEventMode", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    s->mode = M_EVENT;
+    return fmi2OK;
+}
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ev)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2NewDiscreteStates", BIT(M_EVENT), "in event mode")) return fmi2Error;
+    if (!ev) return fail(s, "fmi2NewDiscreteStates: null event info");
     if (model_apply_schedule(&s->m, s->m.d.t)) return model_fail(s, "fmi2NewDiscreteStates");
     double te = model_next_event(&s->m, s->m.d.t);
     ev->newDiscreteStatesNeeded = fmi2False;
@@ -510,12 +678,21 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ev)
     return fmi2OK;
 }
 
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ((Inst *)c)->mode = M_CT; return fmi2OK; }
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    GET_INST;
+    if (!me_allowed(s, "fmi2EnterContinuousTimeMode", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    s->mode = M_CT;
+    return fmi2OK;
+}
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enterEventMode,
                                        fmi2Boolean *terminate)
 {
-    (void)c; (void)noSet;
+    (void)noSet;
+    GET_INST;
+    if (!me_allowed(s, "fmi2CompletedIntegratorStep", BIT(M_CT), "in continuous-time mode")) return fmi2Error;
+    if (!enterEventMode || !terminate) return fail(s, "fmi2CompletedIntegratorStep: null pointer");
     *enterEventMode = fmi2False;
     *terminate = fmi2False;
     return fmi2OK;
@@ -523,16 +700,22 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2B
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2SetTime", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
     if (!isfinite(t)) return fail(s, "fmi2SetTime: t = %g is not finite", t);
     s->m.d.t = t;
     return fmi2OK;
 }
 
+/* Event mode too (FMI 2.0 asks for continuous-time mode): perturbing the
+ * states right after initialization, as a linearization does, is harmless
+ * in a model whose discrete states change only at scheduled times. */
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2SetContinuousStates", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2SetContinuousStates: %zu states given, the model has %d", nx, s->m.c.nx);
+    if (!x) return fail(s, "fmi2SetContinuousStates: null pointer");
     for (size_t i = 0; i < nx; i++)
         if (!isfinite(x[i])) return fail(s, "fmi2SetContinuousStates: state %zu = %g is not finite", i, x[i]);
     memcpy(s->m.d.x, x, nx * sizeof(double));
@@ -542,8 +725,10 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2GetDerivatives", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetDerivatives: %zu asked, the model has %d states", nx, s->m.c.nx);
+    if (!dx) return fail(s, "fmi2GetDerivatives: null pointer");
     if (ensure_eval(s)) return model_fail(s, "fmi2GetDerivatives");
     memcpy(dx, s->m.dx, nx * sizeof(double));
     return fmi2OK;
@@ -551,21 +736,28 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz)
 {
-    (void)c; (void)z;
-    return nz == 0 ? fmi2OK : fail((Inst *)c, "fmi2GetEventIndicators: the model has no event indicators");
+    (void)z;
+    GET_INST;
+    if (!me_allowed(s, "fmi2GetEventIndicators", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    return nz == 0 ? fmi2OK : fail(s, "fmi2GetEventIndicators: the model has no event indicators");
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2GetContinuousStates", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetContinuousStates: %zu asked, the model has %d states", nx, s->m.c.nx);
+    if (!x) return fail(s, "fmi2GetContinuousStates: null pointer");
     memcpy(x, s->m.d.x, nx * sizeof(double));
     return fmi2OK;
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
 {
-    (void)c;
+    GET_INST;
+    if (!me_allowed(s, "fmi2GetNominalsOfContinuousStates", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetNominalsOfContinuousStates: %zu asked, the model has %d states", nx, s->m.c.nx);
+    if (!x_nominal) return fail(s, "fmi2GetNominalsOfContinuousStates: null pointer");
     for (size_t i = 0; i < nx; i++) x_nominal[i] = 1.0;
     return fmi2OK;
 }
@@ -576,44 +768,87 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return fail((Inst *)c, "fmi2SetRealInputDerivatives: input interpolation is not supported");
+    GET_INST;
+    return fail(s, "fmi2SetRealInputDerivatives: input interpolation is not supported");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return fail((Inst *)c, "fmi2GetRealOutputDerivatives: not supported");
+    GET_INST;
+    return fail(s, "fmi2GetRealOutputDerivatives: not supported");
 }
 
+/* A step starts where the instance is: at its last step's end, its start
+ * time, or the time of a state restored by fmi2SetFMUstate.  Anything else
+ * would integrate from a state that belongs to another time (backwards, or
+ * jumping over scheduled events). */
+static int check_comm_point(Inst *s, double t)
+{
+    double tol = COMM_T_TOL_ABS + COMM_T_TOL_REL * fabs(s->m.d.t);
+    if (fabs(t - s->m.d.t) <= tol) return 0;
+    fail(s, "fmi2DoStep: currentCommunicationPoint = %.17g s is not the instance's time %.17g s (difference "
+         "%.3g s, tolerance %.3g s): a step starts where the last one ended (or at the time of a state "
+         "restored by fmi2SetFMUstate)", t, s->m.d.t, t - s->m.d.t, tol);
+    return -1;
+}
+
+/* The work of one call is bounded: a communication step needing more than
+ * COMM_MAX_SUBSTEPS internal steps would block the caller for minutes. */
+static int check_comm_step(Inst *s, double h)
+{
+    double n = model_substeps(&s->m, h);
+    if (n <= COMM_MAX_SUBSTEPS) return 0;
+    fail(s, "fmi2DoStep: communication step %g s would need %.3g internal steps of solver.step_size = %g s, "
+         "more than the limit of %d per call (a step of at most %g s): split it into shorter doStep calls",
+         h, n, s->m.d.h, COMM_MAX_SUBSTEPS, COMM_MAX_SUBSTEPS * s->m.d.h);
+    return -1;
+}
+
+/* Refused arguments change nothing; a failed integration restores the
+ * state of the step's start and leaves the instance in the error state. */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
 {
     (void)noSetPrior;
-    Inst *s = c;
+    GET_INST;
     if (s->type != fmi2CoSimulation) return fail(s, "fmi2DoStep: instance is not a co-simulation instance");
+    if (!allowed(s, "fmi2DoStep", BIT(M_STEP), "in step mode: after a successful fmi2ExitInitializationMode, "
+                 "before fmi2Terminate"))
+        return fmi2Error;
     if (!(isfinite(t) && isfinite(h) && h > 0.0))
         return fail(s, "fmi2DoStep: communication point %g, step %g: the step must be finite and positive", t, h);
+    if (check_comm_point(s, t) || check_comm_step(s, h)) return fmi2Error;
     Dyn save = s->m.d;
     if (model_do_step(&s->m, t, h)) {
-        fmi2Status st = model_fail(s, "fmi2DoStep");
+        fmi2Status st = fail(s, "fmi2DoStep from t = %.9g s by %g s failed: %s; the state of t = %.9g s is kept "
+                             "and the instance is in the error state (fmi2SetFMUstate or fmi2Reset to go on)",
+                             t, h, s->m.msg, save.t);
         s->m.d = save;            /* keep the last good state */
         s->m.eval_valid = s->m.out_valid = 0;
+        s->mode = M_ERROR;
         return st;
     }
     return fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) { return fail((Inst *)c, "fmi2CancelStep: steps are synchronous"); }
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    GET_INST;
+    return fail(s, "fmi2CancelStep: steps are synchronous");
+}
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
 {
     (void)k; (void)v;
-    return fail((Inst *)c, "fmi2GetStatus: steps are synchronous, there is no status to ask for");
+    GET_INST;
+    return fail(s, "fmi2GetStatus: steps are synchronous, there is no status to ask for");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!v) return fail(s, "fmi2GetRealStatus: null pointer");
     if (k == fmi2LastSuccessfulTime) { *v = s->m.d.t; return fmi2OK; }
     return fail(s, "fmi2GetRealStatus: status kind %d not supported", (int)k);
 }
@@ -621,12 +856,14 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
 {
     (void)k; (void)v;
-    return fail((Inst *)c, "fmi2GetIntegerStatus: not supported");
+    GET_INST;
+    return fail(s, "fmi2GetIntegerStatus: not supported");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
 {
-    Inst *s = c;
+    GET_INST;
+    if (!v) return fail(s, "fmi2GetBooleanStatus: null pointer");
     if (k == fmi2Terminated) { *v = fmi2False; return fmi2OK; }
     return fail(s, "fmi2GetBooleanStatus: status kind %d not supported", (int)k);
 }
@@ -634,5 +871,6 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boo
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
 {
     (void)k; (void)v;
-    return fail((Inst *)c, "fmi2GetStringStatus: not supported");
+    GET_INST;
+    return fail(s, "fmi2GetStringStatus: not supported");
 }

@@ -163,6 +163,25 @@ int model_setup(Model *m)
 
 static double clip_input(double u) { return clampd(u, -INPUT_CLIP, INPUT_CLIP); }
 
+/* The message for a non-finite state or derivative: a state first (the
+ * cause: its derivatives and its neighbours' follow), else a derivative. */
+static int eval_fail(Model *m)
+{
+    const Case *c = &m->c;
+    char name[NAME_LEN];
+    for (int pass = 0; pass < 2; pass++)
+        for (int i = 0; i < c->nx; i++) {
+            double v = pass ? m->dx[i] : m->d.x[i];
+            if (isfinite(v)) continue;
+            model_state_name(c, i, name, sizeof name);
+            snprintf(m->msg, MSG_LEN, "non-finite %s of %s (value %g, derivative %g) at t = %.9g s",
+                     pass ? "derivative" : "value", name, m->d.x[i], m->dx[i], m->d.t);
+            return -1;
+        }
+    snprintf(m->msg, MSG_LEN, "non-finite state or derivative at t = %.9g s", m->d.t);
+    return -1;
+}
+
 int model_eval(Model *m)
 {
     Case *c = &m->c;
@@ -171,6 +190,12 @@ int model_eval(Model *m)
     double *dx = m->dx;
     m->n_eval++;
     m->epoch++;
+    /* A non-finite state (restored, set or diverged) is named before the
+     * network or a device turns it into a less telling failure.  x * 0 is 0
+     * for a finite x and NaN otherwise: one sum tests them all. */
+    double xchk = 0.0;
+    for (int i = 0; i < c->nx; i++) xchk += x[i] * 0.0;
+    if (!(xchk == 0.0)) return eval_fail(m);
     if (net_prepare(m)) return -1;
     cplx Isrc[MAX_BUS], Epp[MAX_MACH], rot[MAX_MACH];
     for (int k = 0; k < n->nK; k++) Isrc[k] = 0.0;
@@ -210,16 +235,10 @@ int model_eval(Model *m)
     svc_deriv(&c->svc, x, clip_input(m->d.u_svc), sqrt(creal(Vs) * creal(Vs) + cimag(Vs) * cimag(Vs)), dx);
     if (c->motor.enabled)
         motor_deriv(&c->motor, x + c->motor.ix, m->Vk[n->kpos[c->motor.bus]], c->wb, dx + c->motor.ix);
-    /* One sum tells whether any state or derivative is NaN or infinite (they
-     * propagate); only then look for which. */
+    /* Likewise for the derivatives. */
     double chk = 0.0;
-    for (int i = 0; i < c->nx; i++) chk += dx[i] * 0.0 + x[i] * 0.0;
-    if (chk != 0.0 || !(chk == chk))
-        for (int i = 0; i < c->nx; i++)
-            if (!isfinite(dx[i]) || !isfinite(x[i])) {
-                snprintf(m->msg, MSG_LEN, "non-finite state or derivative (state %d) at t = %g", i, m->d.t);
-                return -1;
-            }
+    for (int i = 0; i < c->nx; i++) chk += dx[i] * 0.0;
+    if (!(chk == 0.0)) return eval_fail(m);
     m->eval_valid = 1;
     m->out_valid = 0;
     return 0;
@@ -409,13 +428,104 @@ static int rk4(Model *m, double h)
     return 0;
 }
 
+/* Name of state i as modelDescription.xml spells it (plant_fmu/layout.py,
+ * state_layout): for the divergence guard's messages. */
+void model_state_name(const Case *c, int i, char *buf, int n)
+{
+    static const char *mach[6] = {"delta_abs", "omega", "E_q_t", "psi_kd", "E_d_t", "psi_kq"};
+    static const char *dc1[3] = {"V_R", "E_fd", "R_f"};
+    static const char *pss[3] = {"x_w", "x_1", "x_2"};
+    static const char *svc[3] = {"svc.V_m", "svc.x_reg", "svc.B_state"};
+    static const char *mot[3] = {"motor.E_re", "motor.E_im", "motor.slip"};
+    for (int g = 0; g < c->nmach; g++)
+        if (i >= c->mach[g].ix && i < c->mach[g].ix + 6) {
+            snprintf(buf, n, "G%d.%s", c->mach[g].number, mach[i - c->mach[g].ix]);
+            return;
+        }
+    for (int k = 0; k < c->nexc; k++) {
+        const Exciter *e = &c->exc[k];
+        int j = i - e->ix, num = c->mach[e->mach].number;
+        int len = e->has_tr + (e->type == EXC_DC1 ? 3 : 0);
+        if (j < 0 || j >= len) continue;
+        if (e->has_tr && j == 0) snprintf(buf, n, "G%d.exc.V_TR", num);
+        else snprintf(buf, n, "G%d.exc.%s", num, dc1[j - e->has_tr]);
+        return;
+    }
+    for (int k = 0; k < c->npss; k++)
+        if (i >= c->pss[k].ix && i < c->pss[k].ix + 3) {
+            snprintf(buf, n, "G%d.pss.%s", c->mach[c->pss[k].mach].number, pss[i - c->pss[k].ix]);
+            return;
+        }
+    if (i == c->csc.ix) snprintf(buf, n, "csc.kc_state");
+    else if (i >= c->svc.ix && i < c->svc.ix + 3) snprintf(buf, n, "%s", svc[i - c->svc.ix]);
+    else if (i == c->cps.ix) snprintf(buf, n, "cps.phi_state");
+    else if (c->motor.enabled && i >= c->motor.ix && i < c->motor.ix + 3) snprintf(buf, n, "%s", mot[i - c->motor.ix]);
+    else snprintf(buf, n, "state %d", i);
+}
+
+/* The divergence guard's message for state i (kind 0 angle, 1 speed, 2 other). */
+static int guard_fail(Model *m, int i, int kind)
+{
+    char name[NAME_LEN];
+    double v = m->d.x[i];
+    model_state_name(&m->c, i, name, sizeof name);
+    if (!isfinite(v))
+        snprintf(m->msg, MSG_LEN, "divergence guard: at t = %.9g s the state %s = %g is not finite", m->d.t, name, v);
+    else if (kind == 1)
+        snprintf(m->msg, MSG_LEN, "divergence guard: at t = %.9g s the rotor speed %s = %.6g pu is more than "
+                 "%g pu from synchronous speed (the integration diverged or the machine is lost)",
+                 m->d.t, name, v, GUARD_OMEGA_DEV);
+    else
+        snprintf(m->msg, MSG_LEN, "divergence guard: at t = %.9g s the state %s = %.6g is beyond +-%g "
+                 "(the integration diverged)", m->d.t, name, v, GUARD_STATE_MAX);
+    return -1;
+}
+
+/* Divergence guard (bounds and their reasons in model.h): every state
+ * finite, every speed within GUARD_OMEGA_DEV of synchronous, every other
+ * state within GUARD_STATE_MAX but two kinds that only have to be finite:
+ * the absolute angles, and the SVC regulator's x_reg, a lag of K_r times
+ * its input, which may be anything up to INPUT_CLIP (its output reaches the
+ * network only through the clamped susceptance).  The outputs are
+ * functions of the states, so the states are what is checked, after each
+ * internal step (fmi2GetReal refuses a non-finite output besides).  The
+ * machines' six states come first in the layout (angle, speed, four
+ * fluxes), the devices' after them. */
+int model_check_states(Model *m)
+{
+    const Case *c = &m->c;
+    const double *x = m->d.x;
+    for (int g = 0; g < c->nmach; g++) {
+        int ix = c->mach[g].ix;
+        if (!isfinite(x[ix])) return guard_fail(m, ix, 0);
+        if (!(fabs(x[ix + 1] - 1.0) <= GUARD_OMEGA_DEV)) return guard_fail(m, ix + 1, 1);
+        for (int i = ix + 2; i < ix + 6; i++)
+            if (!(fabs(x[i]) <= GUARD_STATE_MAX)) return guard_fail(m, i, 2);
+    }
+    for (int i = 6 * c->nmach; i < c->nx; i++) {
+        double bound = (i == c->svc.ix + 1) ? INFINITY : GUARD_STATE_MAX;
+        if (!(fabs(x[i]) <= bound)) return guard_fail(m, i, 2);
+    }
+    return 0;
+}
+
+/* Internal steps a communication step H needs: ceil(H / d.h), at least 1.
+ * A double, so that an absurd H cannot overflow an int before it is
+ * checked against COMM_MAX_SUBSTEPS. */
+double model_substeps(const Model *m, double H)
+{
+    double n = ceil(H / m->d.h - 1e-9);
+    return n < 1.0 ? 1.0 : n;
+}
+
 /* Co-simulation step from t0 over H: internal steps of at most d.h, equal
- * within the communication step, split at scheduled event times. */
+ * within the communication step, split at scheduled event times; the
+ * divergence guard after each.  The caller has checked model_substeps(H)
+ * against COMM_MAX_SUBSTEPS. */
 int model_do_step(Model *m, double t0, double H)
 {
     Dyn *d = &m->d;
-    int nsub = (int)ceil(H / d->h - 1e-9);
-    if (nsub < 1) nsub = 1;
+    int nsub = (int)model_substeps(m, H);
     double hs = H / nsub, t = t0;
     if (model_apply_schedule(m, t)) return -1;
     for (int i = 1; i <= nsub; i++) {
@@ -427,6 +537,7 @@ int model_do_step(Model *m, double t0, double H)
             if (rk4(m, tn - t)) return -1;
             t = tn;
             d->t = t;
+            if (model_check_states(m)) return -1;
             if (model_apply_schedule(m, t)) return -1;
         }
     }

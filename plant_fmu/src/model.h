@@ -38,6 +38,57 @@ typedef double complex cplx;
  * limit, it only keeps intermediate products finite. */
 #define INPUT_CLIP 1e9
 
+/* Largest internal RK4 step solver.step_size (s).  The one definition:
+ * plant_fmu/layout.py reads it from here for modelDescription.xml (the
+ * parameter's max) and for the builder's check.
+ * Where it comes from: classical RK4 is stable for a mode lambda when
+ * |R(h lambda)| <= 1, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24.  The plant's
+ * fastest eigenvalues (Jacobian of the FMU by central differences) are the
+ * SVC's, -99.75 +- 20.9j 1/s (its 10 ms measurement and thyristor lags),
+ * and G9's static-exciter transducer, -93.4 1/s: RK4's bound is 27.65 ms
+ * at the 700 MW base case, the same to 0.1 % for constant current, power
+ * or impedance loads, the induction motor and the 1-2 outage, 27.57 ms at
+ * the worst of all non-islanding single-branch openings (35-34), 27.65 to
+ * 27.85 ms with a fault on at any bus (bolted, or through 0.02 or 0.1 pu)
+ * and 27.65 to 27.66 ms along the paper's fault trajectory (Jacobians of
+ * the states during the fault, after it, 10 s after).  The maximum
+ * keeps at least a factor 2: half the smallest (13.8 ms), rounded down to
+ * 10 ms (a factor 2.76), for what the frozen Jacobians cannot see (large
+ * transients, limits).  At 10 ms RK4 damps the fastest mode by 0.372 per
+ * step against the exact 0.369, and the fault scenario is within 2e-4 deg
+ * and 2.5e-5 pu of a 1.25 ms run; at 20 ms (0.28 against 0.14) its SVC
+ * susceptance is already 0.17 pu off.  Above the bound RK4 amplifies the
+ * fast modes: without the divergence guard every step returned OK, at
+ * 30 ms with a tie flow of 10.2 pu against 6.6, at 0.5 s beyond 1e9 pu.
+ * The bound holds for this case's data (T_svc = T_m = T_R = 10 ms):
+ * faster devices need a new analysis. */
+#define STEP_SIZE_MAX 0.01
+/* Largest number of internal steps in one communication step: a longer
+ * step (H > COMM_MAX_SUBSTEPS * solver.step_size, 50 s at the default
+ * 5 ms) is refused instead of blocking the caller for minutes.  Measured
+ * CPU per call at the limit: 0.15 s in the base case, 1.2 s with every load
+ * constant power, 4 s with that and a fault on (the load iteration). */
+#define COMM_MAX_SUBSTEPS 10000
+
+/* Divergence guard, checked after every internal step (the second line of
+ * defence behind STEP_SIZE_MAX).  A rotor speed deviation beyond
+ * GUARD_OMEGA_DEV (standstill or twice synchronous speed) is meaningless
+ * physically (overspeed protection trips near 1.1 pu, rotors are built for
+ * about 1.2 pu) and numerically (the slipping rotor turns 377 h rad per
+ * internal step, 3.8 rad at 10 ms: the fixed step no longer resolves it);
+ * a bolted fault at bus 1 never cleared takes 6 s to drive G11 there.  The
+ * other states are voltages, fluxes, susceptances and controller signals of
+ * order one: in that never-cleared fault they stay below 11 pu until a
+ * speed reaches its bound, and with the speeds bounded the PSS states
+ * cannot pass 600 (lags of signals bounded by K |omega - 1| = 100, the
+ * washout output by 200, the first lead-lag's output, gain 2, by 600), so
+ * GUARD_STATE_MAX only trips on divergence.  Only finite: the absolute
+ * angles (they grow with the common frequency drift) and the SVC's x_reg
+ * (a lag of K_r times its input, which the importer may set up to
+ * INPUT_CLIP). */
+#define GUARD_OMEGA_DEV 1.0
+#define GUARD_STATE_MAX 1e3
+
 typedef struct {
     int number, area;
     cplx v0;                 /* solved voltage */
@@ -181,7 +232,10 @@ cplx model_bus_voltage(Model *m, int i); /* after model_outputs */
 void model_branch_flow(Model *m, int k, double *P, double *Q);
 int model_apply_schedule(Model *m, double t);
 double model_next_event(const Model *m, double t);
+double model_substeps(const Model *m, double H); /* internal steps a communication step H needs */
 int model_do_step(Model *m, double t0, double H);
+int model_check_states(Model *m);      /* divergence guard: -1 with m->msg when a state is off bounds */
+void model_state_name(const Case *c, int i, char *buf, int n); /* modelDescription name of state i */
 int model_check_topology(Model *m, char *msg);
 void model_project_limits(Model *m);
 
