@@ -3,13 +3,13 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-13T19:02:09Z'
+created: '2026-12-17T13:49:57Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 1ebf88bb13cc394a32029fac094f6e503dd6baed576b927cb0347e29a14fee4e
+  input_hash: 2498d2bc56ef18c1c86b1ab23ad50933dfd3392d50c39fd546e88e575216545a
   case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
-  plant_source_hash: d8695fe6ab5cfa2dfc877f384a8c5b64d30a06d0da6d31c656e9128fe8b2238d
+  plant_source_hash: 3569b9fc3ee5ca24ff8f21c25d0b559f6f66a66e83f11bda0df2df52d7b376f0
   operating_point:
     nets_to_nyps_mw: 700.0
     dispatch_scale: 1.1194842899626642
