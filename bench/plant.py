@@ -91,7 +91,8 @@ def step_study(path: str) -> None:
         return r[np.r_[t[1:] != t[:-1], True]]
 
     runs = {}
-    for h in (0.02, 0.01, 0.005, 0.0025, 0.00125):
+    # From the FMU's largest step (10 ms, solver.step_size's max) down; the FMU refuses a larger one.
+    for h in (0.01, 0.005, 0.0025, 0.00125):
         try:
             runs[h] = post(simulate_fmu(path, fmi_type="CoSimulation", stop_time=20.0, output_interval=0.02,
                                         start_values=dict(FAULT, **{"solver.step_size": h}), output=outs))
