@@ -124,14 +124,16 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     except (KeyError, ValueError):
         raise UserError(f"{path} has no run metadata with the step size: not a recording of interarea run") from None
     tmpdir = None
+    from interarea.controllers.spec import load_controller_file, recorded_controller_file
+
     if controllers is None:
-        text = rec.metadata.get("controllers", {}).get("yaml")
-        if not text:
-            raise UserError(f"{path} does not embed its controller file: give --controllers")
+        recorded = recorded_controller_file(rec.metadata)
+        if recorded is None:
+            raise UserError(f"{path} does not embed its controller file and did not run the committed "
+                            f"design: give --controllers")
         tmpdir = tempfile.mkdtemp(prefix="interarea-replay-")
         controllers = Path(tmpdir) / "controllers_from_recording.yaml"
-        controllers.write_text(text)
-    from interarea.controllers.spec import load_controller_file
+        controllers.write_text(recorded.text)
 
     load_controller_file(controllers)
     series = {d: recorded_steps(rec, d) for d in devices}

@@ -368,7 +368,7 @@ def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> Ringdown
 
 
 def _linear_side(rec, run, events, t_start, devices, ests, say):
-    from interarea.controllers.spec import parse_controller_text
+    from interarea.controllers.spec import recorded_controller_file
     from interarea.design.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
     from interarea.design.analysis import linear_plant
 
@@ -379,10 +379,10 @@ def _linear_side(rec, run, events, t_start, devices, ests, say):
     op, specs = post_disturbance_point(op_spec, lines)
     ctrls, placeholder = {}, False
     if devices:
-        text = rec.metadata.get("controllers", {}).get("yaml")
-        if not text:
-            raise UserError("the recording has no controller file to rebuild the loop")
-        cfile = parse_controller_text(text, rec.metadata.get("controllers", {}).get("path", "<recorded>"))
+        cfile = recorded_controller_file(rec.metadata)
+        if cfile is None:
+            raise UserError("the recording has no controller file to rebuild the loop (and did not run the "
+                            "committed design)")
         placeholder = cfile.is_placeholder
         step = float(run.get("step_size", "0.01"))
         ctrls = loop_controllers(cfile, devices, step=step)

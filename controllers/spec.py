@@ -226,6 +226,22 @@ def resolve_controller_file(value: str | Path | None) -> Path:
     return Path(value)
 
 
+def recorded_controller_file(metadata: dict) -> ControllerFile | None:
+    """The controller file a recording ran with, from its MCAP metadata.
+
+    The copy the recording embeds (``controllers.yaml``); for a recording
+    that embeds none, the committed design when the recorded hash
+    (``run.controllers_sha256``) is that file's; else None (the caller asks
+    for a file).
+    """
+    ctrl = metadata.get("controllers", {})
+    if ctrl.get("yaml"):
+        return parse_controller_text(ctrl["yaml"], ctrl.get("path", "<recorded>"))
+    sha = metadata.get("run", {}).get("controllers_sha256")
+    committed = load_controller_file(committed_controller_file())
+    return committed if sha and sha == committed.sha256 else None
+
+
 #: Help text of every ``--controllers`` option.
 CONTROLLERS_HELP = (f"controller file, or '{COMMITTED_NAME}' (the default: the committed design, "
                     f"docs/design/controllers.yaml) or '{PLACEHOLDER_NAME}' (the shipped PLACEHOLDER "

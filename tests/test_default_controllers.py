@@ -113,3 +113,16 @@ def test_a_wheel_carries_the_committed_design_and_finds_it(tmp_path):
     pkg, path, sha = r.stdout.split()
     assert Path(pkg).is_relative_to(tmp_path / "site") and Path(path).is_relative_to(tmp_path / "site")
     assert sha == _sha(COMMITTED)
+
+
+def test_a_recording_without_its_file_falls_back_to_the_committed_design_only_when_it_ran_it():
+    """replay and ringdown use the file a recording embeds; for one that embeds none, the committed
+    design when the recorded hash says it ran, else nothing (they then ask for a file)."""
+    from interarea.controllers.spec import recorded_controller_file
+
+    text = PLACEHOLDER.read_text()
+    assert recorded_controller_file({"controllers": {"yaml": text}}).sha256 == _sha(PLACEHOLDER)
+    ran_committed = {"run": {"controllers_sha256": _sha(COMMITTED)}}
+    assert recorded_controller_file(ran_committed).sha256 == _sha(COMMITTED)
+    assert recorded_controller_file({"run": {"controllers_sha256": _sha(PLACEHOLDER)}}) is None
+    assert recorded_controller_file({}) is None
