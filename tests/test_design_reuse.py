@@ -48,6 +48,7 @@ def _fake_compiler(folder: Path, version: str) -> Path:
 def test_another_compiler_changes_the_binary_cache_key_but_not_the_design_hash(tmp_path, monkeypatch):
     from interarea.plant_fmu import builder
 
+    monkeypatch.delenv(builder.OPT_FLAGS_ENV, raising=False)          # the shipped flags as the baseline
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
     design, model, binary = design_input_hash(op, DesignOptions()), builder.source_hash(), builder.binary_hash()
     monkeypatch.setenv("CC", str(_fake_compiler(tmp_path, "othercc (Other Linux 99.1) 99.1.0")))
@@ -55,6 +56,7 @@ def test_another_compiler_changes_the_binary_cache_key_but_not_the_design_hash(t
     assert builder.source_hash() == model
     assert design_input_hash(op, DesignOptions()) == design
     monkeypatch.delenv("CC")
-    monkeypatch.setenv(builder.OPT_FLAGS_ENV, "-O0")
-    assert builder.binary_hash() != binary and builder.opt_flags() == ["-O0"]   # other flags: another binary
+    monkeypatch.setenv(builder.OPT_FLAGS_ENV, "-O1 -fno-inline")
+    assert builder.opt_flags() == ["-O1", "-fno-inline"] != builder.OPT_FLAGS
+    assert builder.binary_hash() != binary                  # other flags: another binary
     assert design_input_hash(op, DesignOptions()) == design
