@@ -3,7 +3,7 @@
 Times, in one run:
 
 * the whole evaluation of a controller file (the design's output when it
-  exists, else the shipped placeholder) on all 11 rows: power flow, FMU
+  exists, else the committed design) on all 11 rows: power flow, FMU
   build, linearization (both steps), modal analysis, continuation of the
   four inter-area modes and the common-speed mode into the closed loop;
 * the continuation alone on the 700 MW row against a peer on the same

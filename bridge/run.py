@@ -65,7 +65,7 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     link : {"ros", "local"}
         Commands from ROS 2 nodes, or computed in this process (the reference).
     controllers : path, optional
-        Controller file (default: the scenario's, else the placeholder).
+        Controller file or name (default: the scenario's, else the committed design).
     domain_id : int, optional
         ROS domain (default: :func:`interarea.controllers.rosenv.choose_domain_id`).
     launch : bool

@@ -3,7 +3,7 @@
 1. the plant FMU of the paper's scenario (built once, cached);
 2. the controllers: ``interarea design`` when the project has it (it reuses a
    design whose inputs are unchanged), else the given ``--controllers`` file,
-   else the shipped PLACEHOLDER file (said so everywhere);
+   else the committed design;
 3. the damping tables: ``interarea evaluate`` (Tables V-VII);
 4. the paper's fault (700 MW, 80 ms three-phase fault at bus 1, circuit
    line_1_2_1 opened, 30 s) through the ROS 2 nodes and the bridge in
@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "demo", help="the main job: FMU, design, damping tables, fault co-simulation with and without "
                      "control through ROS 2, figures, ringdown modes, settling times (make demo)",
         description="Build the plant FMU, design the controllers (interarea design, reusing a design whose "
-                    "inputs are unchanged; the PLACEHOLDER file when the project has no design command), "
+                    "inputs are unchanged; the committed design when the project has no design command), "
                     "print the damping tables (interarea evaluate), run the paper's fault through the ROS 2 "
                     "controller nodes and the bridge (lockstep) without and with control, draw the figures "
                     "from the MCAP recordings (interarea plot), estimate the modes of the recorded "
@@ -93,7 +93,10 @@ def design_available() -> bool:
 def run_design(stages: _Stages) -> tuple[Path | None, str]:
     """Run ``interarea design`` in a child process (its own progress shows); (file, how)."""
     if not design_available():
-        return None, "this installation has no 'interarea design' command: the shipped PLACEHOLDER controllers are used"
+        from interarea.controllers.spec import committed_controller_file
+
+        return committed_controller_file(), "this installation has no 'interarea design' command: the " \
+                                            "committed design is used"
     cmd = [sys.executable, "-m", "interarea", "design"]
     stages.say("running: interarea design")
     rc = subprocess.call(cmd)

@@ -96,8 +96,14 @@ def test_help_texts_name_the_default_and_no_issue_numbers():
 
 def test_a_wheel_carries_the_committed_design_and_finds_it(tmp_path):
     """Built with pip (build isolation, as a user's `pip install` would), unpacked, imported from there."""
+    # built from a copy: setuptools writes build/ into the folder it builds
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "out", "*.egg-info",
+                                                             "__pycache__", ".pytest_cache", "recordings"))
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(tmp_path / "w"),
-                        str(REPO)], capture_output=True, text=True, timeout=600)
+                        str(src)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     (wheel,) = (tmp_path / "w").glob("interarea-*.whl")
     with zipfile.ZipFile(wheel) as z:
