@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.design.analysis import (DEVICE_INPUT, PAPER_SIGNALS, candidate_signals, device_plant,
+from interarea.design.linear.plant import (DEVICE_INPUT, PAPER_SIGNALS, candidate_signals, device_plant,
                                        linear_plant, modes_of, residue_tables)
-from interarea.design.case import load_case
-from interarea.design.linearize import DEVICE_INPUTS, _MEInstance, linearize_fmu
-from interarea.design.powerflow import FlowTargets, solve_operating_point
-from interarea.design.reduction import balanced_truncation
+from interarea.design.grid.case import load_case
+from interarea.design.linear.linearize import DEVICE_INPUTS, _MEInstance, linearize_fmu
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.linear.reduction import balanced_truncation
 from interarea.plant_fmu.builder import build_fmu, compile_model
 
 

@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     from interarea.bridge.plant import FmuPlant, ensure_fmu
     from interarea.bridge.run import run_scenario
     from interarea.bridge.scenario import load_scenario
-    from interarea.controllers.rosenv import choose_domain_id
+    from interarea.wire.rosenv import choose_domain_id
 
     base = load_scenario()
     step_ns = int(round(args.step * 1e9))

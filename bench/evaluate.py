@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from interarea.controllers.spec import load_controller_file
-from interarea.design.analysis import linear_plant, modes_of
-from interarea.design.blas import single_blas_thread
-from interarea.design.closedloop import close_loops
-from interarea.design.continuation import track_eigenvalues
-from interarea.design.evaluate import EXTRA_OUTPUTS, evaluate, loop_controllers, operating_point_of
-from interarea.design.paper_tables import ALL_ROWS, TABLE_V
+from interarea.design.linear.plant import linear_plant, modes_of
+from interarea.core.blas import single_blas_thread
+from interarea.design.linear.closedloop import close_loops
+from interarea.design.linear.continuation import track_eigenvalues
+from interarea.design.robustness.evaluate import EXTRA_OUTPUTS, evaluate, loop_controllers, operating_point_of
+from interarea.design.robustness.paper_tables import ALL_ROWS, TABLE_V
 
 GOAL_S = 180.0
 #: The design's controllers: a fresh `interarea design`, else the committed design.

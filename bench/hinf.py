@@ -28,8 +28,8 @@ import warnings
 
 import control as ct
 
-from interarea.design.lmi_hinf import lmi_hinf
-from interarea.design.mixsens import mixsens_plant, modal_plant, paper_weights
+from interarea.design.synthesis.lmi_hinf import lmi_hinf
+from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
 
 
 def plant():

@@ -30,8 +30,8 @@ T_END = 30.0
 
 
 def build(tmp: Path) -> str:
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700))

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, BRIDGE_TIMING_TOPIC, COMMAND_LABEL, DEVICES,
+from interarea.wire.topics import (BRIDGE_FAULTS_TOPIC, BRIDGE_TIMING_TOPIC, COMMAND_LABEL, DEVICES,
                                           MEASUREMENT_LABEL, SCENARIO_EVENTS_TOPIC, TIMING_LABEL,
                                           command_stamped_topic, command_topic, device_mask, measurement_topic,
                                           signal_topic)

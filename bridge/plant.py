@@ -17,7 +17,7 @@ import os
 import shutil
 from pathlib import Path
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 
 def file_sha256(path) -> str:
@@ -34,8 +34,8 @@ def _cache_root() -> Path:
 
 def operating_point(op_spec: dict):
     """Solve the power flow a scenario's ``operating_point`` names."""
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
     case = load_case()
     if op_spec.get("load_model"):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from . import msgdefs
+from interarea.wire import msgdefs
 
 #: Chunk size, bytes: about half a second of a three-device run per chunk, so a killed
 #: run loses well under a second of data.
@@ -67,9 +67,9 @@ class Recorder:
     """
 
     def __init__(self, path, metadata: dict | None = None):
-        from interarea import __version__
+        from interarea.core.version import __version__
 
-        from .mcapwriter import McapWriter
+        from interarea.bridge.mcapwriter import McapWriter
 
         self.path = Path(path)
         self._fh = open(self.path, "wb")

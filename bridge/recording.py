@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 #: What a ROS 2 recording (rosbag2's MCAP layout) uses: the encodings this project reads.
 ROS2_PROFILE = "ros2"
@@ -335,7 +335,7 @@ class RecordWalk:
 
     def _opening_magic(self) -> Damage | None:
         """What is wrong with the first 8 bytes, None when they are the MCAP magic."""
-        from .mcapwriter import MAGIC
+        from interarea.bridge.mcapwriter import MAGIC
 
         self._fh.seek(0)
         head = self._fh.read(8)

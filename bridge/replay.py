@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.controllers.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
-from interarea.errors import UserError
+from interarea.wire.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
+from interarea.core.errors import UserError
 
 
 @dataclass
@@ -107,7 +107,7 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     UserError
         Bad input, or an incomplete recording without ``allow_incomplete``.
     """
-    from .recording import read_recording
+    from interarea.bridge.recording import read_recording
 
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     rec = read_recording(path, topics=[t for d in DEVICES for t in (measurement_topic(d), command_stamped_topic(d))])
@@ -166,9 +166,9 @@ def check_complete(rec, allow_incomplete: bool, log) -> str | None:
 
 def _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, log) -> ReplayResult:
     from interarea.controllers.launcher import Launcher, graph_watcher
-    from interarea.controllers.rosenv import choose_domain_id
+    from interarea.wire.rosenv import choose_domain_id
 
-    from .rosio import RosLink
+    from interarea.bridge.rosio import RosLink
 
     domain_id = choose_domain_id(domain_id)
     run_id = new_run_id()   # the replay is a run of its own: another run in the domain cannot steer it

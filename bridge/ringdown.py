@@ -10,7 +10,7 @@ What :func:`ringdown_report` does with one MCAP recording:
    inter-area mode and keeps the Hankel matrix small). Each channel's mean
    is removed and it is scaled to unit RMS, so angles in rad and powers in
    pu weigh alike.
-2. **Matrix pencil** (:func:`interarea.design.ringdown.estimate_modes`, all
+2. **Matrix pencil** (:func:`interarea.design.linear.matrix_pencil.estimate_modes`, all
    channels fitted together) at singular-value thresholds 1e-3 (the
    estimate) and 1e-2, 3e-3, 3e-4 (the spread: how far each mode moves when
    the model order changes). Dominant modes: oscillatory, 0.1-2 Hz, at least
@@ -19,12 +19,12 @@ What :func:`ringdown_report` does with one MCAP recording:
 3. **Linear model of the post-disturbance point**: the scenario's operating
    point (from the recording's metadata), with the circuits the recorded
    events left open taken out, the same dispatch (the post-fault steady
-   state of :func:`interarea.design.analysis.post_fault_point`); the plant
+   state of :func:`interarea.design.linear.plant.post_fault_point`); the plant
    FMU linearized there; the loops of the devices that were in the run
    closed with the recorded controller file, each entry as the node ran it
    (residualized at the run's step when the file says so); open-loop
    inter-area modes followed into that loop by continuation
-   (:func:`interarea.design.evaluate.closed_loop_modes`).
+   (:func:`interarea.design.robustness.evaluate.closed_loop_modes`).
 4. **Matching**: each dominant estimate is paired with the nearest
    closed-loop eigenvalue in 0.1-2 Hz (relative distance in the complex
    plane); it is named by its mode number when that eigenvalue is one of the
@@ -44,13 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 #: The signals of the paper's Figs. 10-11 used by default (those present in the recording).
 DEFAULT_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
 #: Default sample interval of the fit, s.
 DT_FIT = 0.05
-#: Fewest samples in a window: what :func:`interarea.design.ringdown.matrix_pencil` takes.
+#: Fewest samples in a window: what :func:`interarea.design.linear.matrix_pencil.matrix_pencil` takes.
 MIN_SAMPLES = 10
 #: Singular-value threshold of the estimate, and those of the spread.
 SV_TOL = 1e-3
@@ -208,7 +208,7 @@ def _too_short(t_all: np.ndarray, t: np.ndarray, h: float, step: int, end: float
 
 def estimate(t, ys, dt) -> tuple:
     """(list of Estimate, fit) of normalized channels, with the spread over model orders."""
-    from interarea.design.ringdown import estimate_modes
+    from interarea.design.linear.matrix_pencil import estimate_modes
 
     y = ys - ys.mean(axis=1, keepdims=True)
     rms = np.sqrt(np.mean(y ** 2, axis=1, keepdims=True))
@@ -255,10 +255,10 @@ def open_lines_after(events: list[dict], t: float) -> list[str]:
 
 def post_disturbance_point(op_spec: dict, lines: list[str]):
     """The scenario's operating point with ``lines`` (FMU names) out, dispatch and device settings kept."""
-    from interarea.design.network import DeviceSettings
-    from interarea.design.powerflow import solve_power_flow
+    from interarea.design.grid.network import DeviceSettings
+    from interarea.design.grid.powerflow import solve_power_flow
 
-    from .plant import operating_point
+    from interarea.bridge.plant import operating_point
 
     pre = operating_point(op_spec)
     if not lines:
@@ -315,16 +315,16 @@ def ringdown_report(path, *, signals=None, start: float | None = None, end: floa
     say : callable, optional
         Progress lines.
     """
-    from interarea.design.blas import single_blas_thread
+    from interarea.core.blas import single_blas_thread
 
     with single_blas_thread():  # small dense problems: BLAS threads only cost on a shared machine
         return _ringdown_report(path, signals, start, end, dt_fit, linear, say)
 
 
 def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> RingdownReport:
-    from interarea.controllers.topics import signal_topic
+    from interarea.wire.topics import signal_topic
 
-    from .recording import read_recording
+    from interarea.bridge.recording import read_recording
 
     rec = read_recording(path)
     run = rec.metadata.get("run", {})
@@ -369,8 +369,8 @@ def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> Ringdown
 
 def _linear_side(rec, run, events, t_start, devices, ests, say):
     from interarea.controllers.spec import recorded_controller_file
-    from interarea.design.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
-    from interarea.design.analysis import linear_plant
+    from interarea.design.robustness.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
+    from interarea.design.linear.plant import linear_plant
 
     op_spec = {k: json.loads(v) for k, v in rec.metadata.get("operating_point", {}).items()}
     if not rec.metadata.get("operating_point") and "operating_point" not in rec.metadata:

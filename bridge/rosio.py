@@ -16,7 +16,7 @@ Real time (``lockstep=False``): nothing waits; the latest command of each
 device is used, whatever step it answers (its age in steps is recorded); a
 device with no new command for ``command_timeout`` wall seconds is lost.
 
-Two runs in one ROS domain (see :mod:`interarea.controllers.topics`, run
+Two runs in one ROS domain (see :mod:`interarea.wire.topics`, run
 id): commands of another run are dropped and reported (``crosstalk``), so
 they can never steer this run; before the first step the bridge refuses to
 start when a node answers its ping as busy with another run or another
@@ -24,7 +24,7 @@ bridge publishes on its measurement topics, and during the run it checks
 the publishers once a second.
 
 Hot-path messages are published as serialized CDR and taken from raw
-subscriptions (:mod:`interarea.controllers.cdr`). The plain Float64 topics
+subscriptions (:mod:`interarea.wire.cdr`). The plain Float64 topics
 and ``/clock`` are published only while someone subscribes (checked once a
 second), because the bridge records them itself and each publish costs tens
 of microseconds here.
@@ -35,15 +35,15 @@ from __future__ import annotations
 import math
 import time
 
-from interarea.controllers import cdr
-from interarea.controllers.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY,
+from interarea.wire import cdr
+from interarea.wire.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY,
                                           FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
                                           command_stamped_topic, measurement_topic, node_name, reliable_qos,
                                           run_id_of, signal_topic)
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .core import Answer, LinkNote
-from .msgdefs import DIAGNOSTIC_ARRAY
+from interarea.bridge.core import Answer, LinkNote
+from interarea.wire.msgdefs import DIAGNOSTIC_ARRAY
 
 #: Steps between two chances for a lost device to answer again (lockstep).
 PROBE_EVERY = 100
@@ -78,7 +78,7 @@ class RosLink:
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64, Float64MultiArray, String
 
-        from interarea.controllers.waitset import SubscriptionWaiter
+        from interarea.wire.waitset import SubscriptionWaiter
 
         self.node = node
         self.devices = list(devices)
@@ -363,7 +363,7 @@ class RosLink:
 
     def housekeeping(self, t_ns: int, status: dict) -> list:
         """Once a second: bridge diagnostics out, node diagnostics in; returns what to record."""
-        from interarea.controllers.messages import ERROR, OK, WARN, diagnostics
+        from interarea.wire.messages import ERROR, OK, WARN, diagnostics
 
         self._check_listeners()
         others = self.other_bridges()

@@ -18,12 +18,12 @@ from pathlib import Path
 
 from interarea.controllers.discrete import METHOD, DiscreteController
 from interarea.controllers.spec import load_controller_file
-from interarea.controllers.topics import new_run_id, node_name
-from interarea.errors import UserError
+from interarea.wire.topics import new_run_id, node_name
+from interarea.core.errors import UserError
 
-from .core import CoSimulation, LocalLink, RunResult, check_signals, signal_list
-from .plant import FmuPlant, ensure_fmu, file_sha256
-from .recorder import Recorder
+from interarea.bridge.core import CoSimulation, LocalLink, RunResult, check_signals, signal_list
+from interarea.bridge.plant import FmuPlant, ensure_fmu, file_sha256
+from interarea.bridge.recorder import Recorder
 
 
 def default_output(scenario, link: str) -> Path:
@@ -33,7 +33,7 @@ def default_output(scenario, link: str) -> Path:
 
 def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_id: int = 0) -> dict:
     """The MCAP metadata records of a run (written first)."""
-    from interarea import __version__
+    from interarea.core.version import __version__
 
     run = {"scenario": scenario.name, "scenario_file": scenario.path, "scenario_sha256": scenario.sha256,
            "mode": scenario.mode, "link": link_mode, "step_size": repr(scenario.step_size),
@@ -67,7 +67,7 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     controllers : path, optional
         Controller file or name (default: the scenario's, else the committed design).
     domain_id : int, optional
-        ROS domain (default: :func:`interarea.controllers.rosenv.choose_domain_id`).
+        ROS domain (default: :func:`interarea.wire.rosenv.choose_domain_id`).
     launch : bool
         Start the nodes (else use nodes already running in the domain).
     progress : bool
@@ -204,13 +204,13 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
     propagates.
     """
     from interarea.controllers.launcher import Launcher
-    from interarea.controllers.rosenv import apply_to_this_process, choose_domain_id
+    from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
 
     domain_id = choose_domain_id(domain_id)
     apply_to_this_process(domain_id)
     import rclpy
 
-    from .rosio import RosLink
+    from interarea.bridge.rosio import RosLink
 
     launcher = None
     ctx = node = lk = None

@@ -41,8 +41,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from interarea.controllers.topics import DEVICES, is_fmu_variable_name
-from interarea.errors import UserError
+from interarea.wire.topics import DEVICES, is_fmu_variable_name
+from interarea.core.errors import UserError
 
 FORMAT = "interarea-scenario"
 VERSION = 1

@@ -1,15 +1,12 @@
 """interarea: H-infinity damping control of inter-area oscillations with FACTS devices.
 
-The distribution's root package. Subpackages live in the repository's
-top-level folders (see ``pyproject.toml``): ``interarea.design`` (design/),
-``interarea.plant_fmu`` (plant_fmu/), ``interarea.controllers``
-(controllers/), ``interarea.bridge`` (bridge/). This folder (cli/) holds the
-command-line entry point and what every subpackage shares.
+The distribution's root package and its command line (``interarea``, one
+module ``cmd_*`` per subcommand, registered in ``main``): the top layer,
+which may import every other. The layers live in the repository's top-level
+folders (see ``pyproject.toml`` and ``docs/architecture.md``):
+``interarea.core`` (core/), ``interarea.design`` (design/),
+``interarea.plant_fmu`` (plant_fmu/), ``interarea.wire`` (wire/),
+``interarea.controllers`` (controllers/), ``interarea.bridge`` (bridge/).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("interarea")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0+unknown"
+from interarea.core.version import __version__  # noqa: F401  (interarea --version, the public name)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .oparg import add_operating_point_args, operating_point_from_args
+from interarea.oparg import add_operating_point_args, operating_point_from_args
 
 
 def _say(msg: str) -> None:
@@ -66,11 +66,11 @@ def _modes_record(lin, ma) -> dict:
 
 
 def run_modes(args: argparse.Namespace) -> int:
-    from interarea.design.analysis import (PAPER_OPEN_LOOP, POST_FAULT_OUTAGE, linear_plant,
+    from interarea.design.linear.plant import (PAPER_OPEN_LOOP, POST_FAULT_OUTAGE, linear_plant,
                                            machine_areas, modes_of, post_fault_point)
-    from interarea.design.plots import plot_mode_shape
+    from interarea.design.procedure.plots import plot_mode_shape
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     pre = operating_point_from_args(args)
     _say(f"operating point solved: NETS->NYPS {pre.nets_to_nyps_mw:.1f} MW")
@@ -124,10 +124,10 @@ def run_modes(args: argparse.Namespace) -> int:
 
 
 def run_residues(args: argparse.Namespace) -> int:
-    from interarea.design.analysis import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
+    from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
                                            residue_tables)
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     op = operating_point_from_args(args)
     cands = candidate_signals(op.case)
@@ -166,14 +166,14 @@ def run_residues(args: argparse.Namespace) -> int:
 
 
 def run_reduce(args: argparse.Namespace) -> int:
-    from interarea.design.analysis import (PAPER_SIGNALS, REDUCTION_BAND_HZ, band_error,
+    from interarea.design.linear.plant import (PAPER_SIGNALS, REDUCTION_BAND_HZ, band_error,
                                            candidate_signals, device_plant, frequency_response,
                                            linear_plant, modes_of, residue_tables)
-    from interarea.design.plots import plot_sigma
-    from interarea.design.reduction import balanced_truncation
-    from interarea.errors import UserError
+    from interarea.design.procedure.plots import plot_sigma
+    from interarea.design.linear.reduction import balanced_truncation
+    from interarea.core.errors import UserError
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     if args.order < 1:
         raise UserError(f"--order {args.order}: the reduced plant needs at least one state")

@@ -29,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from interarea.design.case import SETTLING_SIGNALS   # the signals whose settling the demo reports
+from interarea.design.grid.case import SETTLING_SIGNALS   # the signals whose settling the demo reports
 
 #: The settling the project claims for the inter-area oscillation, s after the fault clearing.
 SETTLING_LIMIT_S = 15.0
@@ -101,11 +101,11 @@ def run_design(stages: _Stages) -> tuple[Path | None, str]:
     stages.say("running: interarea design")
     rc = subprocess.call(cmd)
     if rc != 0:
-        from interarea.errors import UserError
+        from interarea.core.errors import UserError
 
         raise UserError(f"interarea design failed with exit status {rc}")
     if not DESIGN_OUTPUT.is_file():
-        from interarea.errors import UserError
+        from interarea.core.errors import UserError
 
         raise UserError(f"interarea design finished but {DESIGN_OUTPUT} does not exist")
     return DESIGN_OUTPUT, f"designed by interarea design ({DESIGN_OUTPUT})"
@@ -115,8 +115,8 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
     """2 % settling of one recorded signal, measured over t >= t_clear (s after the clearing)."""
     import numpy as np
 
-    from interarea.bridge.analysis import oscillation, signal_stats
-    from interarea.controllers.topics import signal_topic
+    from interarea.core.metrics import oscillation, signal_stats
+    from interarea.wire.topics import signal_topic
 
     t, y = rec.series(signal_topic(name))
     sel = t >= t_clear - 1e-9
@@ -134,8 +134,8 @@ def settling_after(rec, name: str, t_clear: float) -> dict:
 
 def device_ranges(rec) -> list[dict]:
     """Range of csc.kc, svc.B, cps.phi against the case's device limits."""
-    from interarea.controllers.topics import signal_topic
-    from interarea.design.case import DEVICE_OUTPUTS, load_case
+    from interarea.wire.topics import signal_topic
+    from interarea.design.grid.case import DEVICE_OUTPUTS, load_case
 
     lims = load_case().device_output_limits()
     topics = set(rec.channels)
@@ -168,17 +168,17 @@ def _fmt_s(x) -> str:
 def run(args: argparse.Namespace) -> int:
     import signal as _signal
 
-    from interarea.bridge.analysis import TREND_CORNER_HZ
+    from interarea.core.metrics import TREND_CORNER_HZ
     from interarea.bridge.recording import read_recording
     from interarea.bridge.ringdown import format_report, ringdown_report
     from interarea.bridge.run import report_line, run_scenario
     from interarea.bridge.scenario import load_scenario
     from interarea.controllers.spec import load_controller_file
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
     from interarea.main import main as cli_main
 
-    from .cmd_run import _interrupt
-    from .fileio import write_atomic, write_json
+    from interarea.cmd_run import _interrupt
+    from interarea.core.fileio import write_atomic, write_json
 
     _signal.signal(_signal.SIGTERM, _interrupt)
     t_start = time.perf_counter()
@@ -222,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
     if args.skip_evaluate:
         st.done("skipped")
     else:
-        from interarea.design.evaluate import evaluate, format_tables
+        from interarea.design.robustness.evaluate import evaluate, format_tables
 
         def prog(i, n, row, res):
             if res is not None:
@@ -243,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
              if not args.no_ros else "the paper's fault, controllers in this process (no ROS)")
     link = "local" if args.no_ros else "ros"
     runs = {}
-    from interarea.controllers.topics import DEVICES
+    from interarea.wire.topics import DEVICES
 
     in_loop = tuple(d for d in DEVICES if d in cfile.controllers)  # every device the file has a controller for
     for key, devices in (("without_control", ()), ("with_control", in_loop)):

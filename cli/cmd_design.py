@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from .oparg import add_operating_point_args, operating_point_from_args
+from interarea.oparg import add_operating_point_args, operating_point_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,9 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from interarea.design.design_run import run_design
-    from interarea.design.sequential import DesignOptions
-    from interarea.errors import UserError
+    from interarea.design.procedure.design_run import run_design
+    from interarea.design.procedure.sequential import DesignOptions
+    from interarea.core.errors import UserError
 
     for name in ("plant_order", "controller_order"):
         if getattr(args, name) < 1:

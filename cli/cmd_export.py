@@ -25,8 +25,8 @@ WRITTEN_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64MultiArray", "rosg
 
 def expected_type(topic: str) -> str | None:
     """The type ``interarea run`` records ``topic`` as (None for a topic it does not write)."""
-    from interarea.bridge import msgdefs
-    from interarea.controllers import topics as tp
+    from interarea.wire import msgdefs
+    from interarea.wire import topics as tp
 
     if topic.startswith("/plant/") or topic in {tp.command_topic(d) for d in tp.DEVICES}:
         return msgdefs.FLOAT64
@@ -95,9 +95,9 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from interarea.bridge.recording import read_recording
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
-    from .fileio import write_atomic
+    from interarea.core.fileio import write_atomic
 
     rec = read_recording(args.file)
     rec.require_ros2()

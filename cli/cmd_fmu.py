@@ -7,7 +7,7 @@ import sys
 
 from interarea.plant_fmu.layout import STEP_SIZE_MAX
 
-from .oparg import add_operating_point_args, operating_point_from_args
+from interarea.oparg import add_operating_point_args, operating_point_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_build(args: argparse.Namespace) -> int:
     """Solve the operating point, build the FMU, print one summary line; 0 on success."""
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
     from interarea.plant_fmu.builder import build_fmu, check_step_size
 
     if not args.output.endswith(".fmu"):

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def inspect_report(path) -> dict:
     """The report of ``interarea inspect`` as a dict."""
-    from interarea.bridge.analysis import signal_stats
+    from interarea.core.metrics import signal_stats
     from interarea.bridge.recording import read_recording
 
     rec = read_recording(path)
@@ -79,7 +79,7 @@ def _topic_line(name: str, d: dict, width: int) -> str:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     if args.repair is not None:
         _check_repair_target(args.file, args.repair)
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _check_repair_target(src: Path, out: Path) -> None:
     """UserError for an OUT that would overwrite FILE (the damaged original is the evidence: keep it)."""
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise UserError(f"--repair {out}: that is FILE itself; write the copy to another file")

@@ -53,7 +53,7 @@ def resolve_signal(name: str, rec) -> str:
     The error says why: not in the recording (listing the signals that are), or recorded
     with another type or encoding than a ROS 2 std_msgs/msg/Float64.
     """
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
     topic = _topic_of(name)
     why = signal_problem(name, topic, rec)
@@ -76,14 +76,14 @@ def signal_problem(name: str, topic: str, rec) -> str | None:
 
 def _signal_names(rec) -> list[str]:
     """The plottable signals of a recording, as FMU names where a topic is one (the rest as topics)."""
-    from interarea.controllers.topics import topic_variable
+    from interarea.wire.topics import topic_variable
 
     return [topic_variable(t) or t for t in rec.float64_topics()]
 
 
 def _topic_of(name: str) -> str:
     """``line_50_51.P`` -> ``/plant/line_50_51/P``; a topic stays as it is."""
-    from interarea.controllers.topics import is_fmu_variable_name, signal_topic
+    from interarea.wire.topics import is_fmu_variable_name, signal_topic
 
     return name if name.startswith("/") else (signal_topic(name) if is_fmu_variable_name(name) else "/" + name)
 
@@ -96,7 +96,7 @@ def parse_limits(items: list[str]) -> dict[str, tuple[float, float]]:
     """``["csc.kc=0.2:0.8"]`` -> ``{topic: (0.2, 0.8)}``; UserError on a malformed item."""
     import math
 
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
     out = {}
     for item in items:
@@ -118,8 +118,8 @@ def parse_limits(items: list[str]) -> dict[str, tuple[float, float]]:
 def device_limits(rec) -> dict[str, tuple[float, float]]:
     """Limits of the device outputs (case file) and supplementary signals (recorded controller file)."""
     from interarea.controllers.spec import parse_controller_text
-    from interarea.controllers.topics import command_topic, signal_topic
-    from interarea.design.case import load_case
+    from interarea.wire.topics import command_topic, signal_topic
+    from interarea.design.grid.case import load_case
 
     out = {signal_topic(name): lim for name, lim in load_case().device_output_limits().items()}
     text = rec.metadata.get("controllers", {}).get("yaml")
@@ -183,9 +183,9 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
-    from .fileio import write_atomic
+    from interarea.core.fileio import write_atomic
 
     if not signals:
         raise UserError("--signals: give at least one signal")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .oparg import add_operating_point_args, operating_point_from_args
+from interarea.oparg import add_operating_point_args, operating_point_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,9 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from interarea.design.pfreport import summary_text, to_json
+    from interarea.design.grid.pfreport import summary_text, to_json
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     def progress(it, err_mw):
         print(f"  flow targets: iteration {it}, largest error {err_mw:.3g} MW", file=sys.stderr)

@@ -44,8 +44,8 @@ def check_recording(path, signals, check: bool) -> str | None:
     """
     from interarea.bridge.recording import FLOAT64, read_recording
     from interarea.bridge.ringdown import DEFAULT_SIGNALS
-    from interarea.controllers.topics import is_fmu_variable_name, signal_topic
-    from interarea.errors import UserError
+    from interarea.wire.topics import is_fmu_variable_name, signal_topic
+    from interarea.core.errors import UserError
 
     rec = read_recording(path, topics=())
     rec.require_ros2()
@@ -68,9 +68,9 @@ def check_recording(path, signals, check: bool) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.bridge.ringdown import DT_FIT, format_report, ringdown_report
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
-    from .fileio import write_json
+    from interarea.core.fileio import write_json
 
     dt = DT_FIT if args.dt is None else args.dt
     if not dt > 0:

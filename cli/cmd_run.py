@@ -46,8 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def apply_overrides(sc, args):
     """The scenario with the command line's overrides."""
-    from .devices import devices_option
-    from interarea.errors import UserError
+    from interarea.devices import devices_option
+    from interarea.core.errors import UserError
 
     kw = {}
     if args.mode:
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     from interarea.bridge.run import report_line, run_scenario
     from interarea.bridge.scenario import load_scenario
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
     wait_topics = [t.strip() for t in args.wait_for_subscribers.split(",") if t.strip()]
     if wait_topics and args.no_ros:

@@ -2,7 +2,7 @@
 
 Every subcommand lives in its own module (``cli/cmd_*.py``) that exposes
 ``register(subparsers)``; the list below is the whole command set. User
-errors (:class:`interarea.errors.UserError`) print one line to stderr and
+errors (:class:`interarea.core.errors.UserError`) print one line to stderr and
 exit with status 2; anything else is a bug and keeps its traceback.
 """
 
@@ -13,7 +13,7 @@ import importlib
 import sys
 
 from interarea import __version__
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 #: Modules that register subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = [

@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from interarea.design.case import LOAD_MODELS, Case, load_case
-from interarea.design.powerflow import FlowTargets, PowerFlowResult, solve_operating_point
+from interarea.design.grid.case import LOAD_MODELS, Case, load_case
+from interarea.design.grid.powerflow import FlowTargets, PowerFlowResult, solve_operating_point
 
 
 def add_operating_point_args(parser: argparse.ArgumentParser, default_tie_flow: float | None = None) -> None:

@@ -55,15 +55,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .spec import ControllerSpec
-from .topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+from interarea.controllers.spec import ControllerSpec
+from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
-#: |p| h above which a controller pole is reproduced poorly (frequency warp > 2 %): warning.
-WARN_PH = 0.5
-#: |p| h above which the bilinear map turns a real pole negative (z < 0): refusal.
-REFUSE_PH = 2.0
+from interarea.design.linear.discretize import REFUSE_PH, WARN_PH, format_pole, residualize_abcd
 
 METHOD = "tustin (trapezoidal, original coordinates), conditional-integration anti-windup"
 
@@ -119,7 +116,7 @@ def check_step(spec: ControllerSpec, h: float, allow_fast_poles: bool = False) -
     i = int(np.argmax(ph))
     worst, pole = float(ph[i]), complex(poles[i])
     warnings = []
-    what = f"{spec.device} controller pole {_fmt_pole(pole)} rad/s at step {h:g} s: |p|h = {worst:.3g}"
+    what = f"{spec.device} controller pole {format_pole(pole)} rad/s at step {h:g} s: |p|h = {worst:.3g}"
     if worst > REFUSE_PH:
         msg = (f"{what} > {REFUSE_PH:g}; the bilinear map cannot represent it (z < 0 or frequency "
                f"beyond what the step resolves); shorten the step below {REFUSE_PH / abs(pole):.3g} s "
@@ -169,62 +166,9 @@ def residualize_fast_modes(spec: ControllerSpec, h: float, bound: float = REFUSE
     return red, n_fast
 
 
-def residualize_abcd(A, B, C, D, max_modulus: float):
-    """Singular perturbation of a state space: modes with |p| > ``max_modulus`` become static.
-
-    The fast subsystem, separated by an ordered real Schur form and a
-    Sylvester equation, is replaced by its steady-state gain
-    ``-C_f A_f^-1 B_f`` added to D; the slow dynamics and the DC gain are kept.
-
-    Returns
-    -------
-    (A, B, C, D, n_fast)
-
-    Raises
-    ------
-    ValueError
-        If a fast mode is not asymptotically stable.
-    """
-    from scipy.linalg import schur, solve_sylvester
-
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (B, C, D))
-    n = A.shape[0] if A.size else 0
-    if n == 0:
-        return A, B, C, D, 0
-    # Real Schur form with the slow eigenvalues first (a conjugate pair has one modulus, so its
-    # 2x2 block stays together).
-    T, Z, n_slow = schur(A, output="real", sort=lambda re, im: abs(complex(re, im)) <= max_modulus)
-    n_fast = n - n_slow
-    if n_fast == 0:
-        return A, B, C, D, 0
-    fast = np.linalg.eigvals(T[n_slow:, n_slow:])
-    if np.any(fast.real >= 0):
-        raise ValueError(f"fast pole {_fmt_pole(complex(fast[0]))} rad/s is not stable and cannot be "
-                         f"residualized")
-    # Block-diagonalize T = [[T11, T12], [0, T22]]: with T11 X - X T22 = -T12, the similarity
-    # [[I, X], [0, I]] decouples the slow and the fast parts.
-    T11, T12, T22 = T[:n_slow, :n_slow], T[:n_slow, n_slow:], T[n_slow:, n_slow:]
-    X = solve_sylvester(T11, -T22, -T12) if n_slow else np.zeros((0, n_fast))
-    Bz = Z.T @ B
-    Cz = C @ Z
-    B1 = Bz[:n_slow] - X @ Bz[n_slow:]
-    B2 = Bz[n_slow:]
-    C1 = Cz[:, :n_slow]
-    C2 = Cz[:, n_slow:] + C1 @ X
-    Dr = D - C2 @ np.linalg.solve(T22, B2)
-    return T11, B1, C1, Dr, n_fast
-
-
 def _warp(ph: float) -> float:
     x = min(ph / 2, 1.5)
     return math.tan(x) / x - 1.0
-
-
-def _fmt_pole(p: complex) -> str:
-    if abs(p.imag) < 1e-12 * max(1.0, abs(p.real)):
-        return f"{p.real:.4g}"
-    return f"{p.real:.4g}{p.imag:+.4g}j"
 
 
 class DiscreteController:

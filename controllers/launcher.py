@@ -29,11 +29,11 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .rosenv import ros_env
-from .stopsignals import PARENT_PID_ENV
-from .topics import node_name
+from interarea.wire.rosenv import ros_env
+from interarea.controllers.stopsignals import PARENT_PID_ENV
+from interarea.wire.topics import node_name
 
 
 @dataclass
@@ -194,7 +194,7 @@ def graph_watcher(domain_id: int):
     import rclpy
     from rclpy.context import Context
 
-    from .rosenv import apply_to_this_process
+    from interarea.wire.rosenv import apply_to_this_process
 
     apply_to_this_process(domain_id)
     ctx = Context()
@@ -223,7 +223,7 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
     UserError
         A node refused to start (its error line) or never appeared in the graph.
     """
-    from .topics import device_mask
+    from interarea.wire.topics import device_mask
 
     launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log)
     log = launcher.log

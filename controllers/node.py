@@ -5,7 +5,7 @@ Started as ``interarea-csc-controller`` (``-svc-``, ``-cps-``) or
 (``--ros-args -p controller_file:=FILE -p step_size:=0.01``), and ``-p`` wins.
 
 Per measurement the node answers with exactly one command (see
-:mod:`interarea.controllers.topics` for the layouts):
+:mod:`interarea.wire.topics` for the layouts):
 
 * ``input_mode = stamped`` (default, the bridge's protocol): subscribes to
   ``/<dev>/measurement`` [k, t, h, y]; publishes ``/<dev>/command_stamped``
@@ -31,10 +31,10 @@ import struct
 import sys
 import time
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
-from .topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING,
+from interarea.wire.cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
+from interarea.wire.topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING,
                      PING_STEP,
                      command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos, run_id_of,
                      signal_topic)
@@ -80,8 +80,8 @@ class ControllerNode:
         from rclpy.node import Node
         from std_msgs.msg import Float64, Float64MultiArray
 
-        from .discrete import DiscreteController
-        from .spec import load_controller_file
+        from interarea.controllers.discrete import DiscreteController
+        from interarea.controllers.spec import load_controller_file
 
         dev0 = device or getattr(defaults, "device", None) or ""
         dev0 = _device_override(getattr(defaults, "ros_argv", [])) or dev0
@@ -126,7 +126,7 @@ class ControllerNode:
         self.pub_plain = node.create_publisher(Float64, command_topic(dev0), qos)
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos)
-        # Raw subscriptions and serialized publishing: see interarea.controllers.cdr for why.
+        # Raw subscriptions and serialized publishing: see interarea.wire.cdr for why.
         if self.input_mode == "stamped":
             self.in_topic = measurement_topic(dev0)
             self.sub = node.create_subscription(Float64MultiArray, self.in_topic, self._on_stamped, qos, raw=True)
@@ -234,7 +234,7 @@ class ControllerNode:
 
     # -- diagnostics -------------------------------------------------------------------------
     def publish_diagnostics(self) -> None:
-        from .messages import OK, WARN, diagnostics
+        from interarea.wire.messages import OK, WARN, diagnostics
 
         c = self.ctrl
         level, text = OK, "running"
@@ -266,7 +266,7 @@ class ControllerNode:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.guard_condition import GuardCondition
 
-        from .waitset import SubscriptionWaiter
+        from interarea.wire.waitset import SubscriptionWaiter
 
         executor = SingleThreadedExecutor(context=self._node.context)
         executor.add_node(self._node)
@@ -325,7 +325,7 @@ def main(argv: list[str] | None = None, device: str | None = None) -> int:
         0 after a clean shutdown, 2 when the node refused to start.
     """
     # First of all, before the slow imports: stop signals and the tie to the launcher's process.
-    from .stopsignals import StopSignals, tie_to_parent
+    from interarea.controllers.stopsignals import StopSignals, tie_to_parent
 
     stop = StopSignals()
     tie_to_parent(stop, say=lambda m: print(f"{device or 'controller'} node: {m}", file=sys.stderr, flush=True))

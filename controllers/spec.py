@@ -43,9 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .topics import DEVICES, is_fmu_variable_name
+from interarea.wire.topics import DEVICES, is_fmu_variable_name
 
 FORMAT = "interarea-controllers"
 VERSION = 1
@@ -179,16 +179,11 @@ PLACEHOLDER_NAME = "placeholder"
 def committed_controller_file() -> Path:
     """The committed, verified design (``docs/design/controllers.yaml``), also from an installed wheel.
 
-    The folder ``docs/design`` is installed as the data package
-    ``interarea.committed_design`` (see pyproject.toml), so the same lookup
-    finds it in a source checkout, an editable install and a wheel.
+    See :func:`interarea.core.resources.committed_design_dir`.
     """
-    from importlib import resources
+    from interarea.core.resources import committed_design_dir
 
-    try:
-        path = Path(str(resources.files("interarea.committed_design") / "controllers.yaml"))
-    except ModuleNotFoundError:
-        path = Path(__file__).resolve().parents[1] / "docs" / "design" / "controllers.yaml"
+    path = committed_design_dir() / "controllers.yaml"
     if not path.is_file():
         raise ControllerFileError(path, ["the committed design is missing from this installation "
                                          "(give a controller file, or 'placeholder')"])

@@ -19,10 +19,10 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
-from .layout import MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, model_description, state_layout
-from .opfile import write_operating_point
+from interarea.plant_fmu.layout import MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, model_description, state_layout
+from interarea.plant_fmu.opfile import write_operating_point
 
 #: Default co-simulation step (s): from the step-halving study in the README
 #: ("The plant FMU"): at 5 ms the fault scenario's angles are within 1e-4 deg
@@ -202,7 +202,7 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
 
     Parameters
     ----------
-    op : interarea.design.powerflow.PowerFlowResult
+    op : interarea.design.grid.powerflow.PowerFlowResult
         Solved operating point; the FMU initializes its states from it (all
         derivatives at t = 0 vanish to the power flow's mismatch).
     out_path : str or Path
@@ -225,7 +225,7 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
     UserError
         For a bad step size, a missing compiler or a failed compilation.
     """
-    from interarea import __version__
+    from interarea.core.version import __version__
 
     h = check_step_size(step_size)
     out_path = Path(out_path)

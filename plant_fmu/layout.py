@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from .opfile import reference_machine
+from interarea.plant_fmu.opfile import reference_machine
 
 SRC = Path(__file__).with_name("src")
 MODEL_IDENTIFIER = "NetsNyps68"
@@ -77,7 +77,7 @@ def state_layout(case) -> list[tuple[str, str, str]]:
 
     Parameters
     ----------
-    case : interarea.design.case.Case
+    case : interarea.design.grid.case.Case
         The case of the operating point (exciters, PSS, motor switch).
     """
     st: list[tuple[str, str, str]] = []

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from interarea.design.powerflow import PowerFlowResult
+from interarea.design.grid.powerflow import PowerFlowResult
 
 
 def _f(x: float) -> str:

@@ -21,8 +21,8 @@ TIES = ["line_1_2_2.P", "line_1_27.P", "line_8_9.P"]
 
 @pytest.fixture(scope="session")
 def op700():
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
     return solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700))
 

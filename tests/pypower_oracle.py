@@ -1,7 +1,7 @@
 """PYPOWER as an independent oracle for the power flow.
 
 The PYPOWER case is built from the raw TOML of the case file (not through
-``interarea.design.case``), with the FACTS devices written the way a
+``interarea.design.grid.case``), with the FACTS devices written the way a
 conventional power-flow program takes them: the CSC as the reduced series
 reactance x (1 - kc), the CPS as a phase-shifting branch (MATPOWER's SHIFT at
 the from end), the SVC as a fixed reactive injection (a negative reactive

@@ -57,8 +57,8 @@ def plant_fmu() -> Path:
     global _fmu_path
     with _fmu_lock:
         if _fmu_path is None:
-            from interarea.design.case import load_case
-            from interarea.design.powerflow import FlowTargets, solve_operating_point
+            from interarea.design.grid.case import load_case
+            from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
             from interarea.plant_fmu.builder import build_fmu
 
             os.environ.setdefault("INTERAREA_CACHE", str(cache_dir()))

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from interarea.design.analysis import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
+from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
                                        post_fault_point, residue_tables)
-from interarea.design.case import load_case
-from interarea.design.linearize import DEVICE_INPUTS, linearize_fmu, relative_angle_model
-from interarea.design.powerflow import FlowTargets, solve_operating_point
+from interarea.design.grid.case import load_case
+from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu, relative_angle_model
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
 SIGNALS = ["line_50_51.P", "line_52_68.P", "line_37_65.P", "line_8_9.P"]
 
@@ -149,8 +149,8 @@ def test_inter_area_modes_pre_and_post_fault(op700, lin700):
 def test_tenth_order_plants_match_in_the_band(op700, lin_candidates, device):
     """Balanced truncation to 10th order: peak error over 0.1-2 Hz below 5 % of the peak gain,
     for the paper's signal and for the residue rule's choice."""
-    from interarea.design.analysis import REDUCTION_BAND_HZ, band_error, device_plant
-    from interarea.design.reduction import balanced_truncation
+    from interarea.design.linear.plant import REDUCTION_BAND_HZ, band_error, device_plant
+    from interarea.design.linear.reduction import balanced_truncation
 
     cands, lin = lin_candidates
     chosen = residue_tables(lin, modes_of(lin, op700.case), {device: cands[device]})[device].best

@@ -13,7 +13,7 @@ from interarea.bridge.recording import read_recording
 from interarea.bridge.scenario import Event, load_scenario, parse_scenario
 from interarea.controllers.discrete import DiscreteController
 from interarea.controllers.spec import load_controller_file
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 
 class ToyPlant:

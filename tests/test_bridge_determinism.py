@@ -10,8 +10,8 @@ import time
 import numpy as np
 
 from interarea.bridge.recording import read_recording
-from interarea.controllers import cdr
-from interarea.controllers.topics import reliable_qos
+from interarea.wire import cdr
+from interarea.wire.topics import reliable_qos
 from ros_helpers import domain_id, interarea, ros_node, start_interarea, write_scenario
 
 WATCH = {"/plant/line_50_51/P": "f64", "/plant/csc/u_ss": "f64", "/clock": "clock",
@@ -29,7 +29,7 @@ def test_lockstep_ros_run_equals_in_process_reference(tmp_path):
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, Float64MultiArray
 
-    from interarea.controllers.waitset import SubscriptionWaiter
+    from interarea.wire.waitset import SubscriptionWaiter
 
     sc = write_scenario(tmp_path / "det.yaml", duration=1.2)
     dom = domain_id()

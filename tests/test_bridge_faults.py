@@ -148,9 +148,9 @@ def test_a_late_command_is_stale_and_never_applied(tmp_path):
     every late answer as stale, and re-admits the node at the next probe step (every 100 steps)."""
     from std_msgs.msg import Float64MultiArray
 
-    from interarea.controllers import cdr
-    from interarea.controllers.topics import COMMAND_LABEL, FLAG_PING, reliable_qos
-    from interarea.controllers.waitset import SubscriptionWaiter
+    from interarea.wire import cdr
+    from interarea.wire.topics import COMMAND_LABEL, FLAG_PING, reliable_qos
+    from interarea.wire.waitset import SubscriptionWaiter
     from ros_helpers import ros_node
 
     sc = write_scenario(tmp_path / "late.yaml", duration=1.2, devices=["csc"], command_timeout=0.3, events=[],

@@ -7,9 +7,9 @@ import re
 
 import pytest
 
-from interarea.design.case import load_case
-from interarea.design.casegen import DEFAULT_CASE, SOURCE_JSON, build_case_text
-from interarea.errors import UserError
+from interarea.design.grid.case import load_case
+from interarea.design.grid.casegen import DEFAULT_CASE, SOURCE_JSON, build_case_text
+from interarea.core.errors import UserError
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def case():
 
 def test_committed_case_is_what_the_generator_writes():
     assert DEFAULT_CASE.read_text() == build_case_text(SOURCE_JSON), \
-        "design/cases/nets_nyps_68.toml is stale: run python -m interarea.design.casegen"
+        "design/grid/cases/nets_nyps_68.toml is stale: run python -m interarea.design.grid.casegen"
 
 
 def test_buses_and_machines_carry_the_source_numbers(case, source):

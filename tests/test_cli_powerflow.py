@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from interarea.design.casegen import DEFAULT_CASE
+from interarea.design.grid.casegen import DEFAULT_CASE
 
 
 def run_cli(*args, cwd=None):

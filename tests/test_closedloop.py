@@ -5,8 +5,8 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from interarea.design.closedloop import close_loop, close_loops
-from interarea.design.linearize import LinearModel
+from interarea.design.linear.closedloop import close_loop, close_loops
+from interarea.design.linear.linearize import LinearModel
 
 
 def model(rng, n=6, d_nonzero=True):

@@ -10,7 +10,7 @@ from scipy import signal
 
 from interarea.controllers.discrete import DiscreteController, StepTooLongError, check_step
 from interarea.controllers.spec import ControllerSpec, load_controller_file
-from interarea.controllers.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
 
 def spec(A, B, C, D, lim=(-1e9, 1e9), bias=0.0):

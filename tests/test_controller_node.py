@@ -7,9 +7,9 @@ import time
 
 import yaml
 
-from interarea.controllers import cdr
+from interarea.wire import cdr
 from interarea.controllers.spec import placeholder_controller_file
-from interarea.controllers.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
+from interarea.wire.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
 from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
 
 import subprocess
@@ -42,7 +42,7 @@ def test_answers_each_step_and_holds_on_nonfinite():
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
-    from interarea.controllers.waitset import SubscriptionWaiter
+    from interarea.wire.waitset import SubscriptionWaiter
 
     dom = domain_id()
     node_proc = start_node("csc", "--controllers", "placeholder", "--ros-args", "-p", "step_size:=0.02", dom=dom)
@@ -104,7 +104,7 @@ def test_plain_input_mode_for_other_adapters():
     """input_mode plain: Float64 in on the signal topic, Float64 out on /<dev>/command, one per sample."""
     from std_msgs.msg import Float64
 
-    from interarea.controllers.waitset import SubscriptionWaiter
+    from interarea.wire.waitset import SubscriptionWaiter
 
     dom = domain_id()
     node_proc = start_node("cps", "--controllers", "placeholder", "--ros-args", "-p", "input_mode:=plain", dom=dom,

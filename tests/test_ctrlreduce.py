@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from interarea.design.ctrlreduce import reduce_controller, scale_gain_for_damping
-from interarea.design.lmi_hinf import damping_ratios, lmi_hinf
-from interarea.design.mixsens import mixsens_plant, modal_plant, paper_weights
-from interarea.errors import UserError
+from interarea.design.synthesis.ctrlreduce import reduce_controller, scale_gain_for_damping
+from interarea.design.synthesis.lmi_hinf import damping_ratios, lmi_hinf
+from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
+from interarea.core.errors import UserError
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_lmi_hinf import PLANTS  # noqa: E402  (the four plants of the synthesis tests)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from interarea.design.case import load_case
-from interarea.design.mixsens import mixsens_plant, paper_weights
-from interarea.design.powerflow import FlowTargets, solve_operating_point
+from interarea.design.grid.case import load_case
+from interarea.design.synthesis.mixsens import mixsens_plant, paper_weights
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
 
 def test_input_disturbance_adds_w1_s_g_to_t_zd():
@@ -43,7 +43,7 @@ def test_input_disturbance_adds_w1_s_g_to_t_zd():
 def test_gamma_bisection_brackets_the_lmi_optimum():
     """On a regular problem (W2 + constant), bisection on feasibility lands within its tolerance
     above the directly minimized gamma."""
-    from interarea.design.lmi_hinf import lmi_hinf, lmi_hinf_bisection
+    from interarea.design.synthesis.lmi_hinf import lmi_hinf, lmi_hinf_bisection
 
     G = ct.tf([2.0], [1.0, 0.4, 9.0])
     W1, W2 = paper_weights()
@@ -56,7 +56,7 @@ def test_gamma_bisection_brackets_the_lmi_optimum():
 
 
 def test_damping_shortfall_definition():
-    from interarea.design.sequential import damping_shortfall
+    from interarea.design.procedure.sequential import damping_shortfall
 
     lam = complex(-0.1, 3.0)  # zeta ~ 0.0333, |lambda| ~ 3.0017
     target = 4.0 / (12.0 * abs(lam))
@@ -68,8 +68,8 @@ def test_damping_shortfall_definition():
 @pytest.fixture(scope="module")
 def one_stage():
     """The CSC stage of the design on the 700 MW plant, one W2 scale (fast settings)."""
-    from interarea.design.analysis import PAPER_SIGNALS, linear_plant, post_fault_point
-    from interarea.design.sequential import DesignOptions, sequential_design
+    from interarea.design.linear.plant import PAPER_SIGNALS, linear_plant, post_fault_point
+    from interarea.design.procedure.sequential import DesignOptions, sequential_design
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
     outs = sorted(set(PAPER_SIGNALS.values()))
@@ -80,7 +80,7 @@ def one_stage():
 
 
 def test_csc_stage_damps_its_target_mode_on_the_full_plant(one_stage):
-    from interarea.design.closedloop import close_loop
+    from interarea.design.linear.closedloop import close_loop
 
     op, pre, post, res = one_stage
     st = res.stages[0]
@@ -105,7 +105,7 @@ def test_csc_stage_controller_runs_at_the_co_simulation_step(one_stage):
     file it writes is read by the nodes' loader."""
     from interarea.controllers.discrete import REFUSE_PH, check_step
     from interarea.controllers.spec import parse_controller_text
-    from interarea.design.report import controller_file_dict
+    from interarea.design.procedure.report import controller_file_dict
 
     op, pre, post, res = one_stage
     st = res.stages[0]
@@ -128,10 +128,10 @@ def test_committed_design_is_current_and_its_claims_hold():
     import json
 
     from interarea.controllers.spec import load_controller_file
-    from interarea.design.analysis import linear_plant
-    from interarea.design.closedloop import close_loops
-    from interarea.design.design_run import COMMITTED_DESIGN, design_input_hash
-    from interarea.design.sequential import DesignOptions
+    from interarea.design.linear.plant import linear_plant
+    from interarea.design.linear.closedloop import close_loops
+    from interarea.design.procedure.design_run import COMMITTED_DESIGN, design_input_hash
+    from interarea.design.procedure.sequential import DesignOptions
 
     cf = load_controller_file(COMMITTED_DESIGN / "controllers.yaml")
     prov = cf.provenance

@@ -12,10 +12,10 @@ import os
 import stat
 from pathlib import Path
 
-from interarea.design.case import load_case
-from interarea.design.design_run import design_input_hash
-from interarea.design.powerflow import FlowTargets, solve_operating_point
-from interarea.design.sequential import DesignOptions
+from interarea.design.grid.case import load_case
+from interarea.design.procedure.design_run import design_input_hash
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.procedure.sequential import DesignOptions
 
 
 def test_the_hash_does_not_depend_on_how_the_targets_were_typed():
@@ -60,3 +60,52 @@ def test_another_compiler_changes_the_binary_cache_key_but_not_the_design_hash(t
     assert builder.opt_flags() == ["-O1", "-fno-inline"] != builder.OPT_FLAGS
     assert builder.binary_hash() != binary                  # other flags: another binary
     assert design_input_hash(op, DesignOptions()) == design
+
+
+def test_comments_and_docstrings_do_not_count_code_does():
+    from interarea.design.procedure.codehash import code_tokens
+
+    base = 'def f(x):\n    """Double."""\n    return 2 * x  # twice\n'
+    assert code_tokens(base) == code_tokens('def f(x):\n    """Twice x, documented better."""\n\n    return 2 * x\n')
+    assert code_tokens(base) == code_tokens('def f(x):\n        return 2 * x\n')           # other indentation
+    assert code_tokens(base) != code_tokens('def f(x):\n    """Double."""\n    return 3 * x\n')
+    assert code_tokens('y = f"{a} {b!r:>4}"\n') != code_tokens('y = f"{a} {b!r:>5}"\n')   # inside an f-string
+
+
+_FINGERPRINT = """
+import hashlib, importlib.util, sys
+from pathlib import Path
+spec = importlib.util.spec_from_file_location("codehash", sys.argv[1])
+m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)
+h = hashlib.sha256()
+for p in sys.argv[2:]:
+    h.update(m.code_fingerprint(Path(p)))
+print(h.hexdigest())
+"""
+
+
+def test_the_code_fingerprint_is_the_same_on_other_python_versions():
+    """3.12 tokenizes f-strings in parts; the fingerprint joins them, so 3.11-3.13 agree on every source."""
+    import shutil
+    import subprocess
+    import sys
+
+    import pytest
+
+    from interarea.design.procedure import codehash
+    from interarea.design.procedure.design_run import design_source_files
+
+    def runs(exe):     # a pyenv shim exists for every version but runs only the selected ones
+        return exe and subprocess.run([exe, "-c", "pass"], capture_output=True, timeout=60).returncode == 0
+
+    others = [exe for exe in (shutil.which("python3.12"), shutil.which("python3.13"),
+                              *map(str, (Path.home() / ".pyenv" / "versions").glob("3.1[23]*/bin/python"))) if runs(exe)]
+    if not others:
+        pytest.skip("no python3.12 or python3.13 on PATH to compare with")
+    files = [str(p) for _name, p in design_source_files()]
+    args = ["-c", _FINGERPRINT, codehash.__file__, *files]
+    mine = subprocess.run([sys.executable, *args], capture_output=True, text=True, check=True).stdout
+    for exe in others:
+        r = subprocess.run([exe, *args], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout == mine, exe

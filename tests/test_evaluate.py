@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from controller_files import write_washout_lag_file
-from interarea.design.continuation import track_eigenvalues
-from interarea.design.paper_tables import ALL_ROWS, TABLE_V, TABLE_VI, TABLE_VII
+from interarea.design.linear.continuation import track_eigenvalues
+from interarea.design.robustness.paper_tables import ALL_ROWS, TABLE_V, TABLE_VI, TABLE_VII
 
 
 def write_controllers(path, k=0.05, kc=-0.05):
@@ -76,7 +76,7 @@ def test_continuation_through_a_near_collision():
 
 
 def small_plant(rng, n=8):
-    from interarea.design.linearize import LinearModel
+    from interarea.design.linear.linearize import LinearModel
 
     a = rng.normal(size=(n, n)) - 3.0 * np.eye(n)
     b = rng.normal(size=(n, 3))
@@ -87,8 +87,8 @@ def small_plant(rng, n=8):
 
 
 def test_tracked_end_values_are_eigenvalues_of_the_loop_built_by_python_control():
-    from interarea.design.closedloop import close_loops
-    from interarea.design.evaluate import LoopController
+    from interarea.design.linear.closedloop import close_loops
+    from interarea.design.robustness.evaluate import LoopController
 
     rng = np.random.default_rng(7)
     lin = small_plant(rng)
@@ -120,7 +120,7 @@ def test_tracked_end_values_are_eigenvalues_of_the_loop_built_by_python_control(
 def test_sampled_loop_equals_python_control_discretization():
     """The loop as the co-simulation runs it: ZOH plant, Tustin controllers, u_k from y_k held over
     the step -- against python-control's c2d (zoh, tustin) and discrete feedback."""
-    from interarea.design.evaluate import LoopController, sampled_loop_eigenvalues
+    from interarea.design.robustness.evaluate import LoopController, sampled_loop_eigenvalues
 
     rng = np.random.default_rng(11)
     lin = small_plant(rng, n=6)
@@ -145,7 +145,7 @@ def test_sampled_loop_equals_python_control_discretization():
 
 def test_zero_gain_controllers_leave_the_open_loop_modes(tmp_path):
     from interarea.controllers.spec import load_controller_file
-    from interarea.design.evaluate import evaluate
+    from interarea.design.robustness.evaluate import evaluate
 
     cfile = load_controller_file(write_controllers(tmp_path / "zero.yaml", k=0.0, kc=0.0))
     ev = evaluate(cfile, [TABLE_V[2]])
@@ -196,9 +196,9 @@ def test_json_has_the_documented_shape(ev_json):
 
 def test_closed_loop_modes_are_eigenvalues_of_the_loop_computed_another_way(ev_json):
     """700 MW row: the loop closed by python-control instead of close_loops and continuation."""
-    from interarea.design.analysis import linear_plant, modes_of
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.plant import linear_plant, modes_of
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
     doc, _ = ev_json
     row = next(r for r in doc["rows"] if r["table"] == "V" and r["scenario"] == "700 MW")
@@ -243,7 +243,7 @@ def test_a_failing_operating_point_is_a_row_message():
     from dataclasses import replace
 
     from interarea.controllers.spec import load_controller_file
-    from interarea.design.evaluate import evaluate
+    from interarea.design.robustness.evaluate import evaluate
 
     bad = replace(TABLE_V[0], scenario="50 GW", tie_flow_mw=50000.0)
     ev = evaluate(load_controller_file(), [bad, TABLE_VII[2]])
@@ -257,9 +257,9 @@ def test_a_failing_operating_point_is_a_row_message():
 def test_motor_and_constant_current_plants_linearize():
     """The two points a plain angle shift cannot handle: the motor's EMF rotates with the angles; CC
     loads' D block is rounding noise. The reduced model keeps every eigenvalue but the common-rotation zero."""
-    from interarea.design.case import load_case
-    from interarea.design.linearize import common_rotation, linearize_fmu, relative_angle_model
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.linear.linearize import common_rotation, linearize_fmu, relative_angle_model
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     import tempfile

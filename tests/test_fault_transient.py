@@ -12,9 +12,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from interarea.design.case import DEVICE_OUTPUTS
-from interarea.design.fault_transient import FaultTransient, TransientPeaks, limit_violation, transient_peaks
-from interarea.design.linearize import LinearModel
+from interarea.design.grid.case import DEVICE_OUTPUTS
+from interarea.design.robustness.fault_transient import FaultTransient, TransientPeaks, limit_violation, transient_peaks
+from interarea.design.linear.linearize import LinearModel
 
 
 def toy_transient():
@@ -71,9 +71,9 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     with the fault switched through the FMU's inputs rather than its schedule parameters."""
     from fmpy import simulate_fmu
 
-    from interarea.design.case import load_case
-    from interarea.design.fault_transient import paper_fault_transient
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.robustness.fault_transient import paper_fault_transient
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
@@ -93,7 +93,7 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     pk = transient_peaks(tr, {}, horizon=2.0)           # open loop: finite, no commands
     assert all(np.isfinite(v).all() for v in pk.outputs.values()) and pk.commands == {}
     # the search's balanced truncation (order 50 of ~130) against this full model, one loop closed
-    from interarea.design.fault_transient import reduced_transient
+    from interarea.design.robustness.fault_transient import reduced_transient
 
     small, bound = reduced_transient(tr, 50, ["line_52_68.P"])
     assert small.lin.n_states == 50 and bound < 0.05
@@ -120,7 +120,7 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
 def test_relative_state_maps_by_name_and_refuses_the_motor():
     from dataclasses import replace
 
-    from interarea.design.linearize import relative_state
+    from interarea.design.linear.linearize import relative_state
 
     tr, *_ = toy_transient()
     values = {"G1.delta_abs": 1.5, "G1.omega": 1.01, "G2.delta_abs": 0.25, "x3": 7.0, "G13.delta_abs": 0.5}
@@ -136,7 +136,7 @@ def test_settling_prediction_of_a_damped_swing_matches_its_envelope():
     """One swing y = e^{-s t} cos(w t) on the tie 8-9 output (no loops): it last leaves the 2 % band
     within half a period before the envelope reaches 2 %, t = ln(50) / s; after ``settle_by`` its
     largest |value| relative to the first peak lies between the envelope there and half a period later."""
-    from interarea.design.fault_transient import transient_peaks
+    from interarea.design.robustness.fault_transient import transient_peaks
 
     sigma, w = 0.3, 2 * math.pi * 0.5
     a = np.array([[-sigma, w], [-w, -sigma]])

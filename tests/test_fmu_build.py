@@ -14,7 +14,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmu_fixtures import FAULT, Instance, fmu700, md700, op700  # noqa: F401  (fixtures)
 
-from interarea.design.network import DeviceSettings, build_ybus
+from interarea.design.grid.network import DeviceSettings, build_ybus
 
 
 def test_validate_fmu_reports_no_problem(fmu700):
@@ -83,8 +83,8 @@ def test_derivatives_vanish_at_t0(fmu700):
 
 @pytest.mark.parametrize("variant", ["motor+cp", "cc"])
 def test_derivatives_vanish_at_t0_other_load_models(variant, tmp_path):
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     case = load_case()

@@ -81,8 +81,8 @@ def test_fault_with_constant_power_loads_and_motor_agrees_across_interfaces(tmp_
     from fmpy import simulate_fmu
     from fmu_fixtures import FAULT, post_event
 
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     op = solve_operating_point(load_case().with_load_model("cp").with_motor(True), FlowTargets(tie_flow_mw=700))

@@ -24,7 +24,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime
 from fmu_fixtures import FAULT, TIES, Instance, angle_outputs, fmu700, md700, op700  # noqa: F401  (fixtures)
 
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 #: A legal internal step with an exact binary value that nothing else in an FMU state equals,
 #: so that its 8 bytes can be found in a serialized state.
@@ -55,7 +55,7 @@ def rk4_stable_step(lam: complex, h_top: float = 1.0) -> float:
 
 def rk4_bound_of(fmu_path: str, start_values: dict | None = None) -> tuple[float, np.ndarray]:
     """RK4's largest stable step over the decaying eigenvalues of the FMU's Jacobian, and the eigenvalues."""
-    from interarea.design.linearize import linearize_fmu
+    from interarea.design.linear.linearize import linearize_fmu
 
     lin = linearize_fmu(fmu_path, outputs=[], start_values=start_values)
     ev = np.linalg.eigvals(lin.a)
@@ -119,8 +119,8 @@ def test_declared_maximum_step_is_below_the_rk4_bound_of_the_linearization(fmu70
 @pytest.mark.parametrize("variant", ["motor+cp", "outage 1-2:1"])
 def test_declared_maximum_holds_at_other_operating_points(variant, md700, tmp_path):
     """Constant-power loads with the induction motor, and the post-fault topology (1-2:1 out)."""
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
 
     case = load_case()

@@ -15,7 +15,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from interarea.design.lmi_hinf import (
+from interarea.design.synthesis.lmi_hinf import (
     LMIInfeasibleError,
     NotStabilizableError,
     SolverInaccurateError,
@@ -25,8 +25,8 @@ from interarea.design.lmi_hinf import (
     hamiltonian_norm_below,
     lmi_hinf,
 )
-from interarea.design.mixsens import mixsens_plant, modal_plant, paper_weights
-from interarea.errors import UserError
+from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
+from interarea.core.errors import UserError
 
 VERIFY = 1e-3  # the library's claim: ||T_zd|| <= gamma_requested (1 + 1e-3)
 

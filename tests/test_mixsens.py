@@ -6,7 +6,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from interarea.design.mixsens import (
+from interarea.design.synthesis.mixsens import (
     DEFAULT_EPS,
     modal_plant,
     mixsens_plant,
@@ -14,7 +14,7 @@ from interarea.design.mixsens import (
     plant_loop,
     shift_weight_poles,
 )
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 W = np.array([1e-3, 0.03, 0.5, 2.0, 7.0, 40.0, 300.0])
 
@@ -139,7 +139,7 @@ def test_hidden_zero_mode_of_the_plant_is_removed():
     """Like the reduced 68-bus plant: a mode at s = 0 (kept by the reduction)
     that the line flow does not see. It does not change G(s), but on the
     imaginary axis it would make the H-infinity problem unsolvable."""
-    from interarea.design.mixsens import drop_hidden_axis_modes
+    from interarea.design.synthesis.mixsens import drop_hidden_axis_modes
 
     G0 = modal_plant([(0.5, 0.05, 1 + 2j)], real_poles=[(-3.0, 2.0)])
     A = np.block([[np.zeros((1, 1)), np.ones((1, 3))], [np.zeros((3, 1)), np.asarray(G0.A)]])

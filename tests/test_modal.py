@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interarea.design.modal import damping_ratio, modal_analysis
-from interarea.design.residues import best_signal, normalized, residues
+from interarea.design.linear.modal import damping_ratio, modal_analysis
+from interarea.design.linear.residues import best_signal, normalized, residues
 
 
 def two_mass(m1=2.0, m2=3.0, k=50.0, c=0.4):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from interarea.bridge.analysis import oscillation, signal_stats
+from interarea.core.metrics import oscillation, signal_stats
 
 
 def test_trend_is_removed_and_the_swing_kept():

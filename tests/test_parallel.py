@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from interarea.design.parallel import default_workers, map_forked
-from interarea.errors import UserError
+from interarea.core.parallel import default_workers, map_forked
+from interarea.core.errors import UserError
 
 
 def test_results_in_order_same_as_in_process_and_closures_work():
@@ -72,7 +72,7 @@ def test_state_space_results_come_back_whole():
 def test_forked_terms_give_the_in_process_values_in_order():
     """Each term a closure over its own matrix (a term's cost differs, so the split is uneven);
     every call after the first is answered by the helper for its share."""
-    from interarea.design.parallel import ForkedTerms
+    from interarea.core.parallel import ForkedTerms
 
     rng = np.random.default_rng(1)
     mats = [rng.normal(size=(10 + 10 * i, 10 + 10 * i)) for i in range(6)]
@@ -88,7 +88,7 @@ def test_forked_terms_give_the_in_process_values_in_order():
 
 
 def test_forked_terms_report_a_helpers_error():
-    from interarea.design.parallel import ForkedTerms
+    from interarea.core.parallel import ForkedTerms
 
     def refuse(x):
         if x > 0:

@@ -12,12 +12,12 @@ import yaml
 
 from interarea.bridge.recorder import Recorder
 from interarea.bridge.recording import read_recording
-from interarea.controllers import cdr
-from interarea.controllers.topics import COMMAND_LABEL, MEASUREMENT_LABEL
+from interarea.wire import cdr
+from interarea.wire.topics import COMMAND_LABEL, MEASUREMENT_LABEL
 
 
 def _write(path: Path, steps: int = 300, close: bool = True) -> Path:
-    from interarea.controllers.messages import diagnostics
+    from interarea.wire.messages import diagnostics
 
     r = Recorder(path, {"run": {"scenario": "unit", "step_size": "0.01"}})
     for k in range(steps):
@@ -52,7 +52,7 @@ def test_cdr_matches_rclpy():
         m = deserialize_message(cdr.cdr_float64_array(label, vals), Float64MultiArray)
         assert m.layout.dim[0].label == label and list(m.data) == vals
         # and our decoder reads rclpy's bytes (whose padding bytes are not zeroed)
-        from interarea.controllers.messages import stamped
+        from interarea.wire.messages import stamped
 
         assert cdr.parse_float64_array(serialize_message(stamped(label, vals))) == (label, tuple(vals))
     assert deserialize_message(cdr.cdr_string("été"), String).data == "été"
@@ -137,7 +137,7 @@ def test_inspect_export_plot(tmp_path, capsys):
 
 
 def test_settling_time():
-    from interarea.bridge.analysis import signal_stats
+    from interarea.core.metrics import signal_stats
 
     t = np.arange(0, 30, 0.01)
     y = 5 + np.exp(-0.5 * t) * np.sin(2 * np.pi * 0.5 * t)

@@ -29,7 +29,7 @@ import pytest
 
 from interarea.bridge.recorder import Recorder
 from interarea.bridge.recording import read_recording
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 from interarea.main import main
 from ros_helpers import REPO, domain_id, interarea
 

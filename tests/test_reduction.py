@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from interarea.design.reduction import (
+from interarea.design.linear.reduction import (
     balanced_truncation,
     hankel_singular_values,
     kept_modes,
 )
-from interarea.errors import UserError
+from interarea.core.errors import UserError
 
 
 def _stable(n, p, m, seed):
@@ -91,7 +91,7 @@ def test_unstable_and_near_axis_modes_are_kept_exactly():
 
 def test_lightly_damped_mode_survives_reduction():
     """An inter-area-like mode (0.5 Hz, 3 %) among fast, weakly coupled modes."""
-    from interarea.design.mixsens import modal_plant
+    from interarea.design.synthesis.mixsens import modal_plant
 
     G = modal_plant([(0.5, 0.03, 2.0 + 1.0j)],
                     real_poles=[(-p, 0.05) for p in (5.0, 8.0, 13.0, 21.0, 34.0, 55.0)])

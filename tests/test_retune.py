@@ -13,9 +13,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from interarea.design.linearize import LinearModel
-from interarea.design.paper_tables import ALL_ROWS
-from interarea.design.retune import VALIDATION_ROWS, RetuneOptions, model_set_rows, retune
+from interarea.design.linear.linearize import LinearModel
+from interarea.design.robustness.paper_tables import ALL_ROWS
+from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, model_set_rows, retune
 
 
 def two_mode_plant(f1: float, z1: float, f2: float, z2: float) -> tuple[LinearModel, ct.StateSpace]:
@@ -85,7 +85,7 @@ def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outsid
     # with a case of mixed loads, the 700 MW row is a point of its own; with an all-CP case it is the CP row
     import copy
 
-    from interarea.design.case import load_case
+    from interarea.design.grid.case import load_case
 
     mixed = copy.deepcopy(load_case())
     mixed.buses[0].load_p_mix = (0.5, 0.5, 0.0)
@@ -96,10 +96,10 @@ def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outsid
 
 def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
     """check_point's lowest band damping and stability against the loop closed by python-control."""
-    from interarea.design.analysis import linear_plant
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
-    from interarea.design.retune import check_point
+    from interarea.design.linear.plant import linear_plant
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.procedure.retune import check_point
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))
     lin = linear_plant(op, ["line_52_68.P"], check=False)
@@ -117,7 +117,7 @@ def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
 def test_search_model_keeps_the_channel_within_its_error_bound():
     """The reduced search plant against the full one: frequency responses by python-control, the
     classical balanced-truncation bound 2 sum(hsv) as the tolerance, and the zero mode kept exactly."""
-    from interarea.design.retune import search_model
+    from interarea.design.procedure.retune import search_model
 
     rng = np.random.default_rng(7)
     full = ct.rss(40, 4, 3, strictly_proper=True)
@@ -145,8 +145,8 @@ def test_a_fault_transient_keeps_the_command_within_its_limit():
     (recomputed here with python-control's initial_response) stays within it."""
     from dataclasses import replace
 
-    from interarea.design.case import DEVICE_OUTPUTS
-    from interarea.design.fault_transient import FaultTransient
+    from interarea.design.grid.case import DEVICE_OUTPUTS
+    from interarea.design.robustness.fault_transient import FaultTransient
 
     lin, g = two_mode_plant(0.45, 0.02, 0.7, 0.03)
     n = lin.n_states
@@ -177,7 +177,7 @@ def test_a_fault_transient_keeps_the_command_within_its_limit():
 
 def test_pole_damping_moves_each_complex_pair_to_the_scaled_damping_at_the_same_frequency():
     """Against the transfer function written out by hand: K = s (s + 2) / (s^2 + 2 0.1 3 s + 9) (s + 4)."""
-    from interarea.design.retune import POLE_ZETA_MAX, with_pole_damping
+    from interarea.design.procedure.retune import POLE_ZETA_MAX, with_pole_damping
 
     K = ct.ss(ct.tf([1.0, 2.0, 0.0], np.polymul([1.0, 0.6, 9.0], [1.0, 4.0])))
 

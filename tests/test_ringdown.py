@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interarea.design.ringdown import estimate_modes, matrix_pencil
+from interarea.design.linear.matrix_pencil import estimate_modes, matrix_pencil
 
 
 def damped(t, f, zeta, amp, phase=0.0):

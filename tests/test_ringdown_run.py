@@ -38,9 +38,9 @@ def linear_post():
     """Eigenvalues of the post-disturbance point, open and with the SVC loop, by an independent path."""
     import control as ct
 
-    from interarea.design.analysis import linear_plant, post_fault_point
-    from interarea.design.case import load_case
-    from interarea.design.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.plant import linear_plant, post_fault_point
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 
     pre = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700))
     post = post_fault_point(pre, "1-2:1")
@@ -137,7 +137,7 @@ def test_cli_json_and_errors(tmp_path, capsys):
 
 def test_events_and_window_helpers():
     from interarea.bridge.ringdown import open_lines_after, window
-    from interarea.errors import UserError
+    from interarea.core.errors import UserError
 
     ev = [{"time": 1.0, "action": "fault_on", "bus": 1}, {"time": 1.08, "action": "fault_off"},
           {"time": 1.08, "action": "open", "line": "line_1_2_1"}, {"time": 5.0, "action": "close",

@@ -185,9 +185,9 @@ def test_a_node_answers_another_runs_ping_as_busy_and_takes_a_new_run_when_the_f
     """The node's side of the run id (controllers/node.py), driven by a probe in this process."""
     import math
 
-    from interarea.controllers import cdr
-    from interarea.controllers.topics import FLAG_BUSY, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
-    from interarea.controllers.waitset import SubscriptionWaiter
+    from interarea.wire import cdr
+    from interarea.wire.topics import FLAG_BUSY, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
+    from interarea.wire.waitset import SubscriptionWaiter
     from ros_helpers import ros_node, start_node
     from std_msgs.msg import Float64MultiArray
 

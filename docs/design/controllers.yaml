@@ -3,12 +3,12 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-17T13:49:57Z'
+created: '2026-12-17T15:04:17Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 2498d2bc56ef18c1c86b1ab23ad50933dfd3392d50c39fd546e88e575216545a
-  case_sha256: 21aaeef269cc21e935ddc1366c820e48d84bade921571aa479c81d3f992e9b2a
+  input_hash: ab4c8b1a0995578e1bc0b2855578bb58fdb97eea7979a3096a593fa78757fb8a
+  case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: 3569b9fc3ee5ca24ff8f21c25d0b559f6f66a66e83f11bda0df2df52d7b376f0
   operating_point:
     nets_to_nyps_mw: 700.0

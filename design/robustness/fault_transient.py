@@ -1,0 +1,293 @@
+"""The paper's fault as a linear transient: how far the devices swing after the clearing.
+
+The damping tables say nothing about how hard the controllers drive the
+devices after a large disturbance; the co-simulation does, but it is far too
+slow to sit inside a tuning loop. This module makes the fault a linear
+initial-value problem that is cheap to evaluate for any set of controllers:
+
+1. the plant FMU runs the paper's fault open loop (Co-Simulation through
+   fmpy, the fault and the circuit opening scheduled inside the FMU by its
+   ``sched.*`` parameters) to the clearing time ``t_c``;
+2. the FMU's states at ``t_c`` minus the post-fault equilibrium, in the
+   relative-angle coordinates of the post-fault linear model, are the
+   initial deviation ``dz`` (the controllers start at rest: they act for
+   80 ms of the fault only);
+3. with the controllers' loops closed on that linear model, the response
+   ``z(t) = exp(A_cl t) z(0)`` over ``horizon`` seconds gives every device
+   output (``csc.kc``, ``svc.B``, ``cps.phi``) and every supplementary
+   command ``u = C_k x_k + D_k y``; :func:`limit_violation` compares them
+   with the device limits (less a margin) and the command limits;
+4. over the length of the co-simulated record after the clearing, the
+   response of the tie 8-9 power and of the relative angles of G1, G14, G15
+   and G16 (:data:`SETTLING_SIGNALS`) gives their 2 % settling by the rule
+   the demo applies to the recordings (:func:`interarea.core.metrics.oscillation`
+   and :func:`~interarea.core.metrics.signal_stats`: the oscillation, its
+   trend below 0.15 Hz removed, within 2 % of its largest deviation);
+   the report gives them beside the tail left after ``settle_by`` seconds.
+
+Measured on the committed design before this stage existed: the linear
+prediction put the SVC command above its 0.1 pu limit for 3.1 s and the
+CSC's kc down to 0.17 (limit 0.2); the nonlinear fault run saturated the SVC
+command from 1.0 to 6.4 s and kc at its limit for about 1 s.
+
+Measured on the committed design of the stop before this stage: the linear
+prediction of the oscillation's settling after the clearing, G14 18.9 s,
+G15 16.7 s, G16 14.5 s, G1 10.8 s, against 17.9, 15.5, 13.4 and 9.5 s in the
+nonlinear co-simulation (``make demo``). The slow tail was a 0.415 Hz pole
+(zeta 0.071) of the SVC controller's own resonance swinging with G14, not
+one of the four inter-area modes.
+
+The linear model does not know the limits themselves (it is the unlimited
+loop), so a prediction beyond a limit is a warning that the real device
+would saturate, not the size of the saturated swing.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from interarea.core.errors import UserError
+
+from interarea.design.grid.case import DEVICE_OUTPUTS, SETTLING_SIGNALS
+from interarea.design.linear.closedloop import close_loops
+from interarea.design.linear.linearize import relative_state
+
+#: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
+PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
+#: The paper's nonlinear run lasts 30 s (Sec. VI; the bridge's scenario paper_fault.yaml too), so
+#: the record after the clearing is this long (s).
+SETTLING_RECORD_S = 30.0 - (PAPER_FAULT["start"] + PAPER_FAULT["duration"])
+
+
+@dataclass
+class FaultTransient:
+    """A post-fault linear model and the deviation it starts from.
+
+    Attributes
+    ----------
+    name : str
+    lin : LinearModel
+        The post-fault plant (relative angles) with the controllers' signals
+        and :data:`~interarea.design.grid.case.DEVICE_OUTPUTS` among its outputs.
+    dz : ndarray
+        State deviation at the clearing from ``lin``'s equilibrium.
+    output_limits : dict
+        ``output -> (min, max)``, absolute (device limits).
+    command_limits : dict
+        ``device -> max |u|`` of the supplementary command.
+    notes : list of str
+    """
+
+    name: str
+    lin: object
+    dz: np.ndarray
+    output_limits: dict
+    command_limits: dict
+    notes: list = field(default_factory=list)
+
+
+@dataclass
+class TransientPeaks:
+    """Extremes of the linear post-fault response over the horizon."""
+
+    outputs: dict        # output -> (min, max), absolute
+    commands: dict       # device -> max |u|
+    #: signal -> (settling time after the clearing or None, largest |oscillation| after
+    #: ``settle_by`` as a fraction of its peak); empty when not asked for.
+    settling: dict = field(default_factory=dict)
+
+
+def clearing_state(fmu_path, names: list[str], fault: dict = PAPER_FAULT) -> np.ndarray:
+    """FMU variables ``names`` at the fault's clearing, open loop (fmpy, Co-Simulation)."""
+    from fmpy import simulate_fmu
+
+    t_c = fault["start"] + fault["duration"]
+    res = simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=t_c, output_interval=0.01,
+                       start_values={"sched.fault_bus": fault["bus"], "sched.fault_start": fault["start"],
+                                     "sched.fault_duration": fault["duration"], "sched.trip_line": fault["line"],
+                                     "sched.trip_time": t_c},
+                       output=names)
+    if abs(float(res["time"][-1]) - t_c) > 1e-9:
+        raise UserError(f"the fault simulation ended at {float(res['time'][-1]):.6g} s, not at the clearing {t_c:g} s")
+    return np.array([float(res[n][-1]) for n in names])
+
+
+def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None) -> FaultTransient:
+    """The paper's fault at operating point ``op`` as a :class:`FaultTransient`.
+
+    Parameters
+    ----------
+    op : PowerFlowResult
+        The pre-fault operating point.
+    signals : list of str
+        The controllers' input signals (outputs of the linear model).
+
+    Raises
+    ------
+    UserError
+        The induction motor is in the case (:func:`~interarea.design.linear.linearize.relative_state`
+        does not map its EMF), or the simulation failed.
+    """
+    from interarea.plant_fmu.builder import build_fmu
+
+    from interarea.design.linear.plant import linear_plant, post_fault_point
+
+    say = progress or (lambda m: None)
+    post = post_fault_point(op, fault["outage"])
+    extra = [n for n in SETTLING_SIGNALS if not _is_angle(n)]
+    lin = linear_plant(post, list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + extra)))
+    say(f"fault transient: bus {fault['bus']} for {fault['duration'] * 1e3:g} ms, {fault['line']} opened; "
+        f"post-fault model {lin.n_states} states")
+    with tempfile.TemporaryDirectory(prefix="interarea-fault-") as tmp:
+        fmu = build_fmu(op, Path(tmp) / "plant.fmu")
+        z = relative_state(lin, lambda names: clearing_state(fmu, names, fault))
+    cmd = {d: max(abs(v) for v in op.case.supplementary_limits(d, op.devices)) for d in ("csc", "svc", "cps")}
+    return FaultTransient(name=f"fault at bus {fault['bus']}, {fault['line']} opened", lin=lin, dz=z - lin.x0,
+                          output_limits=op.case.device_output_limits(), command_limits=cmd,
+                          notes=[f"clearing state from the FMU at {fault['start'] + fault['duration']:g} s"])
+
+
+def _is_angle(name: str) -> bool:
+    return name.startswith("G") and name.endswith(".delta")
+
+
+def _angle_state(lin, name: str) -> int | None:
+    """Index of the state ``G<k>.delta_rel_G<ref>`` of the relative-angle model for ``G<k>.delta``."""
+    if not _is_angle(name):
+        return None
+    hits = [i for i, s in enumerate(lin.state_names) if s.startswith(name + "_rel_")]
+    return hits[0] if len(hits) == 1 else None
+
+
+def settling_signals(lin) -> list[str]:
+    """The :data:`SETTLING_SIGNALS` that ``lin`` has as an output or a relative angle."""
+    return [n for n in SETTLING_SIGNALS if n in lin.output_names or _angle_state(lin, n) is not None]
+
+
+def signal_row(lin, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(c, d, y0)`` with ``signal = y0 + c dz + d du`` on ``lin``: an output, or a relative angle
+    ``G<k>.delta`` (a state of the relative-angle model: a unit row, no feedthrough)."""
+    if name in lin.output_names:
+        j = lin.output_names.index(name)
+        return lin.c[j], lin.d[j], float(lin.y0[j])
+    i = _angle_state(lin, name)
+    if i is None:
+        raise UserError(f"the fault transient's model has no output or relative angle '{name}'")
+    row = np.zeros(lin.n_states)
+    row[i] = 1.0
+    return row, np.zeros(lin.b.shape[1]), float(lin.x0[i])
+
+
+def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[FaultTransient, float]:
+    """``tr`` on a balanced truncation of its model, for a search that evaluates it thousands of times.
+
+    The initial-value response is the impulse response of an input column ``dz``
+    (``x(0+) = dz``), so the model reduced is ``(A, [B_u, dz], C)``, from the three
+    supplementary inputs and that column to ``signals`` (the loops' inputs), the device outputs
+    and :func:`settling_signals` (relative angles as outputs). The reduced transient starts
+    from ``B_r[:, -1]``. Modes with Re >= -1e-3 (the common-speed mode) are kept exactly.
+
+    Returns
+    -------
+    (FaultTransient, float)
+        The reduced transient and the truncation's bound on ``||G - Gr||_inf``.
+    """
+    from dataclasses import replace
+
+    import control as ct
+
+    from interarea.design.linear.reduction import balanced_truncation
+
+    lin = tr.lin
+    if order <= 0 or order >= lin.n_states:
+        return tr, 0.0
+    names = list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + settling_signals(lin)))
+    rows = [signal_row(lin, n) for n in names]
+    c, d_u, y0 = np.vstack([r[0] for r in rows]), np.vstack([r[1] for r in rows]), np.array([r[2] for r in rows])
+    # dz at its own size: scaled to a unit column it weighs less in the balancing than the
+    # inputs and the device ranges came out 3x less accurate (measured at order 50)
+    b = np.hstack([lin.b, tr.dz[:, None]])
+    red = balanced_truncation(ct.ss(lin.a, b, c, np.hstack([d_u, np.zeros((len(names), 1))])), order,
+                              method="truncate", stability_margin=1e-3)
+    r = red.sys
+    ar, br, cr, dr = (np.asarray(m) for m in (r.A, r.B, r.C, r.D))
+    n = ar.shape[0]
+    small = replace(lin, a=ar, b=br[:, :-1], c=cr, d=dr[:, :-1], output_names=names, y0=y0,
+                    state_names=[f"balanced.x{i + 1}" for i in range(n)], x0=np.zeros(n),
+                    notes=lin.notes + [f"balanced truncation to {n} states for the search "
+                                       f"(error bound {red.error_bound:.3g})"])
+    return replace(tr, lin=small, dz=br[:, -1]), red.error_bound
+
+
+def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0, dt: float = 0.02,
+                    settle_by: float | None = None, record: float = SETTLING_RECORD_S) -> TransientPeaks:
+    """Extremes of the device outputs and commands after the clearing, loops closed.
+
+    Parameters
+    ----------
+    controllers : dict
+        ``device -> (signal, controller)``, controllers with A, B, C, D.
+    horizon, dt : float
+        Span of the extremes and sampling of the response, s (exact: ``exp(A dt)`` steps).
+    settle_by : float, optional
+        If given, also the settling of :func:`settling_signals` over ``record``
+        seconds (``TransientPeaks.settling``), with the tail measured from ``settle_by``.
+    """
+    from interarea.core.metrics import oscillation, signal_stats
+
+    lin = tr.lin
+    cl = close_loops(lin, controllers)
+    n = lin.n_states
+    step = sla.expm(cl.a * dt)
+    z = np.concatenate([tr.dz, np.zeros(cl.n_states - n)])
+    n_peak = int(round(horizon / dt)) + 1
+    n_all = max(n_peak, int(round(record / dt)) + 1) if settle_by is not None else n_peak
+    traj = np.empty((n_all, z.size))
+    traj[0] = z
+    for k in range(1, n_all):
+        traj[k] = step @ traj[k - 1]
+    head = traj[:n_peak]
+    outs = {}
+    for o in DEVICE_OUTPUTS:
+        j = cl.output_names.index(o)
+        y = cl.y0[j] + head @ cl.c[j]
+        outs[o] = (float(y.min()), float(y.max()))
+    cmds, off = {}, n
+    for d, (sig, k) in controllers.items():
+        nk = np.asarray(k.A).shape[0]
+        y = head[:, :n] @ lin.c[lin.output_names.index(sig)]
+        u = np.asarray(k.D)[0, 0] * y
+        if nk:
+            u = u + head[:, off:off + nk] @ np.asarray(k.C)[0]
+        off += nk
+        cmds[d] = float(np.max(np.abs(u)))
+    settling = {}
+    if settle_by is not None:
+        t = np.arange(n_all) * dt
+        tail = t >= settle_by - 1e-9
+        for name in settling_signals(lin):
+            osc = oscillation(t, traj[:, :n] @ signal_row(lin, name)[0])
+            st = signal_stats(t, osc)
+            peak = float(np.max(np.abs(osc - st.final)))
+            late = float(np.max(np.abs(osc[tail] - st.final))) / peak if peak > 0 else 0.0
+            settling[name] = (st.settling_time, late)
+    return TransientPeaks(outputs=outs, commands=cmds, settling=settling)
+
+
+def limit_violation(tr: FaultTransient, peaks: TransientPeaks, margin: float) -> float:
+    """Sum of squared violations, each relative to its range: the device outputs against their limits
+    less ``margin`` of the span, the commands against ``(1 - margin)`` of their limit. 0 = within."""
+    v = 0.0
+    for o, (lo, hi) in tr.output_limits.items():
+        ymin, ymax = peaks.outputs[o]
+        span = hi - lo
+        v += (max(0.0, lo + margin * span - ymin) / span) ** 2 + (max(0.0, ymax - hi + margin * span) / span) ** 2
+    for d, umax in peaks.commands.items():
+        lim = tr.command_limits[d]
+        v += (max(0.0, umax - (1.0 - margin) * lim) / lim) ** 2
+    return v
