@@ -27,10 +27,11 @@ import numpy as np
 from interarea.design.linear.plant import (DEVICE_INPUT, PAPER_SIGNALS, candidate_signals, device_plant,
                                        linear_plant, modes_of, residue_tables)
 from interarea.design.grid.case import load_case
-from interarea.design.linear.linearize import DEVICE_INPUTS, _MEInstance, linearize_fmu
+from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
 from interarea.design.linear.reduction import balanced_truncation
 from interarea.plant_fmu.builder import build_fmu, compile_model
+from interarea.plant_fmu.instance import FmuInstance
 
 
 def whole_analysis() -> dict:
@@ -58,9 +59,11 @@ def python_control_linearize(fmu: Path, outputs: list[str]):
     import control
 
     t0 = time.perf_counter()  # from the FMU file, as linearize_fmu is timed
-    inst = _MEInstance(fmu)
-    in_vr = [inst.vr[n] for n in DEVICE_INPUTS]
-    out_vr = [inst.vr[n] for n in outputs]
+    inst = FmuInstance(fmu, "me", "control-linearize")
+    inst.initialize()
+    inst.enter_continuous_time_mode()
+    in_vr = [inst.vr(n) for n in DEVICE_INPUTS]
+    out_vr = [inst.vr(n) for n in outputs]
     x0 = inst.states()
 
     def upd(t, x, u, params):
@@ -71,9 +74,9 @@ def python_control_linearize(fmu: Path, outputs: list[str]):
     def out(t, x, u, params):
         inst.fmu.setReal(in_vr, list(u))
         inst.set_states(x)
-        return inst.reals(out_vr)
+        return inst.get_reals(out_vr)
 
-    sys = control.nlsys(upd, out, states=inst.nx, inputs=len(in_vr), outputs=len(out_vr))
+    sys = control.nlsys(upd, out, states=inst.n_states, inputs=len(in_vr), outputs=len(out_vr))
     try:
         lin = sys.linearize(x0, np.zeros(len(in_vr)))
         elapsed = time.perf_counter() - t0

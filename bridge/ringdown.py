@@ -19,7 +19,7 @@ What :func:`ringdown_report` does with one MCAP recording:
 3. **Linear model of the post-disturbance point**: the scenario's operating
    point (from the recording's metadata), with the circuits the recorded
    events left open taken out, the same dispatch (the post-fault steady
-   state of :func:`interarea.design.linear.plant.post_fault_point`); the plant
+   state of :func:`interarea.design.grid.opspec.post_fault_point`); the plant
    FMU linearized there; the loops of the devices that were in the run
    closed with the recorded controller file, each entry as the node ran it
    (residualized at the run's step when the file says so); open-loop
@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio, frequency_hz
+from interarea.design.grid.opspec import OperatingPointSpec, post_fault_point
 
 #: The signals of the paper's Figs. 10-11 used by default (those present in the recording).
 DEFAULT_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
@@ -90,11 +92,11 @@ class Match:
 
     @property
     def linear_freq(self):
-        return None if self.linear is None else float(self.linear.imag / (2 * np.pi))
+        return None if self.linear is None else frequency_hz(self.linear)
 
     @property
     def linear_zeta(self):
-        return None if self.linear is None else float(-self.linear.real / abs(self.linear))
+        return None if self.linear is None else damping_ratio(self.linear)
 
     @property
     def freq_error(self):
@@ -138,8 +140,8 @@ class RingdownReport:
     def to_json(self) -> dict:
         def cz(lam):
             return None if lam is None else {"real": float(lam.real), "imag": float(lam.imag),
-                                             "freq_hz": float(lam.imag / (2 * np.pi)),
-                                             "damping_ratio": float(-lam.real / abs(lam))}
+                                             "freq_hz": frequency_hz(lam),
+                                             "damping_ratio": damping_ratio(lam)}
 
         return {"file": self.file, "signals": self.signals, "start_s": self.start, "end_s": self.end,
                 "dt_fit_s": self.dt_fit, "fit_residual": self.residual, "fit_reliable": self.reliable,
@@ -254,31 +256,28 @@ def open_lines_after(events: list[dict], t: float) -> list[str]:
 
 
 def post_disturbance_point(op_spec: dict, lines: list[str]):
-    """The scenario's operating point with ``lines`` (FMU names) out, dispatch and device settings kept."""
-    from interarea.design.grid.network import DeviceSettings
-    from interarea.design.grid.powerflow import solve_power_flow
+    """The scenario's operating point with ``lines`` (FMU names) out, dispatch and device settings kept.
 
-    from interarea.bridge.plant import operating_point
-
-    pre = operating_point(op_spec)
-    if not lines:
-        return pre, []
+    Returns
+    -------
+    (PowerFlowResult, list of str)
+        The post-disturbance point (:func:`~interarea.design.grid.opspec.post_fault_point`)
+        and the circuits taken out, as the case names them (``"1-2:1"``).
+    """
+    pre = OperatingPointSpec.from_mapping(op_spec).solve()
     by_name = {br.name: br for br in pre.case.branches}
     specs = []
     for name in lines:
         if name not in by_name:
             raise UserError(f"the recorded event opens {name!r}, which the case does not have")
         specs.append(by_name[name].label)
-    case = pre.case.with_outages(specs)
-    post = solve_power_flow(case, DeviceSettings(pre.devices.kc, pre.devices.phi_deg, pre.devices.svc_q_mvar),
-                            gen_scale=pre.dispatch_scale, v_init=pre.v)
-    return post, specs
+    return post_fault_point(pre, specs), specs
 
 
 def match_estimates(estimates: list, loop) -> list:
     """Pair each estimate with the nearest closed-loop eigenvalue of ``loop`` (a LoopModes) in the band."""
     ev = loop.eigenvalues
-    f = ev.imag / (2 * np.pi)
+    f = frequency_hz(ev)
     cand = ev[(f >= BAND_HZ[0]) & (f <= BAND_HZ[1])]
     tracked = {i: m for i, m in enumerate(loop.modes)}
     out = []
@@ -416,7 +415,7 @@ def format_report(r: RingdownReport) -> str:
             lines.append(f"  {e.freq_hz:8.4f}{e.damping_ratio:8.4f}{e.energy:8.2f}{sp:>10}  (no linear eigenvalue)")
             continue
         num = str(m.mode_number) if m.mode_number else "-"
-        oz = f"{-m.open_loop.real / abs(m.open_loop):8.4f}" if m.open_loop is not None else f"{'':8}"
+        oz = f"{damping_ratio(m.open_loop):8.4f}" if m.open_loop is not None else f"{'':8}"
         ok = ("ok" if m.agrees else "DIFFERS") + (" (secondary)" if m.secondary else "")
         lines.append(f"  {e.freq_hz:8.4f}{e.damping_ratio:8.4f}{e.energy:8.2f}{sp:>10}  {num:>4}{m.linear_freq:8.4f}"
                      f"{m.linear_zeta:8.4f}{oz}  {m.freq_error:+7.1%}{m.zeta_error:+8.4f}  {ok}"

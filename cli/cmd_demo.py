@@ -111,23 +111,19 @@ def run_design(stages: _Stages) -> tuple[Path | None, str]:
     return DESIGN_OUTPUT, f"designed by interarea design ({DESIGN_OUTPUT})"
 
 
-def settling_after(rec, name: str, t_clear: float) -> dict:
-    """2 % settling of one recorded signal, measured over t >= t_clear (s after the clearing)."""
-    import numpy as np
-
-    from interarea.core.metrics import oscillation, signal_stats
+def settling_record(rec, name: str, t_clear: float) -> dict:
+    """2 % settling of one recorded signal after the clearing (:func:`~interarea.core.metrics.settling_after`),
+    of the signal and of its oscillation, as the summary records it."""
+    from interarea.core.metrics import settling_after
     from interarea.wire.topics import signal_topic
 
     t, y = rec.series(signal_topic(name))
-    sel = t >= t_clear - 1e-9
-    s = signal_stats(t[sel], y[sel])
-    after = None if s.settling_time is None else float(s.settling_time - t_clear)
+    s = settling_after(t, y, t_clear)
     # The same 2 % rule on the oscillation alone (the slow field-flux trend removed).
-    so = signal_stats(t[sel], oscillation(t[sel], y[sel]))
-    osc_after = None if so.settling_time is None else float(so.settling_time - t_clear)
-    return {"signal": name, "settling_after_clearing_s": after, "band": s.band, "final": s.final,
-            "peak_deviation": float(np.max(np.abs(y[sel] - s.final))),
-            "within_limit": after is not None and after <= SETTLING_LIMIT_S,
+    osc_after = settling_after(t, y, t_clear, trend_removed=True).after_s
+    return {"signal": name, "settling_after_clearing_s": s.after_s, "band": s.stats.band, "final": s.stats.final,
+            "peak_deviation": s.peak_deviation,
+            "within_limit": s.after_s is not None and s.after_s <= SETTLING_LIMIT_S,
             "oscillation_settling_after_clearing_s": osc_after,
             "oscillation_within_limit": osc_after is not None and osc_after <= SETTLING_LIMIT_S}
 
@@ -292,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     st.start("settling times (2 % band, from the fault clearing) and device outputs")
     recs = {k: read_recording(p) for k, p in runs.items()}
     t_clear = fault_clearing_time(recs["with_control"])
-    settle = {k: [settling_after(rec, s, t_clear) for s in SETTLING_SIGNALS] for k, rec in recs.items()}
+    settle = {k: [settling_record(rec, s, t_clear) for s in SETTLING_SIGNALS] for k, rec in recs.items()}
     ranges = {k: device_ranges(rec) for k, rec in recs.items()}
     lines = [f"2 % settling after the fault clearing at t = {t_clear:g} s (band: 2 % of the largest deviation "
              f"from the final value); 'oscillation': the same rule on the signal minus its trend below "

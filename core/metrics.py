@@ -1,4 +1,10 @@
-"""Numbers read off a recorded signal: range, final value, 2 % settling time."""
+"""Numbers read off a sampled signal: range, final value, 2 % settling time, the oscillation.
+
+:func:`signal_stats` summarizes a signal; :func:`oscillation` removes its slow
+trend; :func:`settling_after` is the 2 % settling measured from an instant (a
+fault's clearing), of the signal or of its oscillation: the one rule the demo
+applies to the recordings and the fault transient to its linear prediction.
+"""
 
 from __future__ import annotations
 
@@ -110,3 +116,67 @@ def oscillation(t, y, corner_hz: float = TREND_CORNER_HZ) -> np.ndarray:
     nyq = 0.5 / dt.mean()
     b, a = butter(4, corner_hz / nyq)
     return y - filtfilt(b, a, y, padlen=min(y.size - 1, int(round(PAD_S / dt.mean()))))
+
+
+@dataclass(frozen=True)
+class Settling:
+    """2 % settling of a signal over ``t >= t0``, measured from ``t0`` (:func:`settling_after`).
+
+    Attributes
+    ----------
+    t0 : float
+        The instant it is measured from, s.
+    stats : SignalStats
+        Of the window ``t >= t0`` (of the oscillation when the trend was removed).
+    t, y : numpy.ndarray
+        The window's times and values (the oscillation when the trend was removed).
+    """
+
+    t0: float
+    stats: SignalStats
+    t: np.ndarray
+    y: np.ndarray
+
+    @property
+    def after_s(self) -> float | None:
+        """Settling time after ``t0`` (s); None when the signal has not settled by the end."""
+        st = self.stats.settling_time
+        return None if st is None else float(st - self.t0)
+
+    @property
+    def peak_deviation(self) -> float:
+        """Largest ``|y - final|`` over the window."""
+        return float(np.max(np.abs(self.y - self.stats.final)))
+
+    def tail_fraction(self, t1: float) -> float:
+        """Largest ``|y - final|`` over ``t >= t1`` as a fraction of :attr:`peak_deviation` (0 for a flat signal)."""
+        peak = self.peak_deviation
+        tail = self.t >= t1 - 1e-9
+        return float(np.max(np.abs(self.y[tail] - self.stats.final))) / peak if peak > 0 else 0.0
+
+
+def settling_after(t, y, t0: float, *, trend_removed: bool = False) -> Settling:
+    """2 % settling of a signal after the instant ``t0`` (:func:`signal_stats` over ``t >= t0``).
+
+    Parameters
+    ----------
+    t, y : array_like
+        Times (s) and values.
+    t0 : float
+        The instant, s (samples from ``t0 - 1e-9`` on count: a sample on the instant is in).
+    trend_removed : bool
+        Measure the :func:`oscillation` of the window (its trend below
+        :data:`TREND_CORNER_HZ` removed) instead of the signal itself; needs
+        uniform samples.
+
+    Returns
+    -------
+    Settling
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    sel = t >= t0 - 1e-9
+    t, y = t[sel], y[sel]
+    if trend_removed:
+        y = oscillation(t, y)
+    return Settling(t0=t0, stats=signal_stats(t, y), t=t, y=y)

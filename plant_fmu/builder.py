@@ -21,7 +21,8 @@ from pathlib import Path
 
 from interarea.core.errors import UserError
 
-from interarea.plant_fmu.layout import MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, model_description, state_layout
+from interarea.plant_fmu.layout import (MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, State, model_description,
+                                        state_table)
 from interarea.plant_fmu.opfile import write_operating_point
 
 #: Default co-simulation step (s): from the step-halving study in the README
@@ -197,6 +198,24 @@ def check_step_size(step_size: float | None) -> float:
     return h
 
 
+def state_layout(op, progress=None) -> list[State]:
+    """The continuous states of the plant FMU for an operating point, as the compiled model lays them out.
+
+    Parameters
+    ----------
+    op : interarea.design.grid.powerflow.PowerFlowResult
+        Solved operating point (its case decides the exciters' transducers, the PSS, the motor).
+    progress : callable, optional
+        Called with one-line messages (the compilation, if the binary is not cached).
+
+    Returns
+    -------
+    list of State
+        Name, unit and description of every state, in the order of the state vector.
+    """
+    return state_table(compile_model(progress), write_operating_point(op, "{}", DEFAULT_STEP_SIZE, []))
+
+
 def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) -> Path:
     """Build ``NetsNyps68.fmu`` (FMI 2.0, Model Exchange and Co-Simulation) for an operating point.
 
@@ -232,17 +251,22 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
     if not out_path.parent.is_dir():
         raise UserError(f"cannot write {out_path}: folder {out_path.parent} does not exist")
     lib = compile_model(progress)
-    nstates = len(state_layout(op.case))
+    # The compiled model lays out the states (src/states.c); the resources list them by name,
+    # and the FMU checks them against its layout at instantiation.
+    states = state_table(lib, write_operating_point(op, "{}", h, []))
+    names = [st.name for st in states]
+    nstates = len(states)
     # The GUID names this exact model: sources + operating point + step.
-    probe = write_operating_point(op, "{}", h, nstates)
+    probe = write_operating_point(op, "{}", h, names)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "interarea:" + source_hash() + probe)) + "}"
-    op_text = write_operating_point(op, guid, h, nstates)
+    op_text = write_operating_point(op, guid, h, names)
     srcs = source_files()
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     case = op.case
     desc = (f"{case.name}: nonlinear plant at the operating point {', '.join(case.notes) or 'as scheduled'}, "
             f"NETS->NYPS {op.nets_to_nyps_mw:.1f} MW; {nstates} states")
-    xml, _ = model_description(case, guid, h, [p.name for p in srcs], desc, f"interarea {__version__}", stamp)
+    xml, _ = model_description(case, guid, h, states, [p.name for p in srcs], desc, f"interarea {__version__}",
+                               stamp)
     fd, tmp = tempfile.mkstemp(prefix=f".{out_path.name}.", dir=out_path.parent)
     os.close(fd)
     try:

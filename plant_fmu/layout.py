@@ -1,19 +1,26 @@
-"""Variables of the plant FMU: state layout, value references, modelDescription.xml.
+"""Variables of the plant FMU: state table, value references, modelDescription.xml.
 
 The value references come from ``src/vrefs.h`` and the integrator's limits
 (largest stable step, internal steps per communication step) from
 ``src/model.h`` (both parsed here, so the C code and the XML share one
-definition); the state order mirrors ``layout()`` in ``src/model.c`` and the
-C model checks the count at instantiation.
+definition). The state layout depends on the case (which exciters have a
+transducer, whether the motor is on), and the C model computes it at run
+time: its table (``src/states.c``) is the one definition, and
+:func:`state_table` asks the compiled model for it, so that the XML cannot
+disagree with the binary it ships with. The FMU checks the state names its
+resources list against its own layout at instantiation.
 """
 
 from __future__ import annotations
 
+import ctypes
 import re
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from interarea.core.errors import UserError
 from interarea.plant_fmu.opfile import reference_machine
 
 SRC = Path(__file__).with_name("src")
@@ -72,50 +79,60 @@ class Var:
     attrs: dict = field(default_factory=dict)   # more attributes of the type element, e.g. max
 
 
-def state_layout(case) -> list[tuple[str, str, str]]:
-    """(name, description, unit) of every continuous state, in the C model's order.
+@dataclass(frozen=True)
+class State:
+    """One continuous state of the C model, as its state table (``src/states.c``) has it."""
+
+    name: str
+    unit: str                 # rad or pu
+    description: str
+
+
+#: Size of the buffer the state table is written into (about 100 bytes a state, at most
+#: MAX_X = 1024 states).
+_TABLE_BYTES = 1 << 20
+
+
+def state_table(lib: str | Path, op_text: str) -> list[State]:
+    """The continuous states of the compiled model for an operating point, in the model's order.
 
     Parameters
     ----------
-    case : interarea.design.grid.case.Case
-        The case of the operating point (exciters, PSS, motor switch).
+    lib : str or Path
+        The compiled model (:func:`interarea.plant_fmu.builder.compile_model`).
+    op_text : str
+        An operating-point resource (:func:`~interarea.plant_fmu.opfile.write_operating_point`;
+        its state records are not needed).
+
+    Returns
+    -------
+    list of State
+
+    Raises
+    ------
+    UserError
+        If the model refuses the operating point (its message included).
     """
-    st: list[tuple[str, str, str]] = []
-    for m in case.machines:
-        g = f"G{m['machine']}"
-        st += [(f"{g}.delta_abs", f"{g} rotor (q-axis) angle in the synchronous frame, absolute", "rad"),
-               (f"{g}.omega", f"{g} rotor speed", "pu"),
-               (f"{g}.E_q_t", f"{g} transient q-axis voltage E'q (field winding)", "pu"),
-               (f"{g}.psi_kd", f"{g} d-axis damper flux psi_kd", "pu"),
-               (f"{g}.E_d_t", f"{g} transient d-axis voltage E'd", "pu"),
-               (f"{g}.psi_kq", f"{g} q-axis damper flux psi_kq (PST sign)", "pu")]
-    for e in case.exciters:
-        g = f"G{e['machine']}"
-        if e.get("T_R", 0.0) > 0.0:
-            st.append((f"{g}.exc.V_TR", f"{g} exciter voltage transducer output", "pu"))
-        if e["type"] == "dc1":
-            st += [(f"{g}.exc.V_R", f"{g} DC1 regulator output V_R (non-windup limits)", "pu"),
-                   (f"{g}.exc.E_fd", f"{g} DC1 field voltage E_fd", "pu"),
-                   (f"{g}.exc.R_f", f"{g} DC1 rate-feedback state", "pu")]
-    for p in case.pss:
-        g = f"G{p['machine']}"
-        st += [(f"{g}.pss.x_w", f"{g} PSS washout state", "pu"),
-               (f"{g}.pss.x_1", f"{g} PSS first lead-lag state", "pu"),
-               (f"{g}.pss.x_2", f"{g} PSS second lead-lag state", "pu")]
-    st += [("csc.kc_state", "CSC compensation lag state (kc before the output clamp)", "pu"),
-           ("svc.V_m", "SVC measured voltage", "pu"),
-           ("svc.x_reg", "SVC voltage-regulator lead-lag state", "pu"),
-           ("svc.B_state", "SVC susceptance lag state (before the output clamp)", "pu"),
-           ("cps.phi_state", "CPS angle lag state (before the output clamp)", "rad")]
-    if case.motor.enabled:
-        st += [("motor.E_re", f"induction motor (bus {case.motor.bus}) transient voltage, real part", "pu"),
-               ("motor.E_im", f"induction motor (bus {case.motor.bus}) transient voltage, imaginary part", "pu"),
-               ("motor.slip", f"induction motor (bus {case.motor.bus}) slip", "pu")]
-    return st
+    model = ctypes.CDLL(str(lib))
+    fn = model.interarea_state_table
+    fn.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_size_t]
+    fn.restype = ctypes.c_int
+    buf = ctypes.create_string_buffer(_TABLE_BYTES)
+    with tempfile.TemporaryDirectory(prefix="interarea-states-") as tmp:
+        path = Path(tmp) / "operating_point.txt"
+        path.write_text(op_text)
+        n = fn(str(path).encode(), buf, len(buf))
+    text = buf.value.decode()
+    if n < 0:
+        raise UserError(f"the plant model refuses the operating point: {text}")
+    states = [State(*line.split("\t")) for line in text.splitlines()]
+    if len(states) != n:
+        raise RuntimeError(f"the state table lists {len(states)} states, the model says {n}")
+    return states
 
 
-def variables(case, step_size: float) -> list[Var]:
-    """Every variable of the FMU, in modelDescription order."""
+def variables(case, step_size: float, states: list[State]) -> list[Var]:
+    """Every variable of the FMU, in modelDescription order (``states``: :func:`state_table`)."""
     R = value_references()
     mva = case.base_mva
     v: list[Var] = [
@@ -149,18 +166,14 @@ def variables(case, step_size: float) -> list[Var]:
         v.append(Var(f"{br.name}.in_service", R["VR_INSERVICE0"] + k, "Boolean", "input", "discrete",
                      f"branch {br.label} in service (false = opened at both ends); an opening that "
                      f"islands the network is refused with fmi2Error", None, bool(br.in_service)))
-    states = state_layout(case)
-    for i, (name, desc, unit) in enumerate(states):
-        if name.endswith(".omega"):
-            v.append(Var(name, R["VR_STATE0"] + i, "Real", "output", "continuous", desc + " (a state)", unit,
-                         initial="calculated"))
-        else:
-            v.append(Var(name, R["VR_STATE0"] + i, "Real", "local", "continuous", desc + " (a state)", unit,
-                         initial="calculated"))
-    for i, (name, desc, unit) in enumerate(states):
-        dunit = {"rad": "rad/s", "pu": "pu/s"}[unit]
-        v.append(Var(f"der({name})", R["VR_DER0"] + i, "Real", "local", "continuous",
-                     f"time derivative of {name}", dunit, initial="calculated", derivative_of=name))
+    for i, st in enumerate(states):
+        causality = "output" if st.name.endswith(".omega") else "local"
+        v.append(Var(st.name, R["VR_STATE0"] + i, "Real", causality, "continuous", st.description + " (a state)",
+                     st.unit, initial="calculated"))
+    for i, st in enumerate(states):
+        dunit = {"rad": "rad/s", "pu": "pu/s"}[st.unit]
+        v.append(Var(f"der({st.name})", R["VR_DER0"] + i, "Real", "local", "continuous",
+                     f"time derivative of {st.name}", dunit, initial="calculated", derivative_of=st.name))
     ref = case.machines[reference_machine(case)]["machine"]
     for g, m in enumerate(case.machines):
         n = f"G{m['machine']}"
@@ -205,8 +218,8 @@ def _fmt(val, typ: str) -> str:
     return str(val)
 
 
-def model_description(case, guid: str, step_size: float, sources: list[str], description: str,
-                      generation_tool: str, timestamp: str) -> tuple[str, list[Var]]:
+def model_description(case, guid: str, step_size: float, states: list[State], sources: list[str],
+                      description: str, generation_tool: str, timestamp: str) -> tuple[str, list[Var]]:
     """The modelDescription.xml text and the variable list.
 
     Parameters
@@ -215,6 +228,8 @@ def model_description(case, guid: str, step_size: float, sources: list[str], des
     guid : str
     step_size : float
         Default co-simulation step (s), also the DefaultExperiment step.
+    states : list of State
+        The compiled model's state table (:func:`state_table`).
     sources : list of str
         C file names under ``sources/``.
     description, generation_tool, timestamp : str
@@ -224,7 +239,7 @@ def model_description(case, guid: str, step_size: float, sources: list[str], des
     xml : str
     variables : list of Var
     """
-    vs = variables(case, step_size)
+    vs = variables(case, step_size, states)
     index = {v.name: i + 1 for i, v in enumerate(vs)}
     files = "".join(f'      <File name="{s}"/>\n' for s in sources if s.endswith(".c"))
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',

@@ -8,9 +8,9 @@ from each machine's own base (x * S_sys/S_mach, H * S_mach/S_sys).
 
 Records::
 
-    interarea-operating-point 1
+    interarea-operating-point 2
     guid {...}                       the FMU's GUID (checked at instantiation)
-    base_mva B / frequency_hz F / step_size H / nstates N
+    base_mva B / frequency_hz F / step_size H
     counts nbus nbranch nmachine nexciter npss
     ref_machine g                    machine whose angle is the reference (at the slack bus)
     bus i number area Vre Vim gsh bsh P_load Q_load pz pi pp qz qi qp
@@ -22,6 +22,8 @@ Records::
     svc bus Q_pf_pu T_m K_r T_v1 T_v2 T_svc B_min B_max
     cps branch phi0_rad T phi_min_rad phi_max_rad sign
     motor enabled bus p_fraction loading r_s x_s x_m r_r x_r H     (motor base)
+    state i name                     the modelDescription's continuous states, in order: the C
+                                     model checks them against its own layout at instantiation
     end
 """
 
@@ -50,7 +52,11 @@ def reference_machine(case) -> int:
     return next(g for g, m in enumerate(case.machines) if m["bus"] == slack)
 
 
-def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, nstates: int) -> str:
+#: Version of the format (``src/opdata.c`` reads only this one). 2: the states by name.
+FORMAT_VERSION = 2
+
+
+def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, state_names: list[str]) -> str:
     """Text of the operating-point resource for a solved power flow.
 
     Parameters
@@ -61,9 +67,10 @@ def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, nsta
         GUID of the FMU (also in modelDescription.xml).
     step_size : float
         Default co-simulation step (s).
-    nstates : int
-        Number of continuous states the modelDescription declares; the C
-        model checks its own layout against it.
+    state_names : list of str
+        The continuous states the modelDescription declares, in order; the C
+        model checks its own layout against them by name at instantiation.
+        Empty for the text the builder asks the model's state table from.
 
     Returns
     -------
@@ -73,8 +80,8 @@ def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, nsta
     idx = case.bus_index()
     sb = case.base_mva
     out = ["# interarea operating point: see plant_fmu/opfile.py for the format",
-           "interarea-operating-point 1", f"guid {guid}", f"base_mva {_f(sb)}",
-           f"frequency_hz {_f(case.frequency_hz)}", f"step_size {_f(step_size)}", f"nstates {nstates}",
+           f"interarea-operating-point {FORMAT_VERSION}", f"guid {guid}", f"base_mva {_f(sb)}",
+           f"frequency_hz {_f(case.frequency_hz)}", f"step_size {_f(step_size)}",
            f"counts {len(case.buses)} {len(case.branches)} {len(case.machines)} {len(case.exciters)} {len(case.pss)}",
            f"ref_machine {reference_machine(case)}"]
     for i, b in enumerate(case.buses):
@@ -116,5 +123,6 @@ def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, nsta
     mo = case.motor
     out.append(" ".join(["motor", "1" if mo.enabled else "0", str(idx[mo.bus]), _f(mo.p_fraction), _f(mo.loading),
                          _f(mo.r_s), _f(mo.x_s), _f(mo.x_m), _f(mo.r_r), _f(mo.x_r), _f(mo.H)]))
+    out += [f"state {i} {name}" for i, name in enumerate(state_names)]
     out.append("end")
     return "\n".join(out) + "\n"

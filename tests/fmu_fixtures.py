@@ -8,10 +8,11 @@ tests that compare them.
 from __future__ import annotations
 
 import math
-from ctypes import byref
 
 import numpy as np
 import pytest
+
+from interarea.plant_fmu.instance import FmuInstance
 
 #: The paper's contingency: 80 ms bolted fault at bus 1, then circuit 1 of 1-2 opens.
 FAULT = {"sched.fault_bus": 1, "sched.fault_start": 1.0, "sched.fault_duration": 0.08,
@@ -77,55 +78,27 @@ def fault_me(fmu700, md700):
     return post_event(r)
 
 
-class Instance:
-    """An FMU instance driven directly through fmpy's low-level API, collecting log messages."""
+class Instance(FmuInstance):
+    """An FMU instance for the tests of the FMU itself, in initialization mode or initialized.
+
+    The project's :class:`~interarea.plant_fmu.instance.FmuInstance` (its log messages in
+    ``messages``) with the raw view those tests need: ``set`` and ``step`` raise fmpy's
+    ``FMICallException`` as the FMU returns it, ``fmu`` is the fmpy object.
+    """
 
     def __init__(self, path: str, kind: str = "cs", start_values: dict | None = None, init: bool = True):
-        from fmpy import calloc, extract, free, read_model_description
-        from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
-                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
-
-        self.md = read_model_description(path)
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.messages: list[tuple[int, str]] = []
-
-        def logger(env, name, status, category, message):
-            self.messages.append((status, message.decode("utf-8", "replace")))
-
-        self._cb = fmi2CallbackFunctions()
-        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
-        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self._cb))
-        cls = FMU2Slave if kind == "cs" else FMU2Model
-        self.fmu = cls(guid=self.md.guid, unzipDirectory=extract(path), modelIdentifier="NetsNyps68",
-                       instanceName="test")
-        self.fmu.instantiate(callbacks=self._cb)
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
+        super().__init__(path, kind, "test")
+        self.md = self.model_description
+        self.vars = self.variables
+        self.enter_initialization()
         for k, val in (start_values or {}).items():
             self.set(k, val)
         self.t = 0.0
         if init:
-            self.fmu.exitInitializationMode()
-
-    def vr(self, name: str) -> int:
-        return self.vars[name].valueReference
+            self.exit_initialization()
 
     def set(self, name: str, value) -> None:
-        v = self.vars[name]
-        if v.type == "Real":
-            self.fmu.setReal([v.valueReference], [float(value)])
-        elif v.type == "Integer":
-            self.fmu.setInteger([v.valueReference], [int(value)])
-        elif v.type == "Boolean":
-            self.fmu.setBoolean([v.valueReference], [bool(value)])
-        else:
-            self.fmu.setString([v.valueReference], [str(value)])
-
-    def get(self, names: list[str]) -> np.ndarray:
-        return np.array(self.fmu.getReal([self.vr(n) for n in names]))
+        self.set_raw(name, value)
 
     def step(self, duration: float, h: float = 0.01) -> None:
         n = int(round(duration / h))
@@ -136,13 +109,6 @@ class Instance:
     def last_error(self) -> str:
         errs = [m for s, m in self.messages if s >= 3]
         return errs[-1] if errs else ""
-
-    def close(self) -> None:
-        try:
-            self.fmu.terminate()
-        except Exception:
-            pass
-        self.fmu.freeInstance()
 
 
 def deg(x: float) -> float:

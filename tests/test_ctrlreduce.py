@@ -12,9 +12,10 @@ import pytest
 import scipy.linalg as sla
 
 from interarea.design.synthesis.ctrlreduce import reduce_controller, scale_gain_for_damping
-from interarea.design.synthesis.lmi_hinf import damping_ratios, lmi_hinf
+from interarea.design.synthesis.lmi_hinf import lmi_hinf
 from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_lmi_hinf import PLANTS  # noqa: E402  (the four plants of the synthesis tests)
@@ -98,7 +99,7 @@ def test_gain_for_damping_tracks_given_modes_negative_convention():
     gs = scale_gain_for_damping(G, K, 0.1, modes=ref[ref.imag > 0], feedback="negative",
                                 gain_range=(0.01, 100.0))
     assert gs.gain == pytest.approx(2 * W0 * (0.1 - Z0) / C, rel=1e-5)
-    assert damping_ratios(gs.modes) == pytest.approx([0.1], abs=1e-6)
+    assert damping_ratio(gs.modes, at_origin=0.0) == pytest.approx([0.1], abs=1e-6)
 
 
 def test_unreachable_damping_is_reported():

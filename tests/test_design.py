@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from interarea.core.lti import damping_ratio
 from interarea.design.grid.case import load_case
 from interarea.design.synthesis.mixsens import mixsens_plant, paper_weights
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
@@ -93,8 +94,7 @@ def test_csc_stage_damps_its_target_mode_on_the_full_plant(one_stage):
         assert np.max(ev.real) < 1e-8, "closed loop unstable"
     lam_open = res.open_modes_pre[st.target_mode - 1]
     lam_closed = st.modes_pre[st.target_mode - 1]
-    zeta = lambda z: -z.real / abs(z)  # noqa: E731
-    assert zeta(lam_closed) > zeta(lam_open) + 0.02
+    assert damping_ratio(lam_closed) > damping_ratio(lam_open) + 0.02
     # The continued eigenvalue is an eigenvalue of the closed loop.
     cl = close_loop(pre, "csc.u_ss", st.signal, K, "K_csc")
     assert np.min(np.abs(np.linalg.eigvals(cl.a) - lam_closed)) < 1e-6 * abs(lam_closed)

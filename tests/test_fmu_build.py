@@ -35,7 +35,7 @@ def test_package_layout(fmu700):
 
 
 def test_variable_names_and_units(md700, op700):
-    from interarea.plant_fmu.layout import state_layout
+    from interarea.plant_fmu.builder import state_layout
 
     v = {x.name: x for x in md700.modelVariables}
     case = op700.case
@@ -57,8 +57,10 @@ def test_variable_names_and_units(md700, op700):
     assert v["solver.step_size"].causality == "parameter"
     # continuous states: named, in the layout's order, each with its derivative
     states = [u.variable.name for u in md700.derivatives]
-    assert len(states) == md700.numberOfContinuousStates == len(state_layout(case)) == 129
-    assert [u.variable.derivative.name for u in md700.derivatives] == [s[0] for s in state_layout(case)]
+    layout = state_layout(op700)
+    assert len(states) == md700.numberOfContinuousStates == len(layout) == 129
+    assert [u.variable.derivative.name for u in md700.derivatives] == [s.name for s in layout]
+    assert [v[s.name].unit for s in layout] == [s.unit for s in layout]
     assert states[0] == "der(G1.delta_abs)" and states[2] == "der(G1.E_q_t)"
 
 

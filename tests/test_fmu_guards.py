@@ -16,7 +16,7 @@ import struct
 import subprocess
 import sys
 import zipfile
-from ctypes import c_double
+from ctypes import c_double, c_int, c_size_t, c_void_p
 
 import numpy as np
 import pytest
@@ -404,6 +404,43 @@ def test_model_exchange_calls_only_after_initialization(fmu700):
         inst.fmu.getDerivatives(dx, nx)                  # a getter: still allowed
     finally:
         inst.close()
+
+
+def raw_call(inst: Instance, name: str, argtypes: list, *args) -> int:
+    """Status of an FMI function called directly (fmpy wraps only those of the instance's interface)."""
+    fn = getattr(inst.fmu.dll, name)
+    fn.argtypes = [c_void_p, *argtypes]
+    fn.restype = c_int
+    return fn(inst.fmu.component, *args)
+
+
+def test_calls_of_the_other_interface_and_null_arrays_are_refused(fmu700):
+    """The functions of one interface refuse an instance of the other, naming both; a get or set of
+    n > 0 values without the arrays is an error, not a crash; fmi2SetString too is refused after
+    fmi2Terminate."""
+    me = Instance(fmu700, "me")
+    try:
+        assert raw_call(me, "fmi2DoStep", [c_double, c_double, c_int], 0.0, 0.01, 0) == 3
+        assert "fmi2DoStep is a Co-Simulation function; this is a Model Exchange instance" in me.last_error()
+        assert raw_call(me, "fmi2GetReal", [c_void_p, c_size_t, c_void_p], None, 1, None) == 3
+        assert "fmi2GetReal: null value-reference or value array" in me.last_error()
+    finally:
+        me.close()
+    cs = Instance(fmu700, "cs")
+    try:
+        assert raw_call(cs, "fmi2SetTime", [c_double], 0.0) == 3
+        assert "fmi2SetTime is a Model Exchange function; this is a co-simulation instance" in cs.last_error()
+        for name in ("fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger", "fmi2GetBoolean", "fmi2SetBoolean",
+                     "fmi2GetString", "fmi2SetString"):
+            assert raw_call(cs, name, [c_void_p, c_size_t, c_void_p], None, 2, None) == 3, name
+            assert f"{name}: null" in cs.last_error()
+        cs.step(0.02)
+        cs.fmu.terminate()
+        with pytest.raises(FMICallException):
+            cs.set("sched.trip_line", "")
+        assert "fmi2SetString is not allowed in the terminated state" in cs.last_error()
+    finally:
+        cs.close()
 
 
 def test_every_entry_point_returns_an_error_for_a_null_component(fmu700):

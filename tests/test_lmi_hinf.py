@@ -20,13 +20,13 @@ from interarea.design.synthesis.lmi_hinf import (
     NotStabilizableError,
     SolverInaccurateError,
     SynthesisError,
-    damping_ratios,
     fixed_modes,
     hamiltonian_norm_below,
     lmi_hinf,
 )
 from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio
 
 VERIFY = 1e-3  # the library's claim: ||T_zd|| <= gamma_requested (1 + 1e-3)
 
@@ -210,7 +210,7 @@ def test_min_damping_region_moves_every_closed_loop_pole():
     free = lmi_hinf(gp)
     assert free.min_damping < 0.15  # the optimum nearly cancels the 2 % mode
     r = lmi_hinf(gp, min_damping=0.15)
-    assert np.all(damping_ratios(r.closed_loop_poles) >= 0.15)
+    assert np.all(damping_ratio(r.closed_loop_poles, at_origin=0.0) >= 0.15)
     assert r.region == {"min_damping": 0.15}
     assert r.gamma_opt >= free.gamma_opt * (1 - 1e-3)
     assert r.hinf_norm <= r.gamma_requested * (1 + VERIFY)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interarea.design.linear.modal import damping_ratio, modal_analysis
+from interarea.core.lti import damping_ratio
+from interarea.design.linear.modal import modal_analysis
 from interarea.design.linear.residues import best_signal, normalized, residues
 
 

@@ -55,6 +55,12 @@ NR_MAX_ITERATIONS = 30
 #: Outer (dispatch / line-flow) problems stop below this flow error (pu = 1e-4 MW).
 TARGET_TOLERANCE_PU = 1e-6
 TARGET_MAX_ITERATIONS = 25
+#: Smallest dispatch factor of the outer problem: the dispatch generators keep a positive schedule.
+DISPATCH_SCALE_MIN = 1e-3
+#: Central-difference steps of the outer Jacobian: dispatch factor, CSC kc (pu), CPS phi (deg).
+DISPATCH_SCALE_STEP = 1e-4
+KC_STEP = 1e-5
+PHI_STEP_DEG = 1e-3
 
 
 @dataclass
@@ -508,57 +514,150 @@ class OuterTrack:
     trying: tuple | None = None
 
 
+@dataclass(frozen=True)
+class OuterUnknown:
+    """One unknown of the outer problem and the flow target it meets.
+
+    Attributes
+    ----------
+    name : str
+        ``"scale"`` (the dispatch factor, for the tie flow), ``"kc"`` (the CSC, for the flow on its
+        branch) or ``"phi"`` (the CPS angle in degrees, for the flow on its branch).
+    start : float
+        Its value at the start: 1, or the case's device setting.
+    lower, upper : float
+        Its admissible range: the device's limits, a positive dispatch factor.
+    step : float
+        The central-difference step of the Jacobian.
+    goal_pu : float
+        The flow it is to meet, pu.
+    """
+
+    name: str
+    start: float
+    lower: float
+    upper: float
+    step: float
+    goal_pu: float
+
+    def flow_pu(self, case: Case, res: PowerFlowResult) -> float:
+        """The flow this unknown meets, in ``res``: the NETS->NYPS interchange, or the device
+        branch's active power at its from end (pu)."""
+        if self.name == "scale":
+            return res.interchange_pu(1, 2)
+        return _device_branch_flow_pu(case, self.name, res)
+
+
+def _device_branch_flow_pu(case: Case, device: str, res: PowerFlowResult) -> float:
+    """Active power on the CSC (``"kc"``) or CPS (``"phi"``) branch at its from end, pu."""
+    d = case.csc if device == "kc" else case.cps
+    return res.branch_flow(d.from_bus, d.to_bus, d.circuit).real
+
+
+def _outer_unknowns(case: Case, targets: FlowTargets, base: DeviceSettings) -> list[OuterUnknown]:
+    """The unknowns of the targets given, in the order dispatch factor, kc, phi."""
+    mva = case.base_mva
+    unknowns = []
+    if targets.tie_flow_mw is not None:
+        if not case.dispatch_buses:
+            raise UserError("--tie-flow needs [dispatch] scaled_generator_buses in the case")
+        unknowns.append(OuterUnknown("scale", 1.0, DISPATCH_SCALE_MIN, np.inf, DISPATCH_SCALE_STEP,
+                                     targets.tie_flow_mw / mva))
+    if targets.csc_flow_mw is not None:
+        unknowns.append(OuterUnknown("kc", base.kc, case.csc.kc_min, case.csc.kc_max, KC_STEP,
+                                     targets.csc_flow_mw / mva))
+    if targets.cps_flow_mw is not None:
+        unknowns.append(OuterUnknown("phi", base.phi_deg, case.cps.phi_min_deg, case.cps.phi_max_deg,
+                                     PHI_STEP_DEG, targets.cps_flow_mw / mva))
+    return unknowns
+
+
+class _OuterProblem:
+    """The outer equations ``flows(x) = goal`` over the unknowns ``x``, each evaluation a converged
+    NR solution; every solution attempted is recorded in ``track``."""
+
+    def __init__(self, case: Case, base: DeviceSettings, unknowns: list[OuterUnknown], track: OuterTrack):
+        self.case, self.base, self.unknowns, self.track = case, base, unknowns, track
+        self.names = [u.name for u in unknowns]
+        self.start = np.array([u.start for u in unknowns])
+        self.steps = np.array([u.step for u in unknowns])
+        self.lower = np.array([u.lower for u in unknowns])
+        self.upper = np.array([u.upper for u in unknowns])
+        self.goal = np.array([u.goal_pu for u in unknowns])
+
+    def values(self, x: np.ndarray) -> dict:
+        """``{name: value}`` of ``x``."""
+        return dict(zip(self.names, x))
+
+    def solve_at(self, x: np.ndarray, v_init=None) -> PowerFlowResult:
+        """The power flow at ``x`` (warm-started from ``v_init``)."""
+        base, vals = self.base, self.values(x)
+        dev = replace(base, kc=vals.get("kc", base.kc), phi_deg=vals.get("phi", base.phi_deg))
+        if dev.kc >= 0.999:
+            raise UserError(f"CSC compensation kc = {dev.kc:.3f} would cancel the line reactance")
+        self.track.trying = (dev, vals.get("scale", 1.0))
+        # No diagnosis here: the line search retries failed steps, and
+        # solve_operating_point diagnoses the failure that ends the loop.
+        return solve_power_flow(self.case, dev, gen_scale=vals.get("scale", 1.0), v_init=v_init,
+                                diagnose=False)
+
+    def flows(self, res: PowerFlowResult) -> np.ndarray:
+        """Each target's flow in ``res``, pu."""
+        return np.array([u.flow_pu(self.case, res) for u in self.unknowns])
+
+    def errors(self, res: PowerFlowResult) -> np.ndarray:
+        """Each target's flow in ``res`` minus its goal, pu."""
+        return self.flows(res) - self.goal
+
+    def jacobian(self, x: np.ndarray, res: PowerFlowResult) -> np.ndarray:
+        """d flows / d x by central differences, warm-started from ``res``."""
+        jac = np.empty((len(x), len(x)))
+        for j in range(len(x)):
+            dx = np.zeros(len(x))
+            dx[j] = self.steps[j]
+            jac[:, j] = (self.flows(self.solve_at(x + dx, res.v))
+                         - self.flows(self.solve_at(x - dx, res.v))) / (2 * self.steps[j])
+        return jac
+
+    def blocked(self, x: np.ndarray, delta: np.ndarray) -> list[str]:
+        """The unknowns already at a bound that the Newton step ``delta`` pushes further out."""
+        return [name for name, xi, d, lo, hi in zip(self.names, x, delta, self.lower, self.upper)
+                if (xi <= lo + 1e-12 and d < 0) or (xi >= hi - 1e-12 and d > 0)]
+
+    def damped_step(self, x: np.ndarray, delta: np.ndarray, res: PowerFlowResult, err: np.ndarray,
+                    it: int) -> tuple[np.ndarray, PowerFlowResult, np.ndarray]:
+        """The projected, damped Newton step from ``x``: ``(x, its solution, its errors)``.
+
+        The step is clipped into the box of admissible values and halved until the largest error
+        falls (or the step is below 0.3 of Newton's); ConvergenceError when it falls below 1e-3.
+        """
+        lam = 1.0
+        while True:
+            trial = np.clip(x + lam * delta, self.lower, self.upper)
+            try:
+                res_trial = self.solve_at(trial, res.v)
+                err_trial = self.errors(res_trial)
+                if np.max(np.abs(err_trial)) < np.max(np.abs(err)) or lam < 0.3:
+                    return trial, res_trial, err_trial
+            except ConvergenceError:
+                pass
+            lam *= 0.5
+            if lam < 1e-3:
+                raise ConvergenceError(
+                    f"flow targets: no converging step after {it} iterations, largest error "
+                    f"{np.max(np.abs(err)) * self.case.base_mva:.4g} MW, last NR mismatch "
+                    f"{res.max_mismatch_pu:.1e} pu", iterations=it, mismatch=float(np.max(np.abs(err))))
+
+
 def _solve_targets(case: Case, targets: FlowTargets, base: DeviceSettings, progress,
                    track: OuterTrack) -> PowerFlowResult:
     """The outer Newton loop of :func:`solve_operating_point`, recording its progress in ``track``."""
     mva = case.base_mva
-    unknowns: list[str] = []
-    goal: list[float] = []
-    if targets.tie_flow_mw is not None:
-        if not case.dispatch_buses:
-            raise UserError("--tie-flow needs [dispatch] scaled_generator_buses in the case")
-        unknowns.append("scale")
-        goal.append(targets.tie_flow_mw / mva)
-    if targets.csc_flow_mw is not None:
-        unknowns.append("kc")
-        goal.append(targets.csc_flow_mw / mva)
-    if targets.cps_flow_mw is not None:
-        unknowns.append("phi")
-        goal.append(targets.cps_flow_mw / mva)
-    goal_arr = np.array(goal)
-
-    def measure(res: PowerFlowResult) -> np.ndarray:
-        out = []
-        for u in unknowns:
-            if u == "scale":
-                out.append(res.interchange_pu(1, 2))
-            elif u == "kc":
-                out.append(res.branch_flow(case.csc.from_bus, case.csc.to_bus, case.csc.circuit).real)
-            else:
-                out.append(res.branch_flow(case.cps.from_bus, case.cps.to_bus, case.cps.circuit).real)
-        return np.array(out)
-
-    def evaluate(x: np.ndarray, v_init=None) -> PowerFlowResult:
-        vals = dict(zip(unknowns, x))
-        dev = replace(base, kc=vals.get("kc", base.kc), phi_deg=vals.get("phi", base.phi_deg))
-        if dev.kc >= 0.999:
-            raise UserError(f"CSC compensation kc = {dev.kc:.3f} would cancel the line reactance")
-        track.trying = (dev, vals.get("scale", 1.0))
-        # No diagnosis here: the line search below retries failed steps, and
-        # solve_operating_point diagnoses the failure that ends the loop.
-        return solve_power_flow(case, dev, gen_scale=vals.get("scale", 1.0), v_init=v_init,
-                                diagnose=False)
-
-    x = np.array([{"scale": 1.0, "kc": base.kc, "phi": base.phi_deg}[u] for u in unknowns])
-    steps = np.array([{"scale": 1e-4, "kc": 1e-5, "phi": 1e-3}[u] for u in unknowns])
-    # Box of admissible values: device limits, and a positive dispatch factor.
-    lower = np.array([{"scale": 1e-3, "kc": case.csc.kc_min, "phi": case.cps.phi_min_deg}[u]
-                      for u in unknowns])
-    upper = np.array([{"scale": np.inf, "kc": case.csc.kc_max, "phi": case.cps.phi_max_deg}[u]
-                      for u in unknowns])
-    res = evaluate(x)
+    problem = _OuterProblem(case, base, _outer_unknowns(case, targets, base), track)
+    x = problem.start
+    res = problem.solve_at(x)
     track.first = track.last = res
-    err = measure(res) - goal_arr
+    err = problem.errors(res)
     it = 0
     while np.max(np.abs(err)) > TARGET_TOLERANCE_PU:
         if it >= TARGET_MAX_ITERATIONS:
@@ -567,38 +666,14 @@ def _solve_targets(case: Case, targets: FlowTargets, base: DeviceSettings, progr
                 f"{np.max(np.abs(err)) * mva:.4g} MW, last NR mismatch {res.max_mismatch_pu:.1e} pu",
                 iterations=it, mismatch=float(np.max(np.abs(err))))
         it += 1
-        jac = np.empty((len(x), len(x)))
-        for j in range(len(x)):
-            dx = np.zeros(len(x))
-            dx[j] = steps[j]
-            jac[:, j] = (measure(evaluate(x + dx, res.v)) - measure(evaluate(x - dx, res.v))) / (2 * steps[j])
-        _check_sensitivity(case, unknowns, jac)
+        jac = problem.jacobian(x, res)
+        _check_sensitivity(case, problem.names, jac)
         delta = np.linalg.solve(jac, -err)
-        # Projected, damped Newton step: stay inside the device limits; a
-        # step that the limits block entirely means the target is out of reach.
-        # An unknown already at a bound that the Newton step pushes further
-        # out is blocked by its limit.
-        blocked = [u for u, xi, d, lo, hi in zip(unknowns, x, delta, lower, upper)
-                   if (xi <= lo + 1e-12 and d < 0) or (xi >= hi - 1e-12 and d > 0)]
+        # A step that the limits block entirely means the target is out of reach.
+        blocked = problem.blocked(x, delta)
         if blocked:
-            _raise_out_of_reach(case, blocked, targets, base, dict(zip(unknowns, x)))
-        lam = 1.0
-        while True:
-            trial = np.clip(x + lam * delta, lower, upper)
-            try:
-                res_trial = evaluate(trial, res.v)
-                err_trial = measure(res_trial) - goal_arr
-                if np.max(np.abs(err_trial)) < np.max(np.abs(err)) or lam < 0.3:
-                    break
-            except ConvergenceError:
-                pass
-            lam *= 0.5
-            if lam < 1e-3:
-                raise ConvergenceError(
-                    f"flow targets: no converging step after {it} iterations, largest error "
-                    f"{np.max(np.abs(err)) * mva:.4g} MW, last NR mismatch {res.max_mismatch_pu:.1e} pu",
-                    iterations=it, mismatch=float(np.max(np.abs(err))))
-        x, res, err = trial, res_trial, err_trial
+            _raise_out_of_reach(case, blocked, targets, base, problem.values(x))
+        x, res, err = problem.damped_step(x, delta, res, err, it)
         track.last = res
         if progress is not None:
             progress(it, float(np.max(np.abs(err))) * mva)
@@ -648,7 +723,6 @@ def _raise_out_of_reach(case: Case, blocked: list[str], targets: FlowTargets,
 
 
 def _flow_at(case: Case, dev: DeviceSettings, which: str, gen_scale: float = 1.0) -> float:
+    """The flow on the CSC (``which="kc"``) or CPS (``"phi"``) branch at ``dev``, MW."""
     res = solve_power_flow(case, dev, gen_scale=gen_scale, diagnose=False)
-    if which == "kc":
-        return res.branch_flow(case.csc.from_bus, case.csc.to_bus, case.csc.circuit).real * case.base_mva
-    return res.branch_flow(case.cps.from_bus, case.cps.to_bus, case.cps.circuit).real * case.base_mva
+    return _device_branch_flow_pu(case, which, res) * case.base_mva

@@ -30,16 +30,14 @@ frame): ``dE = j E eps``, and :func:`common_rotation` includes it.
 
 from __future__ import annotations
 
-import ctypes
 import re
-import shutil
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from interarea.core.errors import UserError
+from interarea.plant_fmu.instance import FmuInstance
 
 #: Central-difference step, relative to max(|x|, nominal).
 REL_STEP = 1e-5
@@ -109,77 +107,16 @@ class LinearModel:
         return out
 
 
-class _MEInstance:
-    """A Model Exchange instance in continuous-time mode at t = 0 (fmpy)."""
-
-    def __init__(self, fmu_path: Path, start_values: dict | None = None):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Model
-
-        self.md = read_model_description(str(fmu_path))
-        if self.md.modelExchange is None:
-            raise UserError(f"{fmu_path}: the FMU has no Model Exchange interface")
-        self.tmp = tempfile.mkdtemp(prefix="interarea-lin-")
-        unzipdir = extract(str(fmu_path), unzipdir=self.tmp)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.var = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Model(guid=self.md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=self.md.modelExchange.modelIdentifier,
-                             instanceName="linearize")
-        self.fmu.instantiate()
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        for name, value in (start_values or {}).items():
-            self.set(name, value)
-        self.fmu.exitInitializationMode()
-        # Settle discrete states at t = 0, then continuous-time mode.
-        while self.fmu.newDiscreteStates()[0]:
-            pass
-        self.fmu.enterContinuousTimeMode()
-        self.fmu.setTime(0.0)
-        self.nx = self.md.numberOfContinuousStates
-        self.state_names = [d.variable.derivative.name for d in self.md.derivatives]
-        self._x = np.zeros(self.nx)
-        self._dx = np.zeros(self.nx)
-        self._p = ctypes.POINTER(ctypes.c_double)
-
-    def set(self, name: str, value) -> None:
-        if name not in self.vr:
-            raise UserError(f"the FMU has no variable '{name}'")
-        v = self.var[name]
-        if v.type == "Boolean":
-            self.fmu.setBoolean([self.vr[name]], [bool(value)])
-        elif v.type == "Integer":
-            self.fmu.setInteger([self.vr[name]], [int(value)])
-        else:
-            self.fmu.setReal([self.vr[name]], [float(value)])
-
-    def states(self) -> np.ndarray:
-        self.fmu.getContinuousStates(self._x.ctypes.data_as(self._p), self.nx)
-        return self._x.copy()
-
-    def nominals(self) -> np.ndarray:
-        nom = np.ones(self.nx)
-        self.fmu.getNominalsOfContinuousStates(nom.ctypes.data_as(self._p), self.nx)
-        return nom
-
-    def set_states(self, x: np.ndarray) -> None:
-        x = np.ascontiguousarray(x, dtype=float)
-        self.fmu.setContinuousStates(x.ctypes.data_as(self._p), self.nx)
-
-    def derivatives(self) -> np.ndarray:
-        self.fmu.getDerivatives(self._dx.ctypes.data_as(self._p), self.nx)
-        return self._dx.copy()
-
-    def reals(self, vrs: list[int]) -> np.ndarray:
-        return np.array(self.fmu.getReal(vrs)) if vrs else np.zeros(0)
-
-    def close(self) -> None:
-        try:
-            self.fmu.terminate()
-            self.fmu.freeInstance()
-        finally:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+def _open_model_exchange(fmu_path: Path, start_values: dict | None = None) -> FmuInstance:
+    """A Model Exchange instance in continuous-time mode at t = 0, ``start_values`` set at initialization."""
+    inst = FmuInstance(fmu_path, "me", "linearize")
+    try:
+        inst.initialize(start_values)
+        inst.enter_continuous_time_mode(0.0)
+    except UserError:
+        inst.close()
+        raise
+    return inst
 
 
 def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = DEVICE_INPUTS, *,
@@ -213,25 +150,23 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
     UserError
         Unknown variable names, or Jacobians that do not converge under step halving.
     """
-    inst = _MEInstance(Path(fmu_path), start_values)
+    inst = _open_model_exchange(Path(fmu_path), start_values)
     try:
-        for name in list(outputs) + list(inputs):
-            if name not in inst.vr:
-                raise UserError(f"the FMU has no variable '{name}'")
-        out_vr = [inst.vr[n] for n in outputs]
-        in_vr = [inst.vr[n] for n in inputs]
+        out_vr = [inst.vr(n) for n in outputs]
+        in_vr = [inst.vr(n) for n in inputs]
+        nx = inst.n_states
         x0 = inst.states()
-        u0 = inst.reals(in_vr)
+        u0 = inst.get_reals(in_vr)
         f0 = inst.derivatives()
-        y0 = inst.reals(out_vr)
+        y0 = inst.get_reals(out_vr)
         saved = inst.fmu.getFMUstate()
         scale = np.maximum(np.abs(x0), np.abs(inst.nominals()))
         scale_u = np.maximum(np.abs(u0), 1.0)
 
         def jacobians(step):
-            a = np.empty((inst.nx, inst.nx))
-            c = np.empty((len(outputs), inst.nx))
-            for j in range(inst.nx):
+            a = np.empty((nx, nx))
+            c = np.empty((len(outputs), nx))
+            for j in range(nx):
                 h = step * scale[j]
                 cols = []
                 for sign in (+1.0, -1.0):
@@ -239,10 +174,10 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
                     xp = x0.copy()
                     xp[j] += sign * h
                     inst.set_states(xp)
-                    cols.append((inst.derivatives(), inst.reals(out_vr)))
+                    cols.append((inst.derivatives(), inst.get_reals(out_vr)))
                 a[:, j] = (cols[0][0] - cols[1][0]) / (2 * h)
                 c[:, j] = (cols[0][1] - cols[1][1]) / (2 * h)
-            b = np.empty((inst.nx, len(inputs)))
+            b = np.empty((nx, len(inputs)))
             d = np.empty((len(outputs), len(inputs)))
             for j, vr in enumerate(in_vr):
                 h = step * scale_u[j]
@@ -250,7 +185,7 @@ def linearize_fmu(fmu_path: str | Path, outputs: list[str], inputs: list[str] = 
                 for sign in (+1.0, -1.0):
                     inst.fmu.setFMUstate(saved)
                     inst.fmu.setReal([vr], [u0[j] + sign * h])
-                    cols.append((inst.derivatives(), inst.reals(out_vr)))
+                    cols.append((inst.derivatives(), inst.get_reals(out_vr)))
                 b[:, j] = (cols[0][0] - cols[1][0]) / (2 * h)
                 d[:, j] = (cols[0][1] - cols[1][1]) / (2 * h)
             inst.fmu.setFMUstate(saved)

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from interarea.core.lti import damping_ratio, frequency_hz
+
 #: Fraction of the signal energy a fit must explain to be trusted.
 MIN_FIT = 0.99
 
@@ -123,12 +125,12 @@ def estimate_modes(y: np.ndarray, dt: float, *, band_hz: tuple[float, float] = (
     for i, li in enumerate(lam):
         sig = np.abs(res[:, i])[:, None] * np.exp(li.real * t)[None, :]
         energies.append(float(np.sum(sig ** 2)))
-    freq = lam.imag / (2 * np.pi)
+    freq = frequency_hz(lam)
     in_band = (np.abs(freq) >= band_hz[0]) & (np.abs(freq) <= band_hz[1])
     total = max(sum(e for e, b in zip(energies, in_band) if b), 1e-300)
     modes = []
     for i, li in enumerate(lam):
-        f = li.imag / (2 * np.pi)
+        f = frequency_hz(li)
         if f <= 0 or not (band_hz[0] <= f <= band_hz[1]):
             continue
         # A real signal has the conjugate pair: count both halves.
@@ -136,7 +138,7 @@ def estimate_modes(y: np.ndarray, dt: float, *, band_hz: tuple[float, float] = (
         if e < min_energy:
             continue
         modes.append(RingdownMode(eigenvalue=complex(li), freq_hz=float(f),
-                                  damping_ratio=float(-li.real / abs(li)), energy=e,
+                                  damping_ratio=damping_ratio(li), energy=e,
                                   amplitude=2 * np.abs(res[:, i])))
     modes.sort(key=lambda m: -m.energy)
     return RingdownFit(modes=modes, order=len(lam), residual=residual,

@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from interarea.core.lti import damping_ratio, frequency_hz
+
 #: Frequency band searched for inter-area modes (Hz).
 INTER_AREA_BAND_HZ = (0.1, 1.0)
 #: A machine takes part in a mode's swing if its speed component is at least
@@ -99,12 +101,6 @@ class ModalAnalysis:
         comp = {name: vec[k] for name, k in speed_states.items()}
         ref = max(comp.values(), key=abs)
         return {name: c / ref for name, c in comp.items()}
-
-
-def damping_ratio(lam: complex) -> float:
-    """zeta = -Re(lambda)/|lambda| (1 for lambda = 0 by convention: not oscillatory)."""
-    mag = abs(lam)
-    return 1.0 if mag == 0.0 else -lam.real / mag
 
 
 def eigen_decomposition(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -178,7 +174,7 @@ def modal_analysis(a: np.ndarray, state_names: list[str], *,
         if lam[i].imag < 0:
             continue
         m = Mode(index=int(i), eigenvalue=complex(lam[i]), damping_ratio=damping_ratio(lam[i]),
-                 freq_hz=float(lam[i].imag / (2 * np.pi)))
+                 freq_hz=frequency_hz(lam[i]))
         top = np.argsort(part[:, i])[::-1][:4]
         m.dominant_states = [state_names[k] for k in top if part[k, i] > 0.2]
         if mechanical_states is not None:

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from interarea.design.grid import opspec
 from interarea.design.grid.case import Case
 from interarea.design.linear.linearize import DEVICE_INPUTS, LinearModel, linearize_fmu, relative_angle_model
 from interarea.design.linear.modal import ModalAnalysis, modal_analysis
-from interarea.design.grid.network import DeviceSettings
-from interarea.design.grid.powerflow import PowerFlowResult, solve_power_flow
+from interarea.design.grid.powerflow import PowerFlowResult
 from interarea.design.linear.residues import best_signal, normalized, residues
 
 DEVICES = ("csc", "svc", "cps")
@@ -63,16 +63,9 @@ def candidate_signals(case: Case) -> dict[str, list[str]]:
 
 
 def post_fault_point(pre: PowerFlowResult, outage: str = POST_FAULT_OUTAGE) -> PowerFlowResult:
-    """The post-fault steady state: the same dispatch and device settings, one circuit out.
-
-    The generation schedule is not re-dispatched after the fault (the swing
-    machine takes up the change in losses), so the interchange moves
-    slightly from the pre-fault target.
-    """
-    case = pre.case.with_outages([outage])
-    return solve_power_flow(case, DeviceSettings(pre.devices.kc, pre.devices.phi_deg,
-                                                 pre.devices.svc_q_mvar),
-                            gen_scale=pre.dispatch_scale, v_init=pre.v)
+    """The post-fault steady state with one circuit out, by default the paper's
+    (:func:`interarea.design.grid.opspec.post_fault_point`: same dispatch and device settings)."""
+    return opspec.post_fault_point(pre, [outage])
 
 
 def linear_plant(op: PowerFlowResult, outputs: list[str], *, progress=None,

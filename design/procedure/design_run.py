@@ -20,6 +20,7 @@ import yaml
 
 import interarea.core
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio, frequency_hz
 from interarea.core.resources import committed_design_dir
 
 from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of, post_fault_point,
@@ -228,14 +229,14 @@ def run_retune(result, op: PowerFlowResult, progress=None):
         say(f"retuning: {p.name}{'' if p.in_model_set else ' (validation)'}: "
             f"{'stable' if p.stable else 'UNSTABLE'}, sampled {'ok' if p.sampled.within_margin else 'NOT ok'}, "
             "inter-area zeta "
-            + ", ".join(f"{-x.real / abs(x):.3f}" for x in z))
+            + ", ".join(f"{damping_ratio(x):.3f}" for x in z))
     return rt
 
 
 def design_json(result, rt=None) -> dict:
     """Every table of the design as data (``rt``: the retuning, if any)."""
     def modes(ms):
-        return [{"freq_hz": m.imag / (2 * 3.141592653589793), "damping_ratio": -m.real / abs(m),
+        return [{"freq_hz": frequency_hz(m), "damping_ratio": damping_ratio(m),
                  "real": m.real, "imag": m.imag} for m in ms]
 
     retune = None if rt is None else {

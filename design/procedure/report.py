@@ -19,6 +19,7 @@ import control as ct
 import numpy as np
 import yaml
 
+from interarea.core.lti import damping_ratio, frequency_hz
 from interarea.design.linear.plant import (DEVICE_INPUT, PAPER_SIGNALS, REDUCTION_BAND_HZ, frequency_response)
 from interarea.design.procedure.sequential import DesignResult
 
@@ -38,14 +39,6 @@ PAPER_STAGE_TABLES = {
             (0.0643, 0.6184, 0.1105, 0.4585, 0.0584, 0.5835, 0.1076, 0.4539),
             (0.0603, 0.7864, 0.0600, 0.7858, 0.0603, 0.7860, 0.0601, 0.7848)],
 }
-
-def _zeta(lam: complex) -> float:
-    return -lam.real / abs(lam) if abs(lam) > 0 else 1.0
-
-
-def _hz(lam: complex) -> float:
-    return lam.imag / (2 * math.pi)
-
 
 def _mat(m) -> list:
     m = np.atleast_2d(np.asarray(m, dtype=float))
@@ -135,7 +128,7 @@ def other_modes(lin, tracked, band_hz=(0.1, 1.0), below: float = 0.1) -> list[co
     """Closed-loop poles in the band with damping below ``below`` that are not the tracked modes."""
     out = []
     for lam in np.linalg.eigvals(lin.a):
-        if band_hz[0] <= _hz(lam) <= band_hz[1] and _zeta(lam) < below and \
+        if band_hz[0] <= frequency_hz(lam) <= band_hz[1] and damping_ratio(lam) < below and \
                 min([abs(lam - t) for t in tracked] + [math.inf]) > 1e-6 * abs(lam):
             out.append(complex(lam))
     return sorted(out, key=lambda z: z.imag)
@@ -152,7 +145,7 @@ def stage_table(result: DesignResult, index: int) -> str:
              "| --- " * 11 + "|"]
     for i in range(len(st.modes_pre)):
         row = [before_pre[i], st.modes_pre[i], before_post[i], st.modes_post[i]]
-        cells = " | ".join(f"{_zeta(m):.4f} | {_hz(m):.4f}" for m in row)
+        cells = " | ".join(f"{damping_ratio(m):.4f} | {frequency_hz(m):.4f}" for m in row)
         mark = "**" if i + 1 == st.target_mode else ""
         p = paper[i] if paper and i < len(paper) else None
         pp = f"{p[0]:.4f} → {p[2]:.4f}" if p else "-"
@@ -266,7 +259,8 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
         last = result.stages[-1]
         for label, lin, tracked in (("pre-fault", result.closed_pre, last.modes_pre),
                                     ("post-fault", result.closed_post, last.modes_post)):
-            rows += [f"| {label} | {_hz(lam):.4f} | {_zeta(lam):.4f} |" for lam in other_modes(lin, tracked)]
+            rows += [f"| {label} | {frequency_hz(lam):.4f} | {damping_ratio(lam):.4f} |"
+                     for lam in other_modes(lin, tracked)]
     L += ["| point | f (Hz) | ζ |", "| --- | --- | --- |"] + (rows or ["| - | - | - |"]) + [""]
     L += ["## Figures", ""]
     for dev, paths in figs.items():
@@ -313,7 +307,7 @@ def retune_section(rt) -> list[str]:
     L += ["", r"| point | set | stable | sampled max \|z\| / above f_s/4 | inter-area modes, closed loop ζ / f (Hz) "
           "| lowest ζ in band |", "| --- | --- | --- | --- | --- | --- |"]
     for p in rt.points:
-        modes = "; ".join(f"{_zeta(c):.3f} / {_hz(c):.3f}" for _, c in p.modes)
+        modes = "; ".join(f"{damping_ratio(c):.3f} / {frequency_hz(c):.3f}" for _, c in p.modes)
         L.append(f"| {p.name} | {'model' if p.in_model_set else 'validation'} | "
                  f"{'yes' if p.stable else '**no**'} | {p.sampled.max_abs:.4f} / {p.sampled.fast_abs:.3f}"
                  f"{'' if p.sampled.within_margin else ' **(fails)**'} | {modes} | {p.lowest_band_zeta:.3f} |")

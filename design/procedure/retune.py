@@ -63,7 +63,7 @@ is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
 stops on its evaluation budget says so. The starts are probed side by side, and
 the continued search splits each evaluation's terms over a forked helper
-(:mod:`.parallel`; the same result with any number of workers). T1, T2 are kept inside
+(:mod:`interarea.core.parallel`; the same result with any number of workers). T1, T2 are kept inside
 ``lead_lag_range`` by a smooth map, the gain and the pole-damping factor are on a log scale.
 
 The search runs on reduced models: each point's plant, from the three
@@ -93,16 +93,23 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import control as ct
 import numpy as np
 from scipy.optimize import minimize
+from scipy.signal import ss2tf, tf2ss
 
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio
+from interarea.core.parallel import ForkedTerms, map_forked
 
+from interarea.design.grid.case import load_case
 from interarea.design.linear.closedloop import close_loops
+from interarea.design.linear.linearize import LinearModel
+from interarea.design.linear.reduction import balanced_truncation
 from interarea.design.robustness.evaluate import LoopController, SampledCheck, closed_loop_modes, sampled_check, zoh_plant
+from interarea.design.robustness.fault_transient import FaultTransient, limit_violation, reduced_transient, transient_peaks
 from interarea.design.robustness.paper_tables import ALL_ROWS, TableRow
 
 
@@ -188,8 +195,6 @@ def model_set_rows(rows=ALL_ROWS, case=None) -> list[TableRow]:
     bus has the same load mix -- compared on the case (default: the shipped one), so the
     700 MW row (the case's own mix, all constant impedance) and the CI row coincide.
     """
-    from interarea.design.grid.case import load_case
-
     base = case if case is not None else load_case()
 
     def mixes(r):
@@ -249,10 +254,6 @@ def search_model(lin, signals, order: int):
         The model (same input and signal names) and the truncation's error bound
         on ``||G - Gr||_inf`` (0 when unreduced).
     """
-    from dataclasses import replace
-
-    from interarea.design.linear.reduction import balanced_truncation
-
     rows = [lin.output_names.index(s) for s in signals]
     channel = replace(lin, c=lin.c[rows], d=lin.d[rows], output_names=list(signals), y0=lin.y0[rows])
     if order <= 0 or order >= lin.n_states:
@@ -268,8 +269,6 @@ def search_model(lin, signals, order: int):
 
 def _washout_lead_lag(gain: float, t_lead: float, t_lag: float, washout: float) -> tuple:
     """(A, B, C, D) of ``gain (1 + s T1) / (1 + s T2) * s Tw / (1 + s Tw)`` (scipy ``tf2ss``)."""
-    from scipy.signal import tf2ss
-
     return tf2ss(gain * np.array([t_lead * washout, washout, 0.0]),
                  np.array([t_lag * washout, t_lag + washout, 1.0]))
 
@@ -315,8 +314,6 @@ def with_pole_damping(k, factor: float) -> LoopController:
     only makes it ring longer). The transfer function is rebuilt from its poles (scipy
     ``ss2tf``/``tf2ss``, numpy ``poly``): exact enough for the 2-5 states of a reduced controller.
     """
-    from scipy.signal import ss2tf, tf2ss
-
     m = LoopController.of(k)
     if factor == 1.0 or not has_complex_poles(m):
         return m
@@ -325,7 +322,7 @@ def with_pole_damping(k, factor: float) -> LoopController:
     for p in np.roots(den):
         if _is_complex(p):
             w = abs(p)
-            z = min(factor * (-p.real / w), POLE_ZETA_MAX)
+            z = min(factor * damping_ratio(p), POLE_ZETA_MAX)
             p = w * complex(-z, math.copysign(math.sqrt(1.0 - z * z), p.imag))
         poles.append(p)
     num = np.trim_zeros(num[0], "f") if np.any(num[0]) else np.array([0.0])
@@ -335,7 +332,7 @@ def with_pole_damping(k, factor: float) -> LoopController:
 def _band(eigs: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray]:
     """Damping ratios of ``eigs`` and the mask of those whose frequency lies in the band."""
     f = np.abs(eigs.imag) / (2 * math.pi)
-    z = -eigs.real / np.maximum(np.abs(eigs), 1e-300)
+    z = damping_ratio(eigs, at_origin=0.0)
     return z, (f >= band_hz[0]) & (f <= band_hz[1])
 
 
@@ -398,6 +395,220 @@ class _Parametrization:
         return out
 
 
+class _LoopCache:
+    """The controllers at the last ``x`` asked for: every term of one evaluation closes the same
+    loops, so they are built once per ``x``."""
+
+    def __init__(self, par: _Parametrization):
+        self.par = par
+        self.key: bytes | None = None
+        self.loops: dict = {}
+
+    def __call__(self, x) -> dict:
+        key = np.asarray(x, dtype=float).tobytes()
+        if self.key != key:
+            self.key, self.loops = key, self.par.controllers(x, state_space=False)
+        return self.loops
+
+
+@dataclass
+class _TransientTerm:
+    """J's term of one fault transient: the weighted limit violation of its linear response."""
+
+    loops: _LoopCache
+    transient: FaultTransient
+    o: RetuneOptions
+
+    def __call__(self, x) -> float:
+        o = self.o
+        peaks = transient_peaks(self.transient, self.loops(x), o.transient_horizon)
+        return o.effort_weight * limit_violation(self.transient, peaks, o.limit_margin)
+
+
+@dataclass
+class _PointTerm:
+    """J's term of one operating point: the band and stability terms of its closed loop, and the
+    bound on the sampled loop's fast ``|z|``."""
+
+    loops: _LoopCache
+    lin: LinearModel
+    zoh: object            # the plant's part of the sampled loop (zoh_plant)
+    o: RetuneOptions
+
+    def __call__(self, x) -> float:
+        o = self.o
+        loops = self.loops(x)
+        fast = sampled_check(self.lin, loops, o.step_size, self.zoh).fast_abs
+        return (_band_objective(_without_common_mode(close_loops(self.lin, loops).a), o)
+                + o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2)
+
+
+def _objective_terms(loops: _LoopCache, plants: list, transients, o: RetuneOptions) -> list:
+    """J's terms, one per fault transient, then one per operating point; J is their sum in this
+    order (the same with any split over processes, core/parallel.py: ForkedTerms).
+
+    ``plants`` holds each point's model with its sampled-loop part, :func:`_with_zoh`."""
+    return ([_TransientTerm(loops, tr, o) for tr in transients]
+            + [_PointTerm(loops, lin, zoh, o) for lin, zoh in plants])
+
+
+def _with_zoh(models, step: float) -> list:
+    """``(model, the plant's part of its sampled loop)`` for each model: computed once per point."""
+    return [(lin, zoh_plant(lin, step)) for lin in models]
+
+
+def _search_bounds(o: RetuneOptions, n_devices: int) -> list:
+    """Bounds on x, four per device: they keep the line searches finite.
+
+    The log gain within ``gain_range``, the logistic variables of T1 and T2 within +-12 (the time
+    constants then lie within 1e-5 of the range ends), the log pole-damping factor within
+    ``pole_damping_range`` (held at 0 without one).
+    """
+    pd = (0.0, 0.0) if o.pole_damping_range is None else tuple(math.log(v) for v in o.pole_damping_range)
+    log_gain = (math.log(o.gain_range[0]), math.log(o.gain_range[1]))
+    return [b for _ in range(n_devices) for b in (log_gain, (-12.0, 12.0), (-12.0, 12.0), pd)]
+
+
+class _TargetsMet(Exception):
+    """J fell to ``j_met``: raised by the objective to end scipy's Powell run at that evaluation.
+
+    scipy offers no other way out of a minimization from inside the objective (its callback runs
+    once per iteration, evaluations later). It never leaves :meth:`_Search.minimize`, which turns
+    it into a :class:`_PowellRun` with ``targets_met`` set.
+    """
+
+
+@dataclass
+class _PowellRun:
+    """One Powell minimization of J."""
+
+    fun: float
+    x: np.ndarray
+    #: J reached ``j_met``, which ended the run; ``fun`` and ``x`` are then the search's best point.
+    targets_met: bool
+    #: scipy's OptimizeResult (None when the targets ended the run).
+    result: object = None
+
+
+@dataclass
+class _Probe:
+    """One start's probe run as it comes back from its fork."""
+
+    fun: float
+    x: np.ndarray
+    targets_met: bool
+    #: Evaluations the probe made.
+    evaluations: int
+    #: The best point the probing process had seen at the probe's end (the evaluations before the
+    #: fork included).
+    best_j: float
+    best_x: np.ndarray
+
+
+def _targets_met_message(o: RetuneOptions) -> str:
+    """How :func:`retune` reports a search that J <= ``j_met`` ended."""
+    return f"every target met (J <= {o.j_met:g})"
+
+
+class _Search:
+    """The minimization of J over x: the starts probed side by side, then the best one continued.
+
+    Attributes
+    ----------
+    terms : list of callable
+        J's terms (:func:`_objective_terms`): ``J(x) = sum(f(x) for f in terms)``.
+    evaluations : int
+        Evaluations of J so far, those of the probes' forks included.
+    best_j, best_x : float, numpy.ndarray or None
+        The lowest J evaluated and its x (``best_x`` None before the first evaluation).
+    """
+
+    def __init__(self, par: _Parametrization, terms: list, bounds: list, o: RetuneOptions, say):
+        self.par, self.terms, self.bounds, self.o, self.say = par, terms, bounds, o, say
+        self.evaluations = 0
+        self.best_j = math.inf
+        self.best_x: np.ndarray | None = None
+
+    def values_here(self, x) -> list:
+        """J's terms at x, computed in this process."""
+        return [f(x) for f in self.terms]
+
+    def evaluate(self, x, term_values) -> float:
+        """J at x from ``term_values(x)`` (:meth:`values_here`, or ForkedTerms.values), counted and
+        kept when it is the lowest so far."""
+        self.evaluations += 1
+        j = float(sum(term_values(x)))
+        if self.evaluations % 250 == 0:
+            self.say(f"retuning: {self.evaluations} evaluations, J = {j:.4g}")
+        if self.best_x is None or j < self.best_j:
+            self.best_j, self.best_x = j, np.array(x, dtype=float)
+        return j
+
+    def _objective(self, x, term_values) -> float:
+        j = self.evaluate(x, term_values)
+        if j <= self.o.j_met:
+            raise _TargetsMet
+        return j
+
+    def minimize(self, x0, budget: int, term_values) -> _PowellRun:
+        """Powell's method from ``x0`` with at most ``budget`` evaluations."""
+        o = self.o
+        try:
+            r = minimize(self._objective, x0, args=(term_values,), method="Powell", bounds=self.bounds,
+                         options={"maxfev": budget, "xtol": o.xtol, "ftol": o.ftol})
+        except _TargetsMet:
+            return _PowellRun(fun=self.best_j, x=self.best_x, targets_met=True)
+        return _PowellRun(fun=float(r.fun), x=np.array(r.x, dtype=float), targets_met=False, result=r)
+
+    def probe(self, start) -> _Probe:
+        """One start's Powell run on ``probe_evaluations`` (run in a fork by :meth:`probe_starts`)."""
+        before = self.evaluations
+        run = self.minimize(self.par.start(*start), self.o.probe_evaluations, self.values_here)
+        made = self.evaluations - before
+        self.say(f"retuning: start (gain, T1, T2) = {start}: J = {run.fun:.4g} after {made} evaluations")
+        return _Probe(fun=run.fun, x=run.x, targets_met=run.targets_met, evaluations=made,
+                      best_j=self.best_j, best_x=self.best_x)
+
+    def probe_starts(self) -> list[_Probe]:
+        """Every start probed, side by side (core/parallel.py).
+
+        In a fork the evaluation count and the best point move in the child only, so both are
+        merged here from what the probes send back (in this process they already moved: the merge
+        gives the same).
+        """
+        before = self.evaluations
+        probes = map_forked(self.probe, self.o.starts)
+        for p in probes:
+            if isinstance(p, UserError):
+                raise p
+        self.evaluations = before + sum(p.evaluations for p in probes)
+        self.best_j, self.best_x = min([(self.best_j, self.best_x)] + [(p.best_j, p.best_x) for p in probes],
+                                       key=lambda b: b[0])
+        return probes
+
+    def continue_best(self, probes: list[_Probe]) -> tuple[bool, str]:
+        """The best probe continued on ``max_evaluations``: one Powell run whose evaluations are split
+        over forked helpers instead. Returns (converged, message)."""
+        o = self.o
+        used = self.evaluations
+        with ForkedTerms(self.terms) as forked:
+            run = self.minimize(min(probes, key=lambda p: p.fun).x, o.max_evaluations, forked.values)
+        if run.targets_met:
+            return True, _targets_met_message(o)
+        res = run.result
+        if bool(res.success) and self.evaluations - used < o.max_evaluations:
+            return True, str(res.message)
+        return False, (f"stopped after {self.evaluations} evaluations without meeting the tolerances "
+                       f"(xtol {o.xtol:g}, ftol {o.ftol:g}): {res.message}")
+
+    def run(self) -> tuple[bool, str]:
+        """Probes, then the continued search unless a probe met every target: (converged, message)."""
+        probes = self.probe_starts()
+        if any(p.targets_met for p in probes):
+            return True, _targets_met_message(self.o)
+        return self.continue_best(probes)
+
+
 def retune(base_controllers: dict, models: list, options: RetuneOptions | None = None,
            progress=None, transients=()) -> RetuneResult:
     """Tune gain, lead-lag, washout and pole damping of each controller over a model set.
@@ -420,7 +631,8 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     Returns
     -------
     RetuneResult
-        ``points`` is left empty; see :func:`check_point`.
+        ``points`` is left empty; see :func:`check_point`. J at the sequential design
+        already at or below ``j_met`` ends the search there (converged).
     """
     o = options or RetuneOptions()
     say = progress or (lambda m: None)
@@ -428,129 +640,38 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         raise UserError("retuning needs at least one linear model")
     par = _Parametrization(dict(base_controllers), o)
     t0 = time.perf_counter()
-    count = [0]
-    best: dict = {}
-
-    class _TargetsMet(Exception):
-        pass
-
     signals = sorted({sig for sig, _ in base_controllers.values()})
     searched = [search_model(lin, signals, o.model_order) for _, lin in models]
     if o.model_order > 0:
         say(f"retuning: plants reduced to {o.model_order} states for the search (largest error bound "
             f"{max(b for _, b in searched):.3g})")
-
-    from interarea.design.robustness.fault_transient import limit_violation, reduced_transient, transient_peaks
-
     # the transients on balanced truncations of their models too (measured at order 50: device
     # ranges within 1.4e-4 and commands within 1e-5 of the full model's with the committed
     # controllers, ranges within 4.3e-3 with one SVC loop alone); the result's are on the full models
     searched_transients = [reduced_transient(tr, o.model_order, signals)[0] for tr in transients]
+    loops = _LoopCache(par)
+    terms = _objective_terms(loops, _with_zoh([lin for lin, _ in searched], o.step_size), searched_transients, o)
+    search = _Search(par, terms, _search_bounds(o, len(base_controllers)), o, say)
 
-    last: dict = {}
-
-    def loops_of(x) -> dict:
-        # every term of one evaluation closes the same loops: built once per x
-        key = np.asarray(x, dtype=float).tobytes()
-        if last.get("key") != key:
-            last.update(key=key, loops=par.controllers(x, state_space=False))
-        return last["loops"]
-
-    def terms(plants, trs) -> list:
-        """J's terms, one per fault transient, then one per operating point; J is their sum in
-        this order (the same with any split over processes, design/parallel.py: ForkedTerms)."""
-        def transient_term(x, tr):
-            return o.effort_weight * limit_violation(tr, transient_peaks(tr, loops_of(x), o.transient_horizon),
-                                                     o.limit_margin)
-
-        def point_term(x, lin, zoh):
-            loops = loops_of(x)
-            fast = sampled_check(lin, loops, o.step_size, zoh).fast_abs
-            return (_band_objective(_without_common_mode(close_loops(lin, loops).a), o)
-                    + o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2)
-
-        return ([lambda x, tr=tr: transient_term(x, tr) for tr in trs]
-                + [lambda x, lin=lin, zoh=zoh: point_term(x, lin, zoh) for lin, zoh in plants])
-
-    # the plants' part of the sampled loop, once per point
-    plants = [(lin, zoh_plant(lin, o.step_size)) for lin, _ in searched]
-    search_terms = terms(plants, searched_transients)
-
-    def evaluate(x):                    # rebound to a ForkedTerms' values after the probes
-        return [f(x) for f in search_terms]
-
-    def objective(x: np.ndarray) -> float:
-        count[0] += 1
-        j = float(sum(evaluate(x)))
-        if count[0] % 250 == 0:
-            say(f"retuning: {count[0]} evaluations, J = {j:.4g}")
-        if not best or j < best["j"]:
-            best.update(j=j, x=np.array(x, dtype=float))
-        if j <= o.j_met:
-            raise _TargetsMet
-        return j
-
-    # Bounds keep the line searches finite: log gain within gain_range, the logistic variables
-    # of T1 and T2 within +-12 (the time constants then lie within 1e-5 of the range ends).
-    pd = (0.0, 0.0) if o.pole_damping_range is None else tuple(math.log(v) for v in o.pole_damping_range)
-    bounds = [b for _ in base_controllers
-              for b in ((math.log(o.gain_range[0]), math.log(o.gain_range[1])), (-12.0, 12.0), (-12.0, 12.0), pd)]
-
-    def powell(x, budget):
-        return minimize(objective, x, method="Powell", bounds=bounds,
-                        options={"maxfev": budget, "xtol": o.xtol, "ftol": o.ftol})
-
-    j0 = objective(par.start(1.0, 1.0, 1.0))      # the sequential design itself
+    j0 = search.evaluate(par.start(1.0, 1.0, 1.0), search.values_here)      # the sequential design itself
     say(f"retuning {', '.join(d.upper() for d in base_controllers)} over {len(models)} operating points: "
         f"J = {j0:.4g} at the sequential design (washout {o.washout:g} s)")
-    def probe(start):
-        """One start's Powell run; its evaluation count and best point go back with it (from a fork)."""
-        n_before, met = count[0], False
-        try:
-            r = powell(par.start(*start), o.probe_evaluations)
-            fun, x = float(r.fun), np.array(r.x, dtype=float)
-        except _TargetsMet:
-            met, fun, x = True, best["j"], best["x"]
-        say(f"retuning: start (gain, T1, T2) = {start}: J = {fun:.4g} after {count[0] - n_before} evaluations")
-        return {"fun": fun, "x": x, "evaluations": count[0] - n_before, "best": dict(best), "met": met}
+    converged, msg = (True, _targets_met_message(o)) if j0 <= o.j_met else search.run()
 
-    try:
-        # The starts are independent: side by side (design/parallel.py). In a fork the counter and
-        # the best point move in the child only, so both are merged here (in process they already are).
-        from interarea.core.parallel import map_forked
-
-        n0 = count[0]
-        probes = map_forked(probe, o.starts)
-        for p in probes:
-            if isinstance(p, UserError):
-                raise p
-        count[0] = n0 + sum(p["evaluations"] for p in probes)
-        best.update(min([dict(best)] + [p["best"] for p in probes], key=lambda b: b["j"]))
-        if any(p["met"] for p in probes):
-            raise _TargetsMet
-        used = count[0]
-        # The continued search is one Powell run: its evaluations are split over processes instead.
-        from interarea.core.parallel import ForkedTerms
-
-        with ForkedTerms(search_terms) as forked:
-            evaluate = forked.values
-            res = powell(min(probes, key=lambda p: p["fun"])["x"], o.max_evaluations)
-        converged = bool(res.success) and count[0] - used < o.max_evaluations
-        msg = str(res.message) if converged else (
-            f"stopped after {count[0]} evaluations without meeting the tolerances (xtol {o.xtol:g}, "
-            f"ftol {o.ftol:g}): {res.message}")
-    except _TargetsMet:
-        converged, msg = True, f"every target met (J <= {o.j_met:g})"
-    x, j = best["x"], best["j"]
-    j_full = (float(sum(f(x) for f in terms([(lin, zoh_plant(lin, o.step_size)) for _, lin in models], transients)))
-              if o.model_order > 0 else j)
-    say(f"retuning: J = {j:.4g} after {count[0]} evaluations" + ("" if converged else " (NOT converged)")
+    x, j = search.best_x, search.best_j
+    if o.model_order > 0:
+        full_terms = _objective_terms(loops, _with_zoh([lin for _, lin in models], o.step_size), transients, o)
+        j_full = float(sum(f(x) for f in full_terms))
+    else:
+        j_full = j
+    say(f"retuning: J = {j:.4g} after {search.evaluations} evaluations" + ("" if converged else " (NOT converged)")
         + (f"; on the full models J = {j_full:.4g}" if o.model_order > 0 else ""))
     final = par.controllers(x)
     peaks = [(tr, transient_peaks(tr, final, o.transient_horizon, settle_by=o.settle_by)) for tr in transients]
     return RetuneResult(controllers=final, parameters=par.parameters(x), transients=peaks,
-                        objective_start=j0, objective_end=j, objective_end_full=j_full, evaluations=count[0],
-                        converged=converged, message=msg, seconds=time.perf_counter() - t0, options=o)
+                        objective_start=j0, objective_end=j, objective_end_full=j_full,
+                        evaluations=search.evaluations, converged=converged, message=msg,
+                        seconds=time.perf_counter() - t0, options=o)
 
 
 def check_point(name: str, lin, case, controllers: dict, in_model_set: bool, o: RetuneOptions) -> PointCheck:

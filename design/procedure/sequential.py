@@ -60,6 +60,7 @@ import control as ct
 import numpy as np
 
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio, frequency_hz
 
 from interarea.design.linear.plant import DEVICE_INPUT, PAPER_SIGNALS, device_plant, modes_of
 from interarea.design.linear.closedloop import close_loop
@@ -154,10 +155,6 @@ class DesignResult:
         return {s.device: (s.signal, s.controller) for s in self.stages}
 
 
-def _zeta(lam: complex) -> float:
-    return -lam.real / abs(lam) if abs(lam) > 0 else 1.0
-
-
 def _loop_eigs(G: ct.StateSpace, K: ct.StateSpace) -> np.ndarray:
     return np.linalg.eigvals(np.asarray(ct.feedback(G, K, sign=+1).A))
 
@@ -206,7 +203,7 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
 
     G = plants[0]
     lam0 = modes[target]
-    full_gain = _zeta(_follow(G, K, lam0)) - _zeta(lam0)
+    full_gain = damping_ratio(_follow(G, K, lam0)) - damping_ratio(lam0)
     n = K.nstates
     n_kept = len(kept_modes(np.asarray(K.A)))
     for o in range(max(order, n_kept), n + 1):
@@ -219,7 +216,7 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
                 continue
             if not all(_stable(P, Kr) and _sampled_stable(P, Kr, device, signal, step) for P in plants):
                 continue
-            gain = _zeta(_follow(G, Kr, lam0)) - _zeta(lam0)
+            gain = damping_ratio(_follow(G, Kr, lam0)) - damping_ratio(lam0)
             if full_gain <= 0 or gain >= REDUCTION_KEEP * full_gain:
                 if o > order:
                     notes.append(f"controller reduced to order {o}, not {order}: the lower orders "
@@ -252,7 +249,7 @@ def electromechanical_band_modes(a: np.ndarray, mech: list[int], band_hz=(0.1, 1
     from interarea.design.linear.modal import eigen_decomposition
 
     lam, v, w = eigen_decomposition(a)
-    f = lam.imag / (2 * math.pi)
+    f = frequency_hz(lam)
     out = []
     for i in np.flatnonzero((f >= band_hz[0]) & (f <= band_hz[1])):
         p = np.abs(v[:, i] * np.conj(w[:, i]))
@@ -268,14 +265,14 @@ SHORTFALL_BAND_HZ = (0.1, 2.0)
 def band_poles(a: np.ndarray, band_hz=SHORTFALL_BAND_HZ) -> np.ndarray:
     """Eigenvalues of ``a`` with frequency in the band (Im > 0)."""
     ev = np.linalg.eigvals(a)
-    f = ev.imag / (2 * math.pi)
+    f = frequency_hz(ev)
     return ev[(f >= band_hz[0]) & (f <= band_hz[1])]
 
 
 def damping_shortfall(modes: np.ndarray, settling_time: float) -> float:
     """Sum over modes of max(0, zeta_i* - zeta_i), zeta_i* = 4 / (T_s |lambda_i|): how far the
     modes are from settling (2 % envelope) within T_s."""
-    return float(sum(max(0.0, min(0.5, 4.0 / (settling_time * abs(m))) - _zeta(m)) for m in modes))
+    return float(sum(max(0.0, min(0.5, 4.0 / (settling_time * abs(m))) - damping_ratio(m)) for m in modes))
 
 
 def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: list[int],
@@ -317,7 +314,7 @@ def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: 
     notes.append(f"gain {k:.3g}: damping shortfall of the inter-area modes (pre + post fault) "
                  f"{scores[i1]:.4f} at gain 1, {best:.4f} at the chosen gain")
     pre_modes = electromechanical_band_modes(np.asarray(ct.feedback(G, k * K, sign=+1).A), mech)
-    zmin = float(min(_zeta(m) for m in pre_modes)) if pre_modes.size else 1.0
+    zmin = float(min(damping_ratio(m) for m in pre_modes)) if pre_modes.size else 1.0
     return k, zmin, float(scores[int(np.flatnonzero(grid == k)[0])])
 
 
@@ -360,7 +357,7 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
         K = syn.K
         # Target: the free mode this controller damps most at unit gain.
         moved = track_siso_modes(G, K, np.array(modes_pre))
-        gains = [_zeta(complex(b)) - _zeta(a) for a, b in zip(modes_pre, moved)]
+        gains = [damping_ratio(complex(b)) - damping_ratio(a) for a, b in zip(modes_pre, moved)]
         free = [i for i in range(len(modes_pre)) if i not in taken] or list(range(len(modes_pre)))
         target = max(free, key=lambda i: gains[i])
         notes: list[str] = []
@@ -446,8 +443,8 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
         taken.add(target)
         lam0 = modes_pre[target]
         target_zeta = min(0.5, 4.0 / (opts.settling_time * abs(lam0)))
-        say(f"{dev.upper()}: target mode {target + 1} ({lam0.imag / 2 / math.pi:.3f} Hz, zeta "
-            f"{_zeta(lam0):.4f}); controller order {K.nstates} -> {Kr.nstates}; gain {k:.3g}")
+        say(f"{dev.upper()}: target mode {target + 1} ({frequency_hz(lam0):.3f} Hz, zeta "
+            f"{damping_ratio(lam0):.4f}); controller order {K.nstates} -> {Kr.nstates}; gain {k:.3g}")
         Kfinal = k * Kr
         new_pre = [complex(x) for x in track_siso_modes(G, Kfinal, np.array(modes_pre))]
         new_post = [complex(x) for x in track_siso_modes(Gpost, Kfinal, np.array(modes_post))]
@@ -466,7 +463,7 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
             modes_pre=list(new_pre),
             modes_post=list(new_post)))
         say(f"{dev.upper()}: gain {k:.3f}; inter-area modes now "
-            + ", ".join(f"{m.imag / 2 / math.pi:.3f} Hz/{_zeta(m):.3f}" for m in new_pre))
+            + ", ".join(f"{frequency_hz(m):.3f} Hz/{damping_ratio(m):.3f}" for m in new_pre))
     return DesignResult(options=opts, open_modes_pre=[m.eigenvalue for m in inter],
                         open_modes_post=[m.eigenvalue for m in inter_post],
                         mode_descriptions=[m.description for m in inter], stages=stages,

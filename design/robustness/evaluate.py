@@ -44,7 +44,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio, frequency_hz
 
+from interarea.design.grid.opspec import post_fault_point
 from interarea.design.robustness.paper_tables import ALL_ROWS, SOURCE, TableRow
 
 #: Damping ratio that modes 1-3 must reach with control.
@@ -122,7 +124,7 @@ class TrackedMode:
     def _zf(lam):
         if lam is None:
             return None, None
-        return float(-lam.real / abs(lam)) if abs(lam) else 1.0, float(lam.imag / (2 * np.pi))
+        return damping_ratio(lam), frequency_hz(lam)
 
     @property
     def open_zeta(self) -> float:
@@ -395,26 +397,17 @@ class OperatingPointCache:
         self._ops = {}
 
     def base(self, row: TableRow):
-        from interarea.design.grid.case import load_case
-        from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
-
-        key = (row.tie_flow_mw, row.load_model, row.motor)
-        if key not in self._ops:
-            case = load_case()
-            if row.load_model:
-                case = case.with_load_model(row.load_model)
-            if row.motor:
-                case = case.with_motor(True)
-            self._ops[key] = solve_operating_point(case, FlowTargets(tie_flow_mw=row.tie_flow_mw))
-        return self._ops[key]
+        """The solved dispatch of ``row`` (:meth:`TableRow.dispatch`), before its outage."""
+        spec = row.dispatch()
+        if spec not in self._ops:
+            self._ops[spec] = spec.solve()
+        return self._ops[spec]
 
 
 def operating_point_of(row: TableRow, cache: OperatingPointCache | None = None):
     """The solved operating point of a row (outage rows: the 700 MW dispatch, then the outage)."""
-    from interarea.design.linear.plant import post_fault_point
-
     base = (cache or OperatingPointCache()).base(row)
-    return post_fault_point(base, row.outage) if row.outage else base
+    return post_fault_point(base, [row.outage] if row.outage else [])
 
 
 def evaluate_row(row: TableRow, controllers: dict, cache: OperatingPointCache | None = None, say=None,

@@ -6,8 +6,9 @@ slow to sit inside a tuning loop. This module makes the fault a linear
 initial-value problem that is cheap to evaluate for any set of controllers:
 
 1. the plant FMU runs the paper's fault open loop (Co-Simulation through
-   fmpy, the fault and the circuit opening scheduled inside the FMU by its
-   ``sched.*`` parameters) to the clearing time ``t_c``;
+   :class:`~interarea.plant_fmu.instance.FmuInstance`, the fault and the
+   circuit opening scheduled inside the FMU by its ``sched.*`` parameters)
+   to the clearing time ``t_c``;
 2. the FMU's states at ``t_c`` minus the post-fault equilibrium, in the
    relative-angle coordinates of the post-fault linear model, are the
    initial deviation ``dz`` (the controllers start at rest: they act for
@@ -20,9 +21,9 @@ initial-value problem that is cheap to evaluate for any set of controllers:
 4. over the length of the co-simulated record after the clearing, the
    response of the tie 8-9 power and of the relative angles of G1, G14, G15
    and G16 (:data:`SETTLING_SIGNALS`) gives their 2 % settling by the rule
-   the demo applies to the recordings (:func:`interarea.core.metrics.oscillation`
-   and :func:`~interarea.core.metrics.signal_stats`: the oscillation, its
-   trend below 0.15 Hz removed, within 2 % of its largest deviation);
+   the demo applies to the recordings (:func:`interarea.core.metrics.settling_after`
+   with the trend removed: the oscillation, its trend below 0.15 Hz removed,
+   within 2 % of its largest deviation);
    the report gives them beside the tail left after ``settle_by`` seconds.
 
 Measured on the committed design before this stage existed: the linear
@@ -44,6 +45,7 @@ would saturate, not the size of the saturated swing.
 
 from __future__ import annotations
 
+import math
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,16 +54,23 @@ import numpy as np
 import scipy.linalg as sla
 
 from interarea.core.errors import UserError
+from interarea.core.metrics import settling_after
+from interarea.plant_fmu.builder import build_fmu
+from interarea.plant_fmu.instance import FmuInstance
 
 from interarea.design.grid.case import DEVICE_OUTPUTS, SETTLING_SIGNALS
+from interarea.design.grid.opspec import post_fault_point
 from interarea.design.linear.closedloop import close_loops
 from interarea.design.linear.linearize import relative_state
+from interarea.design.linear.plant import linear_plant
 
 #: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
 PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
 #: The paper's nonlinear run lasts 30 s (Sec. VI; the bridge's scenario paper_fault.yaml too), so
 #: the record after the clearing is this long (s).
 SETTLING_RECORD_S = 30.0 - (PAPER_FAULT["start"] + PAPER_FAULT["duration"])
+#: Communication step of the open-loop run from t = 0 to the clearing, s.
+CLEARING_STEP = 0.01
 
 
 @dataclass
@@ -103,18 +112,27 @@ class TransientPeaks:
 
 
 def clearing_state(fmu_path, names: list[str], fault: dict = PAPER_FAULT) -> np.ndarray:
-    """FMU variables ``names`` at the fault's clearing, open loop (fmpy, Co-Simulation)."""
-    from fmpy import simulate_fmu
+    """FMU variables ``names`` at the fault's clearing, open loop (Co-Simulation).
 
+    The fault and the circuit opening are scheduled inside the FMU by its ``sched.*``
+    parameters; the run steps on the grid ``k * CLEARING_STEP`` (the last step shortened to
+    land on the clearing), the grid of fmpy's ``simulate_fmu`` at that output interval.
+    """
     t_c = fault["start"] + fault["duration"]
-    res = simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=t_c, output_interval=0.01,
-                       start_values={"sched.fault_bus": fault["bus"], "sched.fault_start": fault["start"],
-                                     "sched.fault_duration": fault["duration"], "sched.trip_line": fault["line"],
-                                     "sched.trip_time": t_c},
-                       output=names)
-    if abs(float(res["time"][-1]) - t_c) > 1e-9:
-        raise UserError(f"the fault simulation ended at {float(res['time'][-1]):.6g} s, not at the clearing {t_c:g} s")
-    return np.array([float(res[n][-1]) for n in names])
+    start = {"sched.fault_bus": fault["bus"], "sched.fault_start": fault["start"],
+             "sched.fault_duration": fault["duration"], "sched.trip_line": fault["line"], "sched.trip_time": t_c}
+    with FmuInstance(fmu_path, "cs", "fault-transient") as inst:
+        inst.initialize(start)
+        t, k = 0.0, 0
+        while not (t > t_c or math.isclose(t, t_c)):
+            nxt = (k + 1) * CLEARING_STEP
+            if nxt > t_c and not math.isclose(nxt, t_c):
+                nxt = t_c
+            inst.do_step(t, nxt - t)
+            t, k = nxt, k + 1
+        if abs(t - t_c) > 1e-9:
+            raise UserError(f"the fault simulation ended at {t:.6g} s, not at the clearing {t_c:g} s")
+        return inst.get(names)
 
 
 def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None) -> FaultTransient:
@@ -133,12 +151,8 @@ def paper_fault_transient(op, signals, fault: dict = PAPER_FAULT, progress=None)
         The induction motor is in the case (:func:`~interarea.design.linear.linearize.relative_state`
         does not map its EMF), or the simulation failed.
     """
-    from interarea.plant_fmu.builder import build_fmu
-
-    from interarea.design.linear.plant import linear_plant, post_fault_point
-
     say = progress or (lambda m: None)
-    post = post_fault_point(op, fault["outage"])
+    post = post_fault_point(op, [fault["outage"]])
     extra = [n for n in SETTLING_SIGNALS if not _is_angle(n)]
     lin = linear_plant(post, list(dict.fromkeys(list(signals) + list(DEVICE_OUTPUTS) + extra)))
     say(f"fault transient: bus {fault['bus']} for {fault['duration'] * 1e3:g} ms, {fault['line']} opened; "
@@ -238,8 +252,6 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
         If given, also the settling of :func:`settling_signals` over ``record``
         seconds (``TransientPeaks.settling``), with the tail measured from ``settle_by``.
     """
-    from interarea.core.metrics import oscillation, signal_stats
-
     lin = tr.lin
     cl = close_loops(lin, controllers)
     n = lin.n_states
@@ -268,14 +280,10 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
         cmds[d] = float(np.max(np.abs(u)))
     settling = {}
     if settle_by is not None:
-        t = np.arange(n_all) * dt
-        tail = t >= settle_by - 1e-9
+        t = np.arange(n_all) * dt   # from the clearing
         for name in settling_signals(lin):
-            osc = oscillation(t, traj[:, :n] @ signal_row(lin, name)[0])
-            st = signal_stats(t, osc)
-            peak = float(np.max(np.abs(osc - st.final)))
-            late = float(np.max(np.abs(osc[tail] - st.final))) / peak if peak > 0 else 0.0
-            settling[name] = (st.settling_time, late)
+            st = settling_after(t, traj[:, :n] @ signal_row(lin, name)[0], 0.0, trend_removed=True)
+            settling[name] = (st.after_s, st.tail_fraction(settle_by))
     return TransientPeaks(outputs=outs, commands=cmds, settling=settling)
 
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from interarea.design.grid.opspec import OperatingPointSpec
+
 #: Where the numbers come from.
 SOURCE = ("Chaudhuri et al., IEEE Trans. Power Systems 18(3), 2003, Section VI, "
           "Tables V-VII (closed loop, CSC + SVC + CPS)")
@@ -59,6 +61,10 @@ class TableRow:
     motor: bool
     outage: str | None
     paper: tuple
+
+    def dispatch(self) -> OperatingPointSpec:
+        """The operating point before the row's outage (the outage rows open theirs on this dispatch)."""
+        return OperatingPointSpec(tie_flow_mw=self.tie_flow_mw, load_model=self.load_model, motor=self.motor)
 
     def describe(self) -> str:
         """The operating point in words."""

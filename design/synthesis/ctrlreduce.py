@@ -27,8 +27,9 @@ import numpy as np
 from scipy.optimize import brentq
 
 from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio, frequency_hz
 
-from interarea.design.synthesis.lmi_hinf import damping_ratios, hinf_norm
+from interarea.design.synthesis.lmi_hinf import hinf_norm
 from interarea.design.synthesis.mixsens import FEEDBACK_CONVENTIONS, GeneralizedPlant, drop_hidden_axis_modes
 from interarea.design.linear.reduction import DEFAULT_STABILITY_MARGIN, Reduction, balanced_truncation
 
@@ -206,8 +207,8 @@ def reduce_controller(
         pf = _loop_poles(G, Ks, fb)
         pr = _loop_poles(G, Kr, fb)
         out.stable_G = bool(np.all(pr.real < 0))
-        out.min_damping_full = float(np.min(damping_ratios(pf))) if pf.size else math.nan
-        out.min_damping_reduced = float(np.min(damping_ratios(pr))) if pr.size else math.nan
+        out.min_damping_full = float(np.min(damping_ratio(pf, at_origin=0.0))) if pf.size else math.nan
+        out.min_damping_reduced = float(np.min(damping_ratio(pr, at_origin=0.0))) if pr.size else math.nan
         if not out.stable_G:
             warnings.append(f"the order-{red.order} controller does not stabilize the plant loop")
     return out
@@ -291,7 +292,7 @@ def scale_gain_for_damping(
 
     def chosen(p, prev):
         if band is not None:
-            f = p.imag / (2 * np.pi)
+            f = frequency_hz(p)
             sel = p[(f >= band[0]) & (f <= band[1])]
             return sel
         return _match(p, prev)
@@ -304,8 +305,8 @@ def scale_gain_for_damping(
         if m1.size == 0:
             raise UserError(f"no closed-loop pole with frequency in [{band[0]:g}, {band[1]:g}] Hz at k = 1")
 
-    def zeta_of(sel):
-        return float(np.min(damping_ratios(sel))) if sel.size else math.nan
+    def lowest_damping(sel):
+        return float(np.min(damping_ratio(sel, at_origin=0.0))) if sel.size else math.nan
 
     # Logarithmic scan in both directions from k = 1 (continuation for refs).
     nh = max(3, n_grid // 2)
@@ -319,7 +320,7 @@ def scale_gain_for_damping(
             sel = chosen(p, prev)
             if band is None:
                 prev = sel
-            scan[float(k)] = (zeta_of(sel), bool(np.all(p.real < 0)), sel)
+            scan[float(k)] = (lowest_damping(sel), bool(np.all(p.real < 0)), sel)
     ks = np.array(sorted(scan))
     zs = np.array([scan[k][0] for k in ks])
     st = np.array([scan[k][1] for k in ks])
@@ -342,7 +343,7 @@ def scale_gain_for_damping(
         # Damping at k, following the modes from the nearest grid point.
         k0 = ks[np.argmin(abs(np.log(ks) - math.log(k)))]
         sel = chosen(poles(k), scan[float(k0)][2])
-        return zeta_of(sel) - target, sel
+        return lowest_damping(sel) - target, sel
 
     fa = track(lo)[0]
     if fa == 0:

@@ -126,6 +126,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from interarea.core.errors import ConvergenceError, UserError
+from interarea.core.lti import damping_ratio
 
 from interarea.design.synthesis.mixsens import GeneralizedPlant
 
@@ -322,16 +323,6 @@ class HinfResult:
 # public helpers
 
 
-def damping_ratios(poles) -> np.ndarray:
-    """Damping ratios ``-Re(p)/|p|`` of poles (0 for a pole at the origin)."""
-    p = np.asarray(poles, complex)
-    mag = np.abs(p)
-    out = np.zeros(p.shape)
-    nz = mag > 0
-    out[nz] = -p.real[nz] / mag[nz]
-    return out
-
-
 def hinf_norm(sys) -> tuple[float, float]:
     """``(||sys||_inf, peak frequency)`` by SLICOT AB13DD; ``inf`` if unstable.
 
@@ -517,6 +508,56 @@ def lmi_hinf(
         Bad options, or the reconstructed controller fails the independent
         check (unstable closed loop, norm above the requested gamma).
     """
+    plant = _read_plant(P, nmeas, ncon)
+    region = _check_options(min_damping, max_real_part, max_frequency, backoff=backoff, gamma=gamma,
+                            var_bound=var_bound, strictness=strictness, verify_tol=verify_tol)
+    _check_fixed_modes(plant, region)
+    io = _IoScaling.of(plant)
+    lmi = _Lmi(io.lmi_data(plant), region, strictness, solver, solver_options)
+    gammas = _solve_lmis(lmi, plant, region, gamma=gamma, backoff=backoff, var_bound=var_bound, probe=probe)
+    K, cond_mn = _reconstructed_controller(lmi, plant, io)
+    check = _verify(plant, K, cond_mn, gammas.gamma_requested, region, verify_tol)
+    kp, pole_range, coef = _controller_summary(K)
+    return HinfResult(
+        K=K, gamma_opt=gammas.gamma_opt, gamma_opt_accurate=gammas.gamma_opt_accurate,
+        gamma_requested=gammas.gamma_requested, hinf_norm=check.hinf_norm,
+        peak_frequency=check.peak_frequency, closed_loop=check.closed_loop, closed_loop_poles=check.poles,
+        min_damping=check.min_damping, max_real_part=check.max_real_part, controller_poles=kp,
+        controller_pole_range=pole_range, controller_max_coefficient=coef, reconstruction_cond=cond_mn,
+        solves=gammas.solves, hamiltonian_ok=check.hamiltonian_ok, feedback=plant.feedback,
+        region=dict(region), solver=solver, notes=plant.notes, warnings=gammas.warnings + check.warnings)
+
+
+# --------------------------------------------------------------------------
+# the steps of lmi_hinf
+
+
+@dataclass
+class _Plant:
+    """The generalized plant as :func:`lmi_hinf` reads it: its matrices split at ``[w; u]`` and ``[z; y]``."""
+
+    ss: ct.StateSpace
+    nmeas: int
+    ncon: int
+    #: The loop convention of a :class:`GeneralizedPlant` (None for a plain StateSpace).
+    feedback: str | None
+    #: The plant's notes (a copy: the result's notes grow).
+    notes: list[str]
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    D11: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+    D22: np.ndarray
+    #: ``max(1, ||A||_2)``: the scale of the tolerances on pole positions.
+    scale_a: float
+
+
+def _read_plant(P, nmeas: int | None, ncon: int | None) -> _Plant:
+    """``P`` checked (the SynthesisErrors about the plant) and split into its blocks."""
     notes: list[str] = []
     feedback = None
     if isinstance(P, GeneralizedPlant):
@@ -546,6 +587,15 @@ def lmi_hinf(
     for mat, name in ((A, "A"), (B, "B"), (C, "C"), (D, "D")):
         if not np.all(np.isfinite(mat)):
             raise SynthesisError(f"P: matrix {name} has a non-finite entry")
+    return _Plant(ss=Pss, nmeas=nmeas, ncon=ncon, feedback=feedback, notes=notes, A=A,
+                  B1=B[:, :nw], B2=B[:, nw:], C1=C[:nz, :], C2=C[nz:, :],
+                  D11=D[:nz, :nw], D12=D[:nz, nw:], D21=D[nz:, :nw], D22=D[nz:, nw:],
+                  scale_a=max(1.0, np.linalg.norm(A, 2)))
+
+
+def _check_options(min_damping, max_real_part, max_frequency, *, backoff, gamma, var_bound,
+                   strictness, verify_tol) -> dict:
+    """The pole region asked for (``{constraint: value}``), every option checked (SynthesisError)."""
     region = _check_region(min_damping, max_real_part, max_frequency)
     if not (np.isfinite(backoff) and backoff > 0):
         raise SynthesisError(f"backoff must be a positive number, not {backoff!r} (the LMIs are "
@@ -556,17 +606,14 @@ def lmi_hinf(
         raise SynthesisError(f"var_bound must be a positive number, not {var_bound!r}")
     if not (strictness > 0 and verify_tol > 0):
         raise SynthesisError("strictness and verify_tol must be positive")
+    return region
 
-    B1, B2 = B[:, :nw], B[:, nw:]
-    C1, C2 = C[:nz, :], C[nz:, :]
-    D11, D12 = D[:nz, :nw], D[:nz, nw:]
-    D21, D22 = D[nz:, :nw], D[nz:, nw:]
 
-    # Stabilizability / detectability and the modes no controller can move.
-    fixed = fixed_modes(A, B2, C2)
-    scaleA = max(1.0, np.linalg.norm(A, 2))
+def _check_fixed_modes(plant: _Plant, region: dict) -> None:
+    """Stabilizability and detectability, and the pole region against the modes no controller moves."""
+    fixed = fixed_modes(plant.A, plant.B2, plant.C2)
     for lam, unc, uno in fixed:
-        if lam.real >= -1e-9 * scaleA:
+        if lam.real >= -1e-9 * plant.scale_a:
             which = []
             if unc:
                 which.append("not stabilizable: the mode at s = %s is not controllable from u"
@@ -585,28 +632,66 @@ def lmi_hinf(
                 f"({'uncontrollable from u' if unc else 'unobservable from y'}, e.g. a weight "
                 f"pole) violates {bad}; every closed-loop pole is constrained")
 
-    # ---- u/y normalization (any controller for the normalized plant maps back)
-    cu = np.linalg.norm(np.vstack([B2, D12]), axis=0)
-    su = np.where(cu > 0, 1.0 / np.where(cu > 0, cu, 1.0), 1.0)
-    ry = np.linalg.norm(np.hstack([C2, D21]), axis=1)
-    sy = np.where(ry > 0, ry, 1.0)
-    data = (A, B1, B2 * su, C1, C2 / sy[:, None], D11, D12 * su, D21 / sy[:, None])
 
-    lmi = _Lmi(data, region, strictness, solver, solver_options)
+@dataclass
+class _IoScaling:
+    """The u/y normalization: unit-norm columns of ``[B2; D12]`` and rows of ``[C2 D21]``.
+
+    Any controller for the normalized plant maps back: ``u = su u_s``, ``y = sy y_s``.
+    """
+
+    su: np.ndarray
+    sy: np.ndarray
+
+    @classmethod
+    def of(cls, plant: _Plant) -> _IoScaling:
+        cu = np.linalg.norm(np.vstack([plant.B2, plant.D12]), axis=0)
+        su = np.where(cu > 0, 1.0 / np.where(cu > 0, cu, 1.0), 1.0)
+        ry = np.linalg.norm(np.hstack([plant.C2, plant.D21]), axis=1)
+        sy = np.where(ry > 0, ry, 1.0)
+        return cls(su=su, sy=sy)
+
+    def lmi_data(self, p: _Plant) -> tuple:
+        """``(A, B1, B2, C1, C2, D11, D12, D21)`` of the normalized plant, what :class:`_Lmi` takes."""
+        return (p.A, p.B1, p.B2 * self.su, p.C1, p.C2 / self.sy[:, None], p.D11, p.D12 * self.su,
+                p.D21 / self.sy[:, None])
+
+
+@dataclass
+class _Gammas:
+    """What the solves found: the gammas and each solve's report."""
+
+    gamma_opt: float
+    gamma_opt_accurate: bool
+    gamma_requested: float
+    solves: list[SolveReport]
+    warnings: list[str]
+
+
+def _gamma_opt_kind(plant: _Plant, region: dict) -> str:
+    """The gamma_opt solve: ``"fi"``, the exact ``Y -> infinity`` limit, when it applies and no pole
+    region is asked for, else ``"min"``, the full LMI (module docstring)."""
+    df = _is_disturbance_feedforward(plant.A, plant.B1, plant.C2, plant.D21)
+    return "fi" if (df and not region) else "min"
+
+
+def _solve_lmis(lmi: _Lmi, plant: _Plant, region: dict, *, gamma, backoff, var_bound, probe) -> _Gammas:
+    """gamma_opt (unless ``gamma`` is given), then the controller solve at ``gamma_requested``.
+
+    The controller solve's point is left in ``lmi.last_solution``.
+    """
     solves: list[SolveReport] = []
     warns: list[str] = []
     gamma_opt, gamma_ok = math.nan, True
     if gamma is None:
-        df = _is_disturbance_feedforward(A, B1, C2, D21)
-        kind = "fi" if (df and not region) else "min"
-        rep = lmi.run(kind, None)
+        rep = lmi.run(_gamma_opt_kind(plant, region), None)
         solves.append(rep)
         gamma_opt = rep.gamma
         gamma_ok = rep.status == cp.OPTIMAL
         if not gamma_ok:
             warns.append(f"gamma_opt solve ended at reduced accuracy ({rep.status}, residuals "
-                            f"{rep.primal_residual}, {rep.dual_residual}): gamma_opt is approximate; "
-                            f"the controller below is checked independently")
+                         f"{rep.primal_residual}, {rep.dual_residual}): gamma_opt is approximate; "
+                         f"the controller below is checked independently")
         gamma_req = gamma_opt * (1 + backoff)
     else:
         gamma_req = float(gamma)
@@ -615,31 +700,60 @@ def lmi_hinf(
     except SolverInaccurateError:
         if gamma is None or probe:
             raise
-        # An infeasible problem often ends in a numerical error rather than
-        # an infeasibility certificate; gamma_opt tells which it was.
-        df = _is_disturbance_feedforward(A, B1, C2, D21)
-        g_opt = lmi.run("fi" if (df and not region) else "min", None).gamma
-        if gamma_req < g_opt * (1 - 1e-6):
-            raise LMIInfeasibleError(
-                f"the H-infinity LMIs at gamma = {gamma_req:.6g} are infeasible: the optimum "
-                f"is gamma_opt = {g_opt:.6g}") from None
+        _raise_if_below_gamma_opt(lmi, plant, region, gamma_req)
         raise
     solves.append(rep)
+    return _Gammas(gamma_opt=gamma_opt, gamma_opt_accurate=gamma_ok, gamma_requested=gamma_req,
+                   solves=solves, warnings=warns)
+
+
+def _raise_if_below_gamma_opt(lmi: _Lmi, plant: _Plant, region: dict, gamma_req: float) -> None:
+    """After a fixed-gamma solve that ended inaccurate: LMIInfeasibleError when the gamma is below the
+    optimum. An infeasible problem often ends in a numerical error rather than an infeasibility
+    certificate; gamma_opt tells which it was."""
+    g_opt = lmi.run(_gamma_opt_kind(plant, region), None).gamma
+    if gamma_req < g_opt * (1 - 1e-6):
+        raise LMIInfeasibleError(
+            f"the H-infinity LMIs at gamma = {gamma_req:.6g} are infeasible: the optimum "
+            f"is gamma_opt = {g_opt:.6g}") from None
+
+
+def _reconstructed_controller(lmi: _Lmi, plant: _Plant, io: _IoScaling) -> tuple[ct.StateSpace, float]:
+    """The controller of the controller solve's point, for P's own u and y, and ``cond(I - XY)``.
+
+    Reconstructed in the scaled coordinates of the solve, then mapped back through the u/y
+    normalization (``u_s = K_s y_s``, ``u = su u_s``, ``y = sy y_s``) and the D22 loop.
+    """
     sol, t_state = lmi.last_solution, lmi.last_scaling
-
-    # ---- reconstruction (in the scaled coordinates) --------------------
-    As = (A * t_state) / t_state[:, None]
-    B2s = (B2 * su) / t_state[:, None]
-    C2s = (C2 / sy[:, None]) * t_state
+    As = (plant.A * t_state) / t_state[:, None]
+    B2s = (plant.B2 * io.su) / t_state[:, None]
+    C2s = (plant.C2 / io.sy[:, None]) * t_state
     Ak, Bk, Ck, Dk, cond_mn = _reconstruct(sol, As, B2s, C2s)
-    # Controller for the normalized plant: u_s = K_s y_s, u = Su u_s, y = Sy y_s.
-    Bk, Ck, Dk = Bk / sy[None, :], Ck * su[:, None], (Dk * su[:, None]) / sy[None, :]
-    if np.any(D22):
-        Ak, Bk, Ck, Dk = _d22_correction(Ak, Bk, Ck, Dk, D22)
-    K = _balanced_ss(Ak, Bk, Ck, Dk)
+    Bk, Ck, Dk = Bk / io.sy[None, :], Ck * io.su[:, None], (Dk * io.su[:, None]) / io.sy[None, :]
+    if np.any(plant.D22):
+        Ak, Bk, Ck, Dk = _d22_correction(Ak, Bk, Ck, Dk, plant.D22)
+    return _balanced_ss(Ak, Bk, Ck, Dk), cond_mn
 
-    # ---- independent check ----------------------------------------------
-    CL = Pss.lft(K, nu=ncon, ny=nmeas)
+
+@dataclass
+class _ClosedLoopCheck:
+    """The closed loop of P and K checked without the solver."""
+
+    closed_loop: ct.StateSpace
+    poles: np.ndarray
+    max_real_part: float
+    hinf_norm: float
+    peak_frequency: float
+    hamiltonian_ok: bool
+    min_damping: float
+    warnings: list[str]
+
+
+def _verify(plant: _Plant, K: ct.StateSpace, cond_mn: float, gamma_req: float, region: dict,
+            verify_tol: float) -> _ClosedLoopCheck:
+    """Stability and the norm bound (SynthesisError when either fails), the Hamiltonian test and the
+    pole region (warnings when they fail)."""
+    CL = plant.ss.lft(K, nu=plant.ncon, ny=plant.nmeas)
     clp = np.linalg.eigvals(np.asarray(CL.A, float)) if CL.nstates else np.zeros(0)
     maxre = float(np.max(clp.real)) if clp.size else -math.inf
     if maxre >= 0:
@@ -653,32 +767,33 @@ def lmi_hinf(
             f"closed-loop ||T_zd||_inf = {norm:.6g} exceeds the requested gamma {gamma_req:.6g} "
             f"by more than {verify_tol:g} (relative); cond(I - XY) = {cond_mn:.2g}: numerical "
             f"trouble, increase backoff")
+    warns: list[str] = []
     ham = hamiltonian_norm_below(CL, bound)
     if not ham:
         warns.append(f"Hamiltonian test does not confirm ||T_zd||_inf < {bound:.6g} "
-                        f"(AB13DD gives {norm:.6g})")
-    zeta = damping_ratios(clp)
+                     f"(AB13DD gives {norm:.6g})")
+    zeta = damping_ratio(clp, at_origin=0.0)
     if "min_damping" in region and np.min(zeta) < region["min_damping"] - 1e-6:
         warns.append(f"closed-loop damping {np.min(zeta):.4f} below min_damping "
-                        f"{region['min_damping']:g} (reconstruction error)")
-    if "max_real_part" in region and maxre > region["max_real_part"] + 1e-6 * scaleA:
+                     f"{region['min_damping']:g} (reconstruction error)")
+    if "max_real_part" in region and maxre > region["max_real_part"] + 1e-6 * plant.scale_a:
         warns.append(f"closed-loop max Re {maxre:.4g} above max_real_part "
-                        f"{region['max_real_part']:g} (reconstruction error)")
+                     f"{region['max_real_part']:g} (reconstruction error)")
     if "max_frequency" in region and np.max(np.abs(clp)) > region["max_frequency"] * (1 + 1e-6):
         warns.append(f"closed-loop pole magnitude {np.max(np.abs(clp)):.4g} above "
-                        f"max_frequency {region['max_frequency']:g} (reconstruction error)")
+                     f"max_frequency {region['max_frequency']:g} (reconstruction error)")
+    return _ClosedLoopCheck(closed_loop=CL, poles=clp, max_real_part=maxre, hinf_norm=norm,
+                            peak_frequency=wpk, hamiltonian_ok=ham, min_damping=float(np.min(zeta)),
+                            warnings=warns)
+
+
+def _controller_summary(K: ct.StateSpace) -> tuple[np.ndarray, tuple[float, float], float]:
+    """K's poles, the range of their magnitudes (rad/s) and its largest matrix entry."""
     kp = np.linalg.eigvals(np.asarray(K.A, float)) if K.nstates else np.zeros(0)
     kmag = np.abs(kp) if kp.size else np.array([0.0])
     coef = max(float(np.max(np.abs(np.asarray(M, float)))) if np.size(M) else 0.0
                for M in (K.A, K.B, K.C, K.D))
-    return HinfResult(
-        K=K, gamma_opt=gamma_opt, gamma_opt_accurate=gamma_ok, gamma_requested=gamma_req,
-        hinf_norm=norm, peak_frequency=wpk, closed_loop=CL, closed_loop_poles=clp,
-        min_damping=float(np.min(zeta)), max_real_part=maxre, controller_poles=kp,
-        controller_pole_range=(float(np.min(kmag)), float(np.max(kmag))),
-        controller_max_coefficient=coef, reconstruction_cond=cond_mn, solves=solves,
-        hamiltonian_ok=ham, feedback=feedback, region=dict(region), solver=solver,
-        notes=notes, warnings=warns)
+    return kp, (float(np.min(kmag)), float(np.max(kmag))), coef
 
 
 # --------------------------------------------------------------------------
@@ -791,7 +906,9 @@ def _check_region(min_damping, max_real_part, max_frequency) -> dict:
 
 def _region_violation(lam: complex, region: dict) -> str:
     if "min_damping" in region:
-        z = damping_ratios([lam])[0]
+        # the array form, as for the closed-loop poles in _verify: numpy's |z| of an array
+        # can differ in the last bit from a scalar's
+        z = damping_ratio([lam], at_origin=0.0)[0]
         if z < region["min_damping"]:
             return f"min_damping = {region['min_damping']:g} (its damping is {z:.4g})"
     if "max_real_part" in region and lam.real >= region["max_real_part"]:

@@ -1,25 +1,30 @@
 /*
  * FMI 2.0 entry points (Model Exchange and Co-Simulation in one binary).
- * Generic glue only: instance life cycle, value references, FMU state,
- * logging, argument checks.  The equations are in model.c and the device
- * files; the value references in vrefs.h.
+ * Generic glue only: the instance life cycle and its modes, FMU states,
+ * logging, argument checks.  What a value reference means, the parameters'
+ * defaults and checks are the model's (variables.c, value references in
+ * vrefs.h), the state layout too (states.c), the equations in model.c and
+ * the device files.
  *
  * Every failure returns fmi2Error after logging one message that names the
  * variable and the value (non-finite inputs, bad parameters, an opening
  * that would island the network, a singular network).  The instance then
  * keeps its last good state: fmi2SetFMUstate can bring back an earlier one.
  *
- * The FMI 2.0 instance state machine (modes below) is enforced for every
- * call that changes or advances the instance: parameters only before
- * initialization ends; fmi2DoStep only in step mode (initialized, not
- * terminated, not after a failed step); the Model Exchange calls only after
- * initialization; after fmi2Terminate only the fmi2Get* calls, fmi2Reset
- * and fmi2FreeInstance.  A refused call changes nothing.  A refused input
- * or parameter leaves the instance usable; a failed step (the integration
- * itself failed: divergence guard, singular network, scheduled islanding)
- * puts it in the error state with the state of the step's start, from which
- * fmi2SetFMUstate or fmi2Reset bring it back.  A NULL component is
- * fmi2Error (nothing can be logged without the instance's logger).
+ * The FMI 2.0 instance state machine is a table (FUNCTIONS below, as the
+ * Modelica Reference FMUs have it): for each function the modes it may be
+ * called in, a bit mask checked by the one statement that begins it
+ * (BEGIN), with the NULL component and the interface (Model Exchange or
+ * Co-Simulation).  In short: parameters only before initialization ends;
+ * fmi2DoStep only in step mode (initialized, not terminated, not after a
+ * failed step); the Model Exchange calls only after initialization; after
+ * fmi2Terminate only the fmi2Get* calls, fmi2Reset and fmi2FreeInstance.
+ * A refused call changes nothing.  A refused input or parameter leaves the
+ * instance usable; a failed step (the integration itself failed: divergence
+ * guard, singular network, scheduled islanding) puts it in the error state
+ * with the state of the step's start, from which fmi2SetFMUstate or
+ * fmi2Reset bring it back.  A NULL component is fmi2Error (nothing can be
+ * logged without the instance's logger).
  *
  * Co-simulation steps: a step starts at the instance's own time (within
  * COMM_T_TOL_ABS + COMM_T_TOL_REL |t| = 1e-9 s + 1e-12 |t|) and needs at
@@ -34,7 +39,6 @@
 #include <string.h>
 #include "fmi2Functions.h"
 #include "model.h"
-#include "vrefs.h"
 
 /* Modes of an instance.  M_ERROR: a step failed (state of the step's start
  * kept); M_BROKEN: fmi2Reset could not rebuild the model, only fmi2Reset
@@ -42,14 +46,89 @@
 enum { M_INSTANTIATED, M_INIT, M_EVENT, M_CT, M_STEP, M_TERMINATED, M_ERROR, M_BROKEN, N_MODES };
 
 #define BIT(mode) (1u << (mode))
+#define S_ALL (BIT(N_MODES) - 1u)
 #define S_BEFORE_INIT (BIT(M_INSTANTIATED) | BIT(M_INIT))
 #define S_RUNNING (BIT(M_EVENT) | BIT(M_CT) | BIT(M_STEP))
 #define S_GET (S_BEFORE_INIT | S_RUNNING | BIT(M_TERMINATED) | BIT(M_ERROR))
-#define S_ME_GET (BIT(M_EVENT) | BIT(M_CT) | BIT(M_TERMINATED) | BIT(M_ERROR))
+#define S_SET (S_BEFORE_INIT | S_RUNNING)
+/* Discrete inputs change the equations at once: not in continuous-time
+ * mode, where the importer's integrator assumes a smooth right-hand side
+ * (FMI 2.0: enter event mode first). */
+#define S_SET_DISCRETE (S_BEFORE_INIT | BIT(M_EVENT) | BIT(M_STEP))
+#define S_ME (BIT(M_EVENT) | BIT(M_CT))
+#define S_ME_GET (S_ME | BIT(M_TERMINATED) | BIT(M_ERROR))
 
 static const char *const mode_name[N_MODES] = {
     "the instantiated state", "initialization mode", "event mode", "continuous-time mode", "step mode",
     "the terminated state", "the error state", "the broken state"};
+
+#define AFTER_INSTANTIATE "after fmi2Instantiate or fmi2Reset"
+#define INTACT "while the model is intact"
+#define SET_WHEN "before fmi2Terminate, and not after a failed step"
+#define SET_DISCRETE_WHEN "before fmi2Terminate, in event mode for Model Exchange, not after a failed step"
+#define ME_AFTER_INIT "after fmi2ExitInitializationMode, before fmi2Terminate"
+#define ME_GET_WHEN "after fmi2ExitInitializationMode"
+
+/* Every FMI function that takes a component: the modes it may be called in,
+ * its interface (ANY, ME: Model Exchange only, CS: Co-Simulation only) and
+ * those modes in words for the refusal.  S_ALL functions check their
+ * arguments only (the status queries, the FMU-state buffers, the functions
+ * that always refuse). */
+#define FUNCTIONS(X) \
+    X(SetDebugLogging,              S_ALL,               ANY, "") \
+    X(SetupExperiment,              BIT(M_INSTANTIATED), ANY, AFTER_INSTANTIATE) \
+    X(EnterInitializationMode,      BIT(M_INSTANTIATED), ANY, AFTER_INSTANTIATE) \
+    X(ExitInitializationMode,       BIT(M_INIT),         ANY, "after fmi2EnterInitializationMode") \
+    /* also from the error state: ending a run after a failed step is not a second error */ \
+    X(Terminate,                    S_RUNNING | BIT(M_ERROR), ANY, "after fmi2ExitInitializationMode") \
+    X(Reset,                        S_ALL,               ANY, "") \
+    X(GetReal,                      S_GET,               ANY, INTACT) \
+    X(GetInteger,                   S_GET,               ANY, INTACT) \
+    X(GetBoolean,                   S_GET,               ANY, INTACT) \
+    X(GetString,                    S_GET,               ANY, INTACT) \
+    X(SetReal,                      S_SET,               ANY, SET_WHEN) \
+    X(SetInteger,                   S_SET_DISCRETE,      ANY, SET_DISCRETE_WHEN) \
+    X(SetBoolean,                   S_SET_DISCRETE,      ANY, SET_DISCRETE_WHEN) \
+    X(SetString,                    S_SET,               ANY, SET_WHEN) \
+    X(GetFMUstate,                  S_GET,               ANY, INTACT) \
+    X(SetFMUstate,                  S_BEFORE_INIT | S_RUNNING | BIT(M_ERROR), ANY, "before fmi2Terminate") \
+    X(FreeFMUstate,                 S_ALL,               ANY, "") \
+    X(SerializedFMUstateSize,       S_ALL,               ANY, "") \
+    X(SerializeFMUstate,            S_ALL,               ANY, "") \
+    X(DeSerializeFMUstate,          S_ALL,               ANY, "") \
+    X(GetDirectionalDerivative,     S_ALL,               ANY, "") \
+    X(EnterEventMode,               S_ME,                ME,  ME_AFTER_INIT) \
+    X(NewDiscreteStates,            BIT(M_EVENT),        ME,  "in event mode") \
+    X(EnterContinuousTimeMode,      S_ME,                ME,  ME_AFTER_INIT) \
+    X(CompletedIntegratorStep,      BIT(M_CT),           ME,  "in continuous-time mode") \
+    X(SetTime,                      S_ME,                ME,  ME_AFTER_INIT) \
+    X(SetContinuousStates,          S_ME,                ME,  ME_AFTER_INIT) \
+    X(GetDerivatives,               S_ME_GET,            ME,  ME_GET_WHEN) \
+    X(GetEventIndicators,           S_ME_GET,            ME,  ME_GET_WHEN) \
+    X(GetContinuousStates,          S_ME_GET,            ME,  ME_GET_WHEN) \
+    X(GetNominalsOfContinuousStates, S_ME_GET,           ME,  ME_GET_WHEN) \
+    X(SetRealInputDerivatives,      S_ALL,               ANY, "") \
+    X(GetRealOutputDerivatives,     S_ALL,               ANY, "") \
+    X(DoStep,                       BIT(M_STEP),         CS,  "in step mode: after a successful " \
+                                                              "fmi2ExitInitializationMode, before fmi2Terminate") \
+    X(CancelStep,                   S_ALL,               ANY, "") \
+    X(GetStatus,                    S_ALL,               ANY, "") \
+    X(GetRealStatus,                S_ALL,               ANY, "") \
+    X(GetIntegerStatus,             S_ALL,               ANY, "") \
+    X(GetBooleanStatus,             S_ALL,               ANY, "") \
+    X(GetStringStatus,              S_ALL,               ANY, "")
+
+enum { IF_ANY, IF_ME, IF_CS };
+
+#define AS_ENUM(f, modes, iface, when) F_##f,
+enum { FUNCTIONS(AS_ENUM) N_FUNCTIONS };
+#undef AS_ENUM
+
+typedef struct { const char *name; unsigned modes; int iface; const char *when; } Rule;
+
+#define AS_RULE(f, modes, iface, when) {"fmi2" #f, (modes), IF_##iface, when},
+static const Rule RULES[N_FUNCTIONS] = { FUNCTIONS(AS_RULE) };
+#undef AS_RULE
 
 /* A master's currentCommunicationPoint must equal the instance's time to
  * within COMM_T_TOL_ABS + COMM_T_TOL_REL |t| s.  Masters compute t + h, or
@@ -69,15 +148,11 @@ typedef struct {
     char oppath[1024];
     fmi2Type type;
     int mode, logging;
-    char st_line[NAME_LEN];
 } Inst;
 
 /* An FMU state: the evolution data, the trip line's name and the mode it
  * was taken in (so that a state restored into a fresh instance can step). */
 typedef struct { Dyn d; char st_line[NAME_LEN]; int mode; } Saved;
-
-/* Every entry point starts with this: a NULL component is an error. */
-#define GET_INST Inst *s = (Inst *)c; if (!s) return fmi2Error
 
 /* Memory through the importer's callbacks (FMI 2.0 default), else the C library. */
 static void *mem_alloc(const fmi2CallbackFunctions *cb, size_t n)
@@ -119,32 +194,48 @@ static fmi2Status model_fail(Inst *s, const char *where)
     return fail(s, "%s at t = %g: %s", where, s->m.d.t, s->m.msg);
 }
 
-/* Is function fn allowed in the instance's mode (a mask of BIT(mode))?
+/* May function f be called on this instance (its interface, its mode)?
  * If not, log why and what would make it allowed. */
-static int allowed(Inst *s, const char *fn, unsigned modes, const char *when)
+static int allowed(Inst *s, int f)
 {
-    if (modes & BIT(s->mode)) return 1;
+    const Rule *r = &RULES[f];
+    if (r->iface == IF_ME && s->type != fmi2ModelExchange) {
+        fail(s, "%s is a Model Exchange function; this is a co-simulation instance", r->name);
+        return 0;
+    }
+    if (r->iface == IF_CS && s->type != fmi2CoSimulation) {
+        fail(s, "%s is a Co-Simulation function; this is a Model Exchange instance", r->name);
+        return 0;
+    }
+    if (r->modes & BIT(s->mode)) return 1;
     const char *hint = "";
     if (s->mode == M_INIT) hint = "; fmi2ExitInitializationMode has not succeeded";
     else if (s->mode == M_TERMINATED) hint = "; after fmi2Terminate only fmi2Get*, fmi2Reset and fmi2FreeInstance";
     else if (s->mode == M_ERROR) hint = "; a step failed: restore a good state with fmi2SetFMUstate, or fmi2Reset";
     else if (s->mode == M_BROKEN) hint = "; fmi2Reset failed: only fmi2Reset and fmi2FreeInstance";
-    fail(s, "%s is not allowed in %s (only %s)%s", fn, mode_name[s->mode], when, hint);
+    fail(s, "%s is not allowed in %s (only %s)%s", r->name, mode_name[s->mode], r->when, hint);
     return 0;
 }
 
-/* Model Exchange calls: an ME instance, after initialization. */
-static int me_allowed(Inst *s, const char *fn, unsigned modes, const char *when)
+/* The first statement of every function with a component: a NULL component
+ * is an error (no logger to say so), then the table's rule for function f. */
+#define BEGIN(f) \
+    Inst *s = (Inst *)c; \
+    if (!s || !allowed(s, F_##f)) return fmi2Error
+
+/* The value-reference and value arrays of a get or set call. */
+#define NEED_ARRAYS(f, vr, nvr, value) \
+    if ((nvr) && (!(vr) || !(value))) return fail(s, "fmi2" #f ": null value-reference or value array")
+
+/* A refusal of the model's variable accessors (variables.c), logged after
+ * the function's name; a failed evaluation with the time. */
+static fmi2Status var_fail(Inst *s, int f, int rc)
 {
-    if (s->type != fmi2ModelExchange) {
-        fail(s, "%s is a Model Exchange function; this is a co-simulation instance", fn);
-        return 0;
-    }
-    return allowed(s, fn, modes, when);
+    if (rc == VAR_EVAL_FAILED) return model_fail(s, RULES[f].name);
+    return fail(s, "%s: %s", RULES[f].name, s->m.msg);
 }
 
-#define ME_AFTER_INIT "after fmi2ExitInitializationMode, before fmi2Terminate"
-#define ME_GET_WHEN "after fmi2ExitInitializationMode"
+static int parameters_open(const Inst *s) { return (S_BEFORE_INIT & BIT(s->mode)) != 0; }
 
 /* file:///a%20b/c -> /a b/c */
 static int uri_to_path(const char *uri, char *out, size_t n)
@@ -164,33 +255,6 @@ static int uri_to_path(const char *uri, char *out, size_t n)
     }
     out[k] = 0;
     return *p ? -1 : 0;
-}
-
-static void set_defaults(Inst *s)
-{
-    Dyn *d = &s->m.d;
-    d->h = s->m.c.h_default;
-    d->fault_R = d->fault_X = 0.0;
-    d->sf_start = 1.0; d->sf_dur = 0.08; d->sf_bus = 0;
-    d->st_time = 1.08; d->st_br = -1;
-    d->fault_active = 0;
-    d->fault_bus = s->m.c.bus[0].number;
-    d->u_csc = d->u_svc = d->u_cps = 0.0;
-    d->sf_on = d->sf_done = d->st_done = 0;
-    d->t = 0.0;
-    s->st_line[0] = 0;
-}
-
-static int setup(Inst *s)
-{
-    Model *m = &s->m;
-    net_free(&m->net);
-    memset(m, 0, sizeof *m);
-    if (op_read(&m->c, s->oppath, m->msg)) return -1;
-    if (net_alloc(&m->net, m->c.nbus)) { snprintf(m->msg, MSG_LEN, "out of memory"); return -1; }
-    if (model_setup(m)) return -1;
-    set_defaults(s);
-    return 0;
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -216,15 +280,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     size_t L = strlen(s->oppath);
     if (L && s->oppath[L - 1] == '/') s->oppath[--L] = 0;
     strcat(s->oppath, "/operating_point.txt");
-    if (setup(s)) {
+    if (model_load(&s->m, s->oppath)) {
         fail(s, "fmi2Instantiate: %s", s->m.msg);
-        net_free(&s->m.net);
+        model_free(&s->m);
         mem_free(functions, s);
         return NULL;
     }
     if (fmuGUID && strcmp(fmuGUID, s->m.c.guid) != 0) {
         fail(s, "fmi2Instantiate: GUID %s does not match the resources' %s", fmuGUID, s->m.c.guid);
-        net_free(&s->m.net);
+        model_free(&s->m);
         mem_free(functions, s);
         return NULL;
     }
@@ -238,7 +302,7 @@ void fmi2FreeInstance(fmi2Component c)
 {
     Inst *s = c;
     if (!s) return;
-    net_free(&s->m.net);
+    model_free(&s->m);
     fmi2CallbackFunctions cb = s->cb;
     mem_free(&cb, s);
 }
@@ -246,7 +310,7 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String cats[])
 {
     (void)n; (void)cats;
-    GET_INST;
+    BEGIN(SetDebugLogging);
     s->logging = loggingOn;
     return fmi2OK;
 }
@@ -255,9 +319,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
                                fmi2Boolean stopDef, fmi2Real tstop)
 {
     (void)tolDef; (void)tol; (void)stopDef; (void)tstop;
-    GET_INST;
-    if (!allowed(s, "fmi2SetupExperiment", BIT(M_INSTANTIATED), "after fmi2Instantiate or fmi2Reset"))
-        return fmi2Error;
+    BEGIN(SetupExperiment);
     if (!isfinite(t0)) return fail(s, "fmi2SetupExperiment: start time %g is not finite", t0);
     s->m.d.t = t0;
     return fmi2OK;
@@ -265,72 +327,36 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    GET_INST;
-    if (!allowed(s, "fmi2EnterInitializationMode", BIT(M_INSTANTIATED), "after fmi2Instantiate or fmi2Reset"))
-        return fmi2Error;
+    BEGIN(EnterInitializationMode);
     s->mode = M_INIT;
     return fmi2OK;
-}
-
-static int find_branch(const Case *cs, const char *name)
-{
-    for (int k = 0; k < cs->nbr; k++) if (!strcmp(cs->br[k].name, name)) return k;
-    return -1;
-}
-
-static int find_bus(const Case *cs, int number)
-{
-    for (int i = 0; i < cs->nbus; i++) if (cs->bus[i].number == number) return i;
-    return -1;
 }
 
 /* A refusal leaves the instance in initialization mode: nothing has been
  * applied, the parameters can be corrected and the call repeated. */
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    GET_INST;
-    if (!allowed(s, "fmi2ExitInitializationMode", BIT(M_INIT), "after fmi2EnterInitializationMode"))
-        return fmi2Error;
-    Dyn *d = &s->m.d;
-    if (!(isfinite(d->h) && d->h > 0.0 && d->h <= STEP_SIZE_MAX))
-        return fail(s, "solver.step_size = %g s is invalid: it must lie in (0, %g] s (%g s is the largest "
-                    "stable step of the plant's RK4 integrator, with at least a factor-2 margin: its fastest "
-                    "eigenvalue, ~ -100 1/s, makes RK4 unstable above about 27.6 ms)",
-                    d->h, STEP_SIZE_MAX, STEP_SIZE_MAX);
-    if (!(isfinite(d->fault_R) && d->fault_R >= 0.0)) return fail(s, "fault.R = %g pu is invalid: it must be finite and >= 0", d->fault_R);
-    if (!(isfinite(d->fault_X) && d->fault_X >= 0.0)) return fail(s, "fault.X = %g pu is invalid: it must be finite and >= 0", d->fault_X);
-    if (!isfinite(d->sf_start)) return fail(s, "sched.fault_start = %g s is not finite", d->sf_start);
-    if (!(isfinite(d->sf_dur) && d->sf_dur >= 0.0)) return fail(s, "sched.fault_duration = %g s is invalid: it must be >= 0", d->sf_dur);
-    if (!isfinite(d->st_time)) return fail(s, "sched.trip_time = %g s is not finite", d->st_time);
-    if (d->sf_bus != 0 && find_bus(&s->m.c, d->sf_bus) < 0)
-        return fail(s, "sched.fault_bus = %d is not a bus of the case (0 = no scheduled fault)", d->sf_bus);
-    d->st_br = -1;
-    if (s->st_line[0]) {
-        d->st_br = find_branch(&s->m.c, s->st_line);
-        if (d->st_br < 0) return fail(s, "sched.trip_line = '%s' is not a branch of the case (e.g. line_1_2_1)", s->st_line);
-    }
-    s->m.eval_valid = 0;
-    if (model_apply_schedule(&s->m, d->t)) return model_fail(s, "fmi2ExitInitializationMode");
-    if (model_eval(&s->m)) return model_fail(s, "fmi2ExitInitializationMode");
+    BEGIN(ExitInitializationMode);
+    Model *m = &s->m;
+    if (model_check_parameters(m)) return fail(s, "%s", m->msg);
+    m->eval_valid = 0;
+    if (model_apply_schedule(m, m->d.t)) return model_fail(s, "fmi2ExitInitializationMode");
+    if (model_eval(m)) return model_fail(s, "fmi2ExitInitializationMode");
     s->mode = (s->type == fmi2ModelExchange) ? M_EVENT : M_STEP;
     return fmi2OK;
 }
 
-/* Also from the error state: ending a run after a failed step is not a
- * second error. */
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    GET_INST;
-    if (!allowed(s, "fmi2Terminate", S_RUNNING | BIT(M_ERROR), "after fmi2ExitInitializationMode"))
-        return fmi2Error;
+    BEGIN(Terminate);
     s->mode = M_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    GET_INST;
-    if (setup(s)) {
+    BEGIN(Reset);
+    if (model_load(&s->m, s->oppath)) {
         s->mode = M_BROKEN;    /* the model was cleared and could not be rebuilt */
         return fail(s, "fmi2Reset: %s", s->m.msg);
     }
@@ -338,213 +364,94 @@ fmi2Status fmi2Reset(fmi2Component c)
     return fmi2OK;
 }
 
-static int ensure_eval(Inst *s) { return s->m.eval_valid ? 0 : model_eval(&s->m); }
+/* ---- Variables by value reference: dispatched to the model (variables.c) --- */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2GetReal", S_GET, "while the model is intact")) return fmi2Error;
-    Model *m = &s->m;
-    int nx = m->c.nx;
+    BEGIN(GetReal);
+    NEED_ARRAYS(GetReal, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        unsigned r = vr[i];
-        if (r == VR_STEP_SIZE) value[i] = m->d.h;
-        else if (r == VR_FAULT_R) value[i] = m->d.fault_R;
-        else if (r == VR_FAULT_X) value[i] = m->d.fault_X;
-        else if (r == VR_SF_START) value[i] = m->d.sf_start;
-        else if (r == VR_SF_DUR) value[i] = m->d.sf_dur;
-        else if (r == VR_ST_TIME) value[i] = m->d.st_time;
-        else if (r == VR_U_CSC) value[i] = m->d.u_csc;
-        else if (r == VR_U_SVC) value[i] = m->d.u_svc;
-        else if (r == VR_U_CPS) value[i] = m->d.u_cps;
-        else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)nx) value[i] = m->d.x[r - VR_STATE0];
-        else {
-            if (ensure_eval(s)) return model_fail(s, "fmi2GetReal");
-            if (r == VR_CSC_KC) value[i] = m->kc;
-            else if (r == VR_SVC_B) value[i] = m->B;
-            else if (r == VR_CPS_PHI) value[i] = m->phi;
-            else if (r >= VR_DER0 && r < VR_DER0 + (unsigned)nx) value[i] = m->dx[r - VR_DER0];
-            else if (r >= VR_MACH0 && r < VR_MACH0 + 10u * m->c.nmach) {
-                int g = (r - VR_MACH0) / 10, q = (r - VR_MACH0) % 10;
-                const Case *cs = &m->c;
-                if (q == 0) value[i] = m->d.x[cs->mach[g].ix] - m->d.x[cs->mach[cs->ref_mach].ix];
-                else if (q == 1) value[i] = m->Pe[g];
-                else if (q == 2) value[i] = m->Qe[g];
-                else if (q == 3) value[i] = m->Efd[g];
-                else return fail(s, "fmi2GetReal: unknown value reference %u", r);
-            } else {
-                if (model_outputs(m)) return model_fail(s, "fmi2GetReal");
-                if (r >= VR_LINE0 && r < VR_LINE0 + 2u * m->c.nbr) {
-                    int k = (r - VR_LINE0) / 2;
-                    double P, Q;
-                    model_branch_flow(m, k, &P, &Q);
-                    value[i] = ((r - VR_LINE0) % 2) ? Q : P;
-                } else if (r >= VR_BUSV0 && r < VR_BUSV0 + (unsigned)m->c.nbus) value[i] = cabs(model_bus_voltage(m, r - VR_BUSV0));
-                else if (r >= VR_BUSA0 && r < VR_BUSA0 + (unsigned)m->c.nbus) value[i] = carg(model_bus_voltage(m, r - VR_BUSA0));
-                else return fail(s, "fmi2GetReal: unknown value reference %u", r);
-            }
-        }
-        /* second line of defence behind the divergence guard: no NaN or inf leaves the FMU */
-        if (!isfinite(value[i]))
-            return fail(s, "fmi2GetReal: value reference %u is %g at t = %g (not finite)", r, value[i], m->d.t);
+        int rc = model_get_real(&s->m, vr[i], &value[i]);
+        if (rc) return var_fail(s, F_GetReal, rc);
     }
     return fmi2OK;
 }
 
-static const char *real_name(unsigned r)
-{
-    switch (r) {
-    case VR_STEP_SIZE: return "solver.step_size";
-    case VR_FAULT_R: return "fault.R";
-    case VR_FAULT_X: return "fault.X";
-    case VR_SF_START: return "sched.fault_start";
-    case VR_SF_DUR: return "sched.fault_duration";
-    case VR_ST_TIME: return "sched.trip_time";
-    case VR_U_CSC: return "csc.u_ss";
-    case VR_U_SVC: return "svc.u_ss";
-    case VR_U_CPS: return "cps.u_ss";
-    default: return "variable";
-    }
-}
-
-#define SET_WHEN "before fmi2Terminate, and not after a failed step"
-
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2SetReal", S_BEFORE_INIT | S_RUNNING, SET_WHEN)) return fmi2Error;
-    Dyn *d = &s->m.d;
-    int before_init = (s->mode == M_INSTANTIATED || s->mode == M_INIT);
+    BEGIN(SetReal);
+    NEED_ARRAYS(SetReal, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        unsigned r = vr[i];
-        double v = value[i];
-        if (!isfinite(v)) return fail(s, "fmi2SetReal: %s = %g is not finite (value reference %u)", real_name(r), v, r);
-        if (r <= VR_ST_TIME && !before_init)
-            return fail(s, "fmi2SetReal: parameter %s can only be set before initialization ends", real_name(r));
-        switch (r) {
-        case VR_STEP_SIZE: d->h = v; break;
-        case VR_FAULT_R: d->fault_R = v; break;
-        case VR_FAULT_X: d->fault_X = v; break;
-        case VR_SF_START: d->sf_start = v; break;
-        case VR_SF_DUR: d->sf_dur = v; break;
-        case VR_ST_TIME: d->st_time = v; break;
-        case VR_U_CSC: d->u_csc = v; break;
-        case VR_U_SVC: d->u_svc = v; break;
-        case VR_U_CPS: d->u_cps = v; break;
-        default:
-            return fail(s, "fmi2SetReal: value reference %u is not an input or a parameter", r);
-        }
-        s->m.eval_valid = s->m.out_valid = 0;
+        int rc = model_set_real(&s->m, vr[i], value[i], parameters_open(s));
+        if (rc) return var_fail(s, F_SetReal, rc);
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2GetInteger", S_GET, "while the model is intact")) return fmi2Error;
+    BEGIN(GetInteger);
+    NEED_ARRAYS(GetInteger, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == VR_FAULT_BUS) value[i] = s->m.d.fault_bus;
-        else if (vr[i] == VR_SF_BUS) value[i] = s->m.d.sf_bus;
-        else return fail(s, "fmi2GetInteger: unknown value reference %u", vr[i]);
+        int v, rc = model_get_integer(&s->m, vr[i], &v);
+        if (rc) return var_fail(s, F_GetInteger, rc);
+        value[i] = v;
     }
     return fmi2OK;
 }
 
-/* Discrete inputs change the equations at once: not in continuous-time
- * mode, where the importer's integrator assumes a smooth right-hand side
- * (FMI 2.0: enter event mode first). */
-#define SET_DISCRETE (S_BEFORE_INIT | BIT(M_EVENT) | BIT(M_STEP))
-#define SET_DISCRETE_WHEN "before fmi2Terminate, in event mode for Model Exchange, not after a failed step"
-
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2SetInteger", SET_DISCRETE, SET_DISCRETE_WHEN)) return fmi2Error;
+    BEGIN(SetInteger);
+    NEED_ARRAYS(SetInteger, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == VR_FAULT_BUS) {
-            if (find_bus(&s->m.c, value[i]) < 0) return fail(s, "fmi2SetInteger: fault.bus = %d is not a bus of the case", value[i]);
-            /* Moving a fault that is on would silently clear one fault and
-             * start another without either event: refused. */
-            if (s->m.d.fault_active && value[i] != s->m.d.fault_bus)
-                return fail(s, "fmi2SetInteger: fault.bus = %d refused: the fault at bus %d is on (fault.active = "
-                            "true); clear it first (fault.active = false), then set the new bus",
-                            value[i], s->m.d.fault_bus);
-            s->m.d.fault_bus = value[i];
-        } else if (vr[i] == VR_SF_BUS) {
-            if (!(s->mode == M_INSTANTIATED || s->mode == M_INIT))
-                return fail(s, "fmi2SetInteger: parameter sched.fault_bus can only be set before initialization ends");
-            if (value[i] != 0 && find_bus(&s->m.c, value[i]) < 0)
-                return fail(s, "fmi2SetInteger: sched.fault_bus = %d is not a bus of the case (0 = none)", value[i]);
-            s->m.d.sf_bus = value[i];
-        } else return fail(s, "fmi2SetInteger: value reference %u is not an input or a parameter", vr[i]);
-        s->m.eval_valid = s->m.out_valid = 0;
+        int rc = model_set_integer(&s->m, vr[i], value[i], parameters_open(s));
+        if (rc) return var_fail(s, F_SetInteger, rc);
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2GetBoolean", S_GET, "while the model is intact")) return fmi2Error;
+    BEGIN(GetBoolean);
+    NEED_ARRAYS(GetBoolean, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        unsigned r = vr[i];
-        if (r == VR_FAULT_ACTIVE) value[i] = s->m.d.fault_active;
-        else if (r >= VR_INSERVICE0 && r < VR_INSERVICE0 + (unsigned)s->m.c.nbr) value[i] = s->m.d.in_service[r - VR_INSERVICE0];
-        else return fail(s, "fmi2GetBoolean: unknown value reference %u", r);
+        int v, rc = model_get_boolean(&s->m, vr[i], &v);
+        if (rc) return var_fail(s, F_GetBoolean, rc);
+        value[i] = v;
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2SetBoolean", SET_DISCRETE, SET_DISCRETE_WHEN)) return fmi2Error;
-    Model *m = &s->m;
+    BEGIN(SetBoolean);
+    NEED_ARRAYS(SetBoolean, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        unsigned r = vr[i];
-        if (r == VR_FAULT_ACTIVE) m->d.fault_active = value[i] ? 1 : 0;
-        else if (r >= VR_INSERVICE0 && r < VR_INSERVICE0 + (unsigned)m->c.nbr) {
-            int k = r - VR_INSERVICE0;
-            unsigned char want = value[i] ? 1 : 0;
-            if (want != m->d.in_service[k]) {
-                unsigned char trial[MAX_BR];
-                memcpy(trial, m->d.in_service, (size_t)m->c.nbr);
-                trial[k] = want;
-                char why[MSG_LEN];
-                if (net_islands(&m->c, trial, why))
-                    return fail(s, "fmi2SetBoolean: %s.in_service = %s refused: %s", m->c.br[k].name,
-                                want ? "true" : "false", why);
-                m->d.in_service[k] = want;
-            }
-        } else return fail(s, "fmi2SetBoolean: value reference %u is not an input", r);
-        m->eval_valid = m->out_valid = 0;
+        int rc = model_set_boolean(&s->m, vr[i], value[i]);
+        if (rc) return var_fail(s, F_SetBoolean, rc);
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    GET_INST;
-    if (!allowed(s, "fmi2GetString", S_GET, "while the model is intact")) return fmi2Error;
+    BEGIN(GetString);
+    NEED_ARRAYS(GetString, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == VR_ST_LINE) value[i] = s->st_line;
-        else return fail(s, "fmi2GetString: unknown value reference %u", vr[i]);
+        int rc = model_get_string(&s->m, vr[i], &value[i]);
+        if (rc) return var_fail(s, F_GetString, rc);
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    GET_INST;
+    BEGIN(SetString);
+    NEED_ARRAYS(SetString, vr, nvr, value);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] != VR_ST_LINE) return fail(s, "fmi2SetString: value reference %u is not a parameter", vr[i]);
-        if (!(s->mode == M_INSTANTIATED || s->mode == M_INIT))
-            return fail(s, "fmi2SetString: parameter sched.trip_line can only be set before initialization ends");
-        const char *v = value[i] ? value[i] : "";
-        if (v[0] && find_branch(&s->m.c, v) < 0)
-            return fail(s, "fmi2SetString: sched.trip_line = '%s' is not a branch of the case (e.g. line_1_2_1)", v);
-        snprintf(s->st_line, sizeof s->st_line, "%s", v);
+        int rc = model_set_string(&s->m, vr[i], value[i], parameters_open(s));
+        if (rc) return var_fail(s, F_SetString, rc);
     }
     return fmi2OK;
 }
@@ -553,13 +460,12 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
-    GET_INST;
-    if (!allowed(s, "fmi2GetFMUstate", S_GET, "while the model is intact")) return fmi2Error;
+    BEGIN(GetFMUstate);
     if (!state) return fail(s, "fmi2GetFMUstate: null pointer");
     Saved *p = *state ? (Saved *)*state : mem_alloc(&s->cb, sizeof(Saved));
     if (!p) return fail(s, "fmi2GetFMUstate: out of memory");
     p->d = s->m.d;
-    memcpy(p->st_line, s->st_line, NAME_LEN);
+    memcpy(p->st_line, s->m.st_line, NAME_LEN);
     p->mode = s->mode;
     *state = p;
     return fmi2OK;
@@ -583,15 +489,13 @@ static int mode_after_restore(const Inst *s, int saved)
  * from there (rollback). */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
-    GET_INST;
-    if (!allowed(s, "fmi2SetFMUstate", S_BEFORE_INIT | S_RUNNING | BIT(M_ERROR), "before fmi2Terminate"))
-        return fmi2Error;
+    BEGIN(SetFMUstate);
     if (!state) return fail(s, "fmi2SetFMUstate: null state");
     const Saved *p = state;
     if (p->mode < 0 || p->mode >= N_MODES || p->mode == M_BROKEN)
         return fail(s, "fmi2SetFMUstate: not a state of this FMU (mode %d)", p->mode);
     s->m.d = p->d;
-    memcpy(s->st_line, p->st_line, NAME_LEN);
+    memcpy(s->m.st_line, p->st_line, NAME_LEN);
     s->mode = mode_after_restore(s, p->mode);
     s->m.eval_valid = s->m.out_valid = 0;   /* the network cache checks its own topology key */
     return fmi2OK;
@@ -599,7 +503,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
-    GET_INST;
+    BEGIN(FreeFMUstate);
     if (state && *state) { mem_free(&s->cb, *state); *state = NULL; }
     return fmi2OK;
 }
@@ -610,7 +514,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 {
     (void)state;
-    GET_INST;
+    BEGIN(SerializedFMUstateSize);
     if (!size) return fail(s, "fmi2SerializedFMUstateSize: null pointer");
     *size = sizeof(unsigned) + sizeof(Saved);
     return fmi2OK;
@@ -618,7 +522,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
-    GET_INST;
+    BEGIN(SerializeFMUstate);
     if (!state || !bytes) return fail(s, "fmi2SerializeFMUstate: null state or buffer");
     if (size < sizeof(unsigned) + sizeof(Saved)) return fail(s, "fmi2SerializeFMUstate: buffer too small");
     unsigned magic = SER_MAGIC;
@@ -629,7 +533,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
 {
-    GET_INST;
+    BEGIN(DeSerializeFMUstate);
     unsigned magic;
     if (!bytes || !state) return fail(s, "fmi2DeSerializeFMUstate: null buffer or state");
     if (size != sizeof(unsigned) + sizeof(Saved)) return fail(s, "fmi2DeSerializeFMUstate: wrong size %zu", size);
@@ -646,26 +550,22 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2ValueReference vk[], size_t nk, const fmi2Real dvk[], fmi2Real dvu[])
 {
     (void)vu; (void)nu; (void)vk; (void)nk; (void)dvk; (void)dvu;
-    GET_INST;
+    BEGIN(GetDirectionalDerivative);
     return fail(s, "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative = false)");
 }
 
 /* ---- Model Exchange ----------------------------------------------------- */
 
-#define ME_MODES (BIT(M_EVENT) | BIT(M_CT))
-
 fmi2Status fmi2EnterEventMode(fmi2Component c)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2EnterEventMode", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    BEGIN(EnterEventMode);
     s->mode = M_EVENT;
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ev)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2NewDiscreteStates", BIT(M_EVENT), "in event mode")) return fmi2Error;
+    BEGIN(NewDiscreteStates);
     if (!ev) return fail(s, "fmi2NewDiscreteStates: null event info");
     if (model_apply_schedule(&s->m, s->m.d.t)) return model_fail(s, "fmi2NewDiscreteStates");
     double te = model_next_event(&s->m, s->m.d.t);
@@ -680,8 +580,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ev)
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2EnterContinuousTimeMode", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    BEGIN(EnterContinuousTimeMode);
     s->mode = M_CT;
     return fmi2OK;
 }
@@ -690,8 +589,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2B
                                        fmi2Boolean *terminate)
 {
     (void)noSet;
-    GET_INST;
-    if (!me_allowed(s, "fmi2CompletedIntegratorStep", BIT(M_CT), "in continuous-time mode")) return fmi2Error;
+    BEGIN(CompletedIntegratorStep);
     if (!enterEventMode || !terminate) return fail(s, "fmi2CompletedIntegratorStep: null pointer");
     *enterEventMode = fmi2False;
     *terminate = fmi2False;
@@ -700,8 +598,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2B
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2SetTime", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    BEGIN(SetTime);
     if (!isfinite(t)) return fail(s, "fmi2SetTime: t = %g is not finite", t);
     s->m.d.t = t;
     return fmi2OK;
@@ -712,8 +609,7 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t)
  * in a model whose discrete states change only at scheduled times. */
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2SetContinuousStates", ME_MODES, ME_AFTER_INIT)) return fmi2Error;
+    BEGIN(SetContinuousStates);
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2SetContinuousStates: %zu states given, the model has %d", nx, s->m.c.nx);
     if (!x) return fail(s, "fmi2SetContinuousStates: null pointer");
     for (size_t i = 0; i < nx; i++)
@@ -725,11 +621,10 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2GetDerivatives", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    BEGIN(GetDerivatives);
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetDerivatives: %zu asked, the model has %d states", nx, s->m.c.nx);
     if (!dx) return fail(s, "fmi2GetDerivatives: null pointer");
-    if (ensure_eval(s)) return model_fail(s, "fmi2GetDerivatives");
+    if (model_ensure_eval(&s->m)) return model_fail(s, "fmi2GetDerivatives");
     memcpy(dx, s->m.dx, nx * sizeof(double));
     return fmi2OK;
 }
@@ -737,15 +632,13 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz)
 {
     (void)z;
-    GET_INST;
-    if (!me_allowed(s, "fmi2GetEventIndicators", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    BEGIN(GetEventIndicators);
     return nz == 0 ? fmi2OK : fail(s, "fmi2GetEventIndicators: the model has no event indicators");
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2GetContinuousStates", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    BEGIN(GetContinuousStates);
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetContinuousStates: %zu asked, the model has %d states", nx, s->m.c.nx);
     if (!x) return fail(s, "fmi2GetContinuousStates: null pointer");
     memcpy(x, s->m.d.x, nx * sizeof(double));
@@ -754,8 +647,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
 {
-    GET_INST;
-    if (!me_allowed(s, "fmi2GetNominalsOfContinuousStates", S_ME_GET, ME_GET_WHEN)) return fmi2Error;
+    BEGIN(GetNominalsOfContinuousStates);
     if ((int)nx != s->m.c.nx) return fail(s, "fmi2GetNominalsOfContinuousStates: %zu asked, the model has %d states", nx, s->m.c.nx);
     if (!x_nominal) return fail(s, "fmi2GetNominalsOfContinuousStates: null pointer");
     for (size_t i = 0; i < nx; i++) x_nominal[i] = 1.0;
@@ -768,7 +660,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    GET_INST;
+    BEGIN(SetRealInputDerivatives);
     return fail(s, "fmi2SetRealInputDerivatives: input interpolation is not supported");
 }
 
@@ -776,7 +668,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    GET_INST;
+    BEGIN(GetRealOutputDerivatives);
     return fail(s, "fmi2GetRealOutputDerivatives: not supported");
 }
 
@@ -811,11 +703,7 @@ static int check_comm_step(Inst *s, double h)
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
 {
     (void)noSetPrior;
-    GET_INST;
-    if (s->type != fmi2CoSimulation) return fail(s, "fmi2DoStep: instance is not a co-simulation instance");
-    if (!allowed(s, "fmi2DoStep", BIT(M_STEP), "in step mode: after a successful fmi2ExitInitializationMode, "
-                 "before fmi2Terminate"))
-        return fmi2Error;
+    BEGIN(DoStep);
     if (!(isfinite(t) && isfinite(h) && h > 0.0))
         return fail(s, "fmi2DoStep: communication point %g, step %g: the step must be finite and positive", t, h);
     if (check_comm_point(s, t) || check_comm_step(s, h)) return fmi2Error;
@@ -834,20 +722,20 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    GET_INST;
+    BEGIN(CancelStep);
     return fail(s, "fmi2CancelStep: steps are synchronous");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
 {
     (void)k; (void)v;
-    GET_INST;
+    BEGIN(GetStatus);
     return fail(s, "fmi2GetStatus: steps are synchronous, there is no status to ask for");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
 {
-    GET_INST;
+    BEGIN(GetRealStatus);
     if (!v) return fail(s, "fmi2GetRealStatus: null pointer");
     if (k == fmi2LastSuccessfulTime) { *v = s->m.d.t; return fmi2OK; }
     return fail(s, "fmi2GetRealStatus: status kind %d not supported", (int)k);
@@ -856,13 +744,13 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
 {
     (void)k; (void)v;
-    GET_INST;
+    BEGIN(GetIntegerStatus);
     return fail(s, "fmi2GetIntegerStatus: not supported");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
 {
-    GET_INST;
+    BEGIN(GetBooleanStatus);
     if (!v) return fail(s, "fmi2GetBooleanStatus: null pointer");
     if (k == fmi2Terminated) { *v = fmi2False; return fmi2OK; }
     return fail(s, "fmi2GetBooleanStatus: status kind %d not supported", (int)k);
@@ -871,6 +759,6 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boo
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
 {
     (void)k; (void)v;
-    GET_INST;
+    BEGIN(GetStringStatus);
     return fail(s, "fmi2GetStringStatus: not supported");
 }

@@ -1,55 +1,13 @@
 /*
- * The plant as a whole: state layout, initialization from the operating
- * point, one derivative evaluation (network, then every device), outputs,
- * scheduled events and the fixed-step integrator of the co-simulation.
- *
- * State vector (the order modelDescription.xml lists, see
- * plant_fmu/layout.py):
- *   for each machine G1..Gn:  delta, omega, E'q, psi_kd, E'd, psi_kq
- *   for each exciter (case order): DC1 [V_TR if T_R>0], V_R, E_fd, R_f;
- *                                  static [V_TR if T_R>0]
- *   for each PSS: x_w, x_1, x_2
- *   CSC kc; SVC V_m, x_reg, B; CPS phi
- *   induction motor (when enabled): Re E', Im E', slip
- * delta is the absolute rotor angle in the synchronous frame: with zero
- * damping and constant mechanical power the linearization has a zero
- * eigenvalue for the common angle (outputs G<k>.delta are relative to the
- * reference machine, G13).
+ * The plant as a whole: initialization from the operating point, one
+ * derivative evaluation (network, then every device), outputs, scheduled
+ * events and the fixed-step integrator of the co-simulation.  The state
+ * layout is in states.c, the variables by value reference in variables.c.
  */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 #include "model.h"
-
-static int layout(Case *c)
-{
-    int nx = 0;
-    for (int g = 0; g < c->nmach; g++) { c->mach[g].ix = nx; nx += 6; }
-    for (int k = 0; k < c->nexc; k++) {
-        Exciter *e = &c->exc[k];
-        e->has_tr = e->TR > 0.0;
-        e->ix = nx;
-        nx += e->has_tr + (e->type == EXC_DC1 ? 3 : 0);
-        c->mach[e->mach].exc = k;
-    }
-    for (int k = 0; k < c->npss; k++) { c->pss[k].ix = nx; nx += 3; c->mach[c->pss[k].mach].pss = k; }
-    c->csc.ix = nx++;
-    c->svc.ix = nx; nx += 3;
-    c->cps.ix = nx++;
-    if (c->motor.enabled) { c->motor.ix = nx; nx += 3; }
-    c->nx = nx;
-    /* states with non-windup limits, for the integrator's limit-hit location */
-    int nl = 0;
-#define LIM(i, lo, hi) do { c->lim_ix[nl] = (i); c->lim_lo[nl] = (lo); c->lim_hi[nl] = (hi); nl++; } while (0)
-    LIM(c->csc.ix, c->csc.kmin, c->csc.kmax);
-    LIM(c->cps.ix, c->cps.pmin, c->cps.pmax);
-    LIM(c->svc.ix + 2, c->svc.Bmin, c->svc.Bmax);
-    for (int k = 0; k < c->nexc; k++)
-        if (c->exc[k].type == EXC_DC1) LIM(c->exc[k].ix + c->exc[k].has_tr, c->exc[k].VRmin, c->exc[k].VRmax);
-#undef LIM
-    c->nlim = nl;
-    return nx;
-}
 
 /* Current that the rest of the network draws from bus i at the voltages V
  * (branches, shunts, loads, motor, SVC): at a machine bus it is the
@@ -77,15 +35,28 @@ static void injections(const Model *m, const cplx *V, cplx *Iinj)
     Iinj[c->svc.bus] += I * c->svc.B0 * V[c->svc.bus];
 }
 
+/* The model of the operating point in the file `oppath`, with every variable
+ * at its default: what fmi2Instantiate and fmi2Reset build.  On failure the
+ * model is cleared (m->msg says why); model_free is still safe. */
+int model_load(Model *m, const char *oppath)
+{
+    net_free(&m->net);
+    memset(m, 0, sizeof *m);
+    if (op_read(&m->c, oppath, m->msg)) return -1;
+    if (net_alloc(&m->net, m->c.nbus)) { snprintf(m->msg, MSG_LEN, "out of memory"); return -1; }
+    if (model_setup(m)) return -1;
+    model_set_defaults(m);
+    return 0;
+}
+
+void model_free(Model *m) { net_free(&m->net); }
+
 int model_setup(Model *m)
 {
     Case *c = &m->c;
     char *msg = m->msg;
-    if (layout(c) != c->nx_expected) {
-        snprintf(msg, MSG_LEN, "state layout mismatch: the model has %d states, modelDescription %d "
-                 "(builder and C sources out of step)", c->nx, c->nx_expected);
-        return -1;
-    }
+    model_layout(c);
+    if (model_check_state_names(c, msg)) return -1;
     if (c->ref_mach < 0 || c->ref_mach >= c->nmach) { snprintf(msg, MSG_LEN, "bad reference machine"); return -1; }
     for (int g = 0; g < c->nmach; g++)
         for (int h = 0; h < g; h++)
@@ -243,6 +214,8 @@ int model_eval(Model *m)
     m->out_valid = 0;
     return 0;
 }
+
+int model_ensure_eval(Model *m) { return m->eval_valid ? 0 : model_eval(m); }
 
 int model_outputs(Model *m)
 {
@@ -426,41 +399,6 @@ static int rk4(Model *m, double h)
         if (rest < 1e-12 * h) break;
     }
     return 0;
-}
-
-/* Name of state i as modelDescription.xml spells it (plant_fmu/layout.py,
- * state_layout): for the divergence guard's messages. */
-void model_state_name(const Case *c, int i, char *buf, int n)
-{
-    static const char *mach[6] = {"delta_abs", "omega", "E_q_t", "psi_kd", "E_d_t", "psi_kq"};
-    static const char *dc1[3] = {"V_R", "E_fd", "R_f"};
-    static const char *pss[3] = {"x_w", "x_1", "x_2"};
-    static const char *svc[3] = {"svc.V_m", "svc.x_reg", "svc.B_state"};
-    static const char *mot[3] = {"motor.E_re", "motor.E_im", "motor.slip"};
-    for (int g = 0; g < c->nmach; g++)
-        if (i >= c->mach[g].ix && i < c->mach[g].ix + 6) {
-            snprintf(buf, n, "G%d.%s", c->mach[g].number, mach[i - c->mach[g].ix]);
-            return;
-        }
-    for (int k = 0; k < c->nexc; k++) {
-        const Exciter *e = &c->exc[k];
-        int j = i - e->ix, num = c->mach[e->mach].number;
-        int len = e->has_tr + (e->type == EXC_DC1 ? 3 : 0);
-        if (j < 0 || j >= len) continue;
-        if (e->has_tr && j == 0) snprintf(buf, n, "G%d.exc.V_TR", num);
-        else snprintf(buf, n, "G%d.exc.%s", num, dc1[j - e->has_tr]);
-        return;
-    }
-    for (int k = 0; k < c->npss; k++)
-        if (i >= c->pss[k].ix && i < c->pss[k].ix + 3) {
-            snprintf(buf, n, "G%d.pss.%s", c->mach[c->pss[k].mach].number, pss[i - c->pss[k].ix]);
-            return;
-        }
-    if (i == c->csc.ix) snprintf(buf, n, "csc.kc_state");
-    else if (i >= c->svc.ix && i < c->svc.ix + 3) snprintf(buf, n, "%s", svc[i - c->svc.ix]);
-    else if (i == c->cps.ix) snprintf(buf, n, "cps.phi_state");
-    else if (c->motor.enabled && i >= c->motor.ix && i < c->motor.ix + 3) snprintf(buf, n, "%s", mot[i - c->motor.ix]);
-    else snprintf(buf, n, "state %d", i);
 }
 
 /* The divergence guard's message for state i (kind 0 angle, 1 speed, 2 other). */

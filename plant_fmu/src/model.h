@@ -1,7 +1,8 @@
 /*
  * interarea plant model: data structures and the interface between the FMI
- * glue (fmi2_glue.c) and the equations (machine.c, exciter.c, load.c,
- * facts.c, network.c, model.c).
+ * glue (fmi2_glue.c) and the model: its variables by value reference
+ * (variables.c), its state layout (states.c), the equations (machine.c,
+ * exciter.c, load.c, facts.c, network.c, model.c).
  *
  * Units: per unit on the system base (100 MVA) and 60 Hz; machine and motor
  * data are converted to the system base when the operating point is read.
@@ -156,7 +157,10 @@ typedef struct {
     Csc csc; Svc svc; Cps cps; Motor motor;
     int ref_mach;
     int nx;
-    int nx_expected;         /* from the resource file: must equal nx */
+    /* the state names the resource file lists (the modelDescription's
+     * states, in order): checked against the layout at instantiation */
+    int nx_named;
+    char x_name[MAX_X][NAME_LEN];
     char guid[64];
     int nlim;                /* states with non-windup limits */
     int lim_ix[MAX_MACH + 8];
@@ -218,15 +222,42 @@ typedef struct {
     double Pf[MAX_BR], Qf[MAX_BR];
     double rk[5][MAX_X];     /* integrator work */
     long n_eval, n_split;    /* statistics: evaluations, located switching points */
+    char st_line[NAME_LEN];  /* parameter sched.trip_line: branch to open, "" = none */
     char msg[MSG_LEN];
 } Model;
 
 /* opdata.c */
 int op_read(Case *c, const char *path, char *msg);
 
+/* states.c: the state layout, its names, and the table the builder reads */
+int model_layout(Case *c);              /* assigns every device its states; returns their number */
+int model_check_state_names(const Case *c, char *msg); /* the resources' names against the layout */
+void model_state_info(const Case *c, int i, char *name, int n, const char **unit, char *what, int nw);
+void model_state_name(const Case *c, int i, char *buf, int n); /* modelDescription name of state i */
+
+/* variables.c: the model's variables by value reference (vrefs.h).  The
+ * accessors return VAR_OK, or VAR_REFUSED with the reason in m->msg, or
+ * VAR_EVAL_FAILED when the model evaluation an output needs failed (its
+ * reason in m->msg).  `parameters_open`: the fixed parameters may still be
+ * set (before initialization ends). */
+enum { VAR_OK = 0, VAR_REFUSED = -1, VAR_EVAL_FAILED = -2 };
+void model_set_defaults(Model *m);
+int model_check_parameters(Model *m);   /* at the end of initialization; -1 with m->msg */
+int model_get_real(Model *m, unsigned vr, double *value);
+int model_set_real(Model *m, unsigned vr, double value, int parameters_open);
+int model_get_integer(Model *m, unsigned vr, int *value);
+int model_set_integer(Model *m, unsigned vr, int value, int parameters_open);
+int model_get_boolean(Model *m, unsigned vr, int *value);
+int model_set_boolean(Model *m, unsigned vr, int value);
+int model_get_string(Model *m, unsigned vr, const char **value);
+int model_set_string(Model *m, unsigned vr, const char *value, int parameters_open);
+
 /* model.c */
+int model_load(Model *m, const char *oppath); /* (re)build from the operating point, defaults set */
+void model_free(Model *m);
 int model_setup(Model *m);              /* layout + initial states from the operating point */
 int model_eval(Model *m);               /* derivatives and algebraic variables at m->d */
+int model_ensure_eval(Model *m);        /* model_eval unless the last one is still valid */
 int model_outputs(Model *m);            /* make outputs readable (evaluates if needed) */
 cplx model_bus_voltage(Model *m, int i); /* after model_outputs */
 void model_branch_flow(Model *m, int k, double *P, double *Q);
@@ -235,7 +266,6 @@ double model_next_event(const Model *m, double t);
 double model_substeps(const Model *m, double H); /* internal steps a communication step H needs */
 int model_do_step(Model *m, double t0, double H);
 int model_check_states(Model *m);      /* divergence guard: -1 with m->msg when a state is off bounds */
-void model_state_name(const Case *c, int i, char *buf, int n); /* modelDescription name of state i */
 int model_check_topology(Model *m, char *msg);
 void model_project_limits(Model *m);
 

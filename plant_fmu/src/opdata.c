@@ -10,6 +10,10 @@
 #include <math.h>
 #include "model.h"
 
+/* Version 2: the states are listed by name ("state i name"; version 1 gave
+ * only their number). */
+#define OP_FORMAT_VERSION 2
+
 #define NEED(cond, ...) do { if (!(cond)) { snprintf(msg, MSG_LEN, __VA_ARGS__); fclose(fp); return -1; } } while (0)
 
 int op_read(Case *c, const char *path, char *msg)
@@ -26,7 +30,8 @@ int op_read(Case *c, const char *path, char *msg)
         if (sscanf(line, "%31s", key) != 1) continue;
         int n = 0, i = 0;
         if (!strcmp(key, "interarea-operating-point")) {
-            NEED(sscanf(line, "%*s %d", &version) == 1 && version == 1, "%s:%d: unsupported format version", path, lineno);
+            NEED(sscanf(line, "%*s %d", &version) == 1 && version == OP_FORMAT_VERSION,
+                 "%s:%d: unsupported format version (this binary reads version %d)", path, lineno, OP_FORMAT_VERSION);
         } else if (!strcmp(key, "base_mva")) {
             NEED(sscanf(line, "%*s %lf", &c->base_mva) == 1, "%s:%d: bad base_mva", path, lineno);
         } else if (!strcmp(key, "frequency_hz")) {
@@ -36,8 +41,12 @@ int op_read(Case *c, const char *path, char *msg)
             NEED(sscanf(line, "%*s %63s", c->guid) == 1, "%s:%d: bad guid", path, lineno);
         } else if (!strcmp(key, "step_size")) {
             NEED(sscanf(line, "%*s %lf", &c->h_default) == 1 && c->h_default > 0, "%s:%d: bad step_size", path, lineno);
-        } else if (!strcmp(key, "nstates")) {
-            NEED(sscanf(line, "%*s %d", &c->nx_expected) == 1, "%s:%d: bad nstates", path, lineno);
+        } else if (!strcmp(key, "state")) {
+            /* the modelDescription's states in order, checked against the layout by model_setup */
+            NEED(c->nx_named < MAX_X, "%s:%d: more than this build's %d states", path, lineno, MAX_X);
+            NEED(sscanf(line, "%*s %d %47s", &i, c->x_name[c->nx_named]) == 2 && i == c->nx_named,
+                 "%s:%d: bad state record (expected state %d <name>)", path, lineno, c->nx_named);
+            c->nx_named++;
         } else if (!strcmp(key, "counts")) {
             NEED(sscanf(line, "%*s %d %d %d %d %d", &c->nbus, &c->nbr, &c->nmach, &c->nexc, &c->npss) == 5,
                  "%s:%d: bad counts", path, lineno);
@@ -121,7 +130,7 @@ int op_read(Case *c, const char *path, char *msg)
         }
     }
     fclose(fp);
-    if (!ended || !counts || version != 1 || c->csc.br < 0 || c->cps.br < 0 || c->svc.bus < 0 || c->wb <= 0) {
+    if (!ended || !counts || version != OP_FORMAT_VERSION || c->csc.br < 0 || c->cps.br < 0 || c->svc.bus < 0 || c->wb <= 0) {
         snprintf(msg, MSG_LEN, "operating point %s is incomplete", path);
         return -1;
     }
