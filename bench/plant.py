@@ -10,7 +10,7 @@ also the CPU-time factor, which is what the machine's other load does not
 change.
 
     python bench/plant.py               # the benchmark
-    python bench/plant.py --step-study  # the step-halving study of the README
+    python bench/plant.py --step-study  # the step-halving study of docs/plant.md
 """
 
 from __future__ import annotations

@@ -11,6 +11,14 @@ At step k (time t_k, integer nanoseconds):
    ``doStep(t_k, h_k)``; h_k is the scenario step, shortened to land on the
    next event or the end time.
 
+:class:`CoSimulation` runs these steps with a few parts that each keep
+their own state: :class:`EventSchedule` (events due), :class:`Pacing` (the
+wall-clock deadlines of a real-time run), :class:`CommandPolicy` (the input
+applied from this step's command, from the latest one of an earlier step in
+real time, or held or zeroed without one; command ages),
+:class:`DeferredRecords` (what is written while the next round trip runs) and
+:class:`Progress` (the bar).
+
 Everything recorded comes from this loop, so the ROS 2 run and the
 in-process reference write the same topics with the same values; the only
 difference is who computed the commands. Recording topics (units in the
@@ -172,6 +180,188 @@ class LocalLink:
         pass
 
 
+class CommandPolicy:
+    """The supplementary input each device gets at a step, from the commands the link returned.
+
+    A finite command answering step k is applied. In real time the latest
+    command may answer an earlier step: it is applied (a non-finite one holds
+    the last good value) and its age in steps is kept. A missing command, or a
+    non-finite one for step k, holds the last good value or zeroes the input,
+    per ``on_timeout``; the non-finite one is reported.
+
+    Attributes
+    ----------
+    devices : list of str
+        Devices in the loop; the others' inputs stay 0.
+    on_timeout : {"hold", "zero"}
+    applied : dict[str, float]
+        The input of every device (:data:`DEVICES`) at the current step.
+    last_good : dict[str, float]
+        The last finite command of every device.
+    max_age : dict[str, int]
+        Largest age, in steps, of a command applied (real time).
+    """
+
+    def __init__(self, devices, on_timeout: str):
+        self.devices = list(devices)
+        self.on_timeout = on_timeout
+        self.applied = {d: 0.0 for d in DEVICES}
+        self.last_good = {d: 0.0 for d in DEVICES}
+        self.max_age = {d: 0 for d in self.devices}
+
+    def apply(self, k: int, answers: dict) -> list[tuple[str, str]]:
+        """Set :attr:`applied` for step k; returns the (device, detail) of non-finite commands for step k."""
+        invalid = []
+        for d in self.devices:
+            a = answers.get(d)
+            if a is not None and a.k == k and math.isfinite(a.u):
+                self.applied[d] = self.last_good[d] = a.u
+            elif a is not None and a.k != k:
+                self.applied[d] = self.last_good[d] = a.u if math.isfinite(a.u) else self.last_good[d]
+                self.max_age[d] = max(self.max_age[d], k - a.k)
+            else:
+                if a is not None:
+                    invalid.append((d, f"non-finite command {a.u!r} for step {k}"))
+                self.applied[d] = self.last_good[d] if self.on_timeout == "hold" else 0.0
+        return invalid
+
+    def inputs(self) -> list[float]:
+        """The FMU's supplementary inputs, in :data:`DEVICES` order."""
+        return [self.applied[d] for d in DEVICES]
+
+
+class DeferredRecords:
+    """Records of step k written during step k+1's round trip, after its measurements are out.
+
+    That work then overlaps the nodes' computing. The file stays in time
+    order: the loop flushes what is pending before it writes anything of a
+    later time. A command is recorded once per step it answers (real time may
+    hold one over several steps). With no recorder, nothing is kept.
+
+    Parameters
+    ----------
+    recorder : Recorder or None
+    devices : list of str
+    """
+
+    def __init__(self, recorder, devices):
+        self.rec = recorder
+        self.devices = list(devices)
+        self.pending: list = []          # (topic, t_ns, label or None for Float64, value(s))
+        self.last_k = {d: None for d in self.devices}
+
+    def commands(self, t_ns: int, answers: dict) -> None:
+        if not self.rec:
+            return
+        for d in self.devices:
+            a = answers.get(d)
+            if a is not None and a.k != self.last_k[d]:
+                self.last_k[d] = a.k
+                self.pending.append((command_stamped_topic(d), t_ns, COMMAND_LABEL, (a.k, a.t, a.u, a.flags, a.run)))
+                self.pending.append((command_topic(d), t_ns, None, a.u))
+
+    def inputs(self, t_ns: int, applied: dict) -> None:
+        if self.rec:
+            for d in self.devices:
+                self.pending.append((f"/plant/{d}/u_ss", t_ns, None, applied[d]))
+
+    def timing(self, t_ns: int, label: str, values: list) -> None:
+        if self.rec:
+            self.pending.append((BRIDGE_TIMING_TOPIC, t_ns, label, values))
+
+    def flush(self) -> None:
+        """Write what is pending."""
+        rec = self.rec
+        if rec:
+            for topic, t_ns, label, v in self.pending:
+                if label is None:
+                    rec.float64(topic, t_ns, v)
+                else:
+                    rec.array(topic, t_ns, label, v)
+        self.pending.clear()
+
+
+class Pacing:
+    """Real-time pacing: each step starts at its wall-clock deadline (none when ``realtime_factor`` is None).
+
+    Attributes
+    ----------
+    lateness : numpy.ndarray
+        Per step: its start minus its deadline, wall s (empty when not paced).
+    missed : int
+        Steps that finished after the next step's deadline.
+    """
+
+    def __init__(self, realtime_factor, n_steps: int):
+        self.rtf = realtime_factor
+        self.lateness = np.zeros(n_steps) if realtime_factor else np.zeros(0)
+        self.missed = 0
+        self.wall0 = 0.0
+
+    def begin(self, wall0: float) -> None:
+        self.wall0 = wall0
+
+    def start_step(self, k: int, t_ns: int, link) -> float:
+        """Wait for step k's deadline (taking commands meanwhile); returns the step's start, wall s."""
+        if not self.rtf:
+            return time.perf_counter()
+        deadline = self.wall0 + t_ns / 1e9 / self.rtf
+        link.idle_until(deadline)
+        start = time.perf_counter()
+        self.lateness[k] = start - deadline
+        return start
+
+    def end_step(self, next_t_ns: int, done: float) -> None:
+        if self.rtf and done > self.wall0 + next_t_ns / 1e9 / self.rtf:
+            self.missed += 1
+
+    def lateness_of(self, k: int) -> float:
+        return self.lateness[k] if self.rtf else 0.0
+
+
+class EventSchedule:
+    """The scenario's events in time order, consumed as the run reaches them."""
+
+    def __init__(self, events):
+        self.events = list(events)
+        self.i = 0
+
+    def due(self, t_ns: int) -> list:
+        """Events due at or before ``t_ns`` not yet applied; marks them applied."""
+        out = []
+        while self.i < len(self.events) and self.events[self.i].t_ns <= t_ns:
+            out.append(self.events[self.i])
+            self.i += 1
+        return out
+
+    def next_t_ns(self, default: int) -> int:
+        """Time of the next event, or ``default`` when none is left."""
+        return self.events[self.i].t_ns if self.i < len(self.events) else default
+
+
+class Progress:
+    """A tqdm bar of simulated time on stderr (a terminal only), updated every 0.1 s simulated."""
+
+    def __init__(self, scenario, mode: str, show: bool):
+        self.bar = None
+        self.shown = 0.0
+        if show:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(scenario.duration, 6), unit="s sim", desc=f"{scenario.name} ({mode})",
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
+                                       "[{elapsed}<{remaining}]", leave=False, disable=None)  # None: a terminal only
+
+    def update(self, t_ns: int) -> None:
+        if self.bar is not None and t_ns / 1e9 - self.shown >= 0.1:
+            self.bar.update(round(t_ns / 1e9 - self.shown, 6))
+            self.shown = t_ns / 1e9
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 class CoSimulation:
     """One run of a scenario.
 
@@ -199,10 +389,20 @@ class CoSimulation:
         self.signals = sigs = signal_list(scenario, specs)
         self.sig_topics = [signal_topic(s) for s in sigs]
         self.dev_index = {d: sigs.index(specs[d].input) for d in self.devices}
+        self.timing_label = TIMING_LABEL + "".join(f",age_{d}" for d in self.devices)
+        self.run_id = getattr(link, "run_id", 0)
         self.faults: list[dict] = []
         self._fault_devs: set = set()
         self.t_ns = 0
         self.k = 0
+        # The parts of the loop, each with its own state.
+        self.schedule = EventSchedule(scenario.events)
+        self.policy = CommandPolicy(self.devices, scenario.on_timeout)
+        self.deferred = DeferredRecords(recorder, self.devices)
+        n_est = int(math.ceil(scenario.duration_ns / scenario.step_ns)) + len(scenario.events) + 2
+        self.pacing = Pacing(scenario.realtime_factor, n_est)
+        self.roundtrip = np.zeros(n_est)   # per step: measurements out -> every command in, wall s
+        self.busy = np.zeros(n_est)        # per step: its start -> doStep done, wall s
 
     # -- recording helpers ----------------------------------------------------------------------
     def _fault(self, device: str, kind: str, detail: str) -> None:
@@ -221,153 +421,6 @@ class CoSimulation:
             self.rec.string(SCENARIO_EVENTS_TOPIC, self.t_ns, text)
         self.link.publish_text(SCENARIO_EVENTS_TOPIC, text)
 
-    # -- the loop -------------------------------------------------------------------------------
-    def run(self) -> RunResult:
-        """Run the scenario to its end; faults of controllers never stop it.
-
-        Raises
-        ------
-        UserError
-            When the FMU refuses an event or a step (the recording is closed by the caller).
-        """
-        sc, rec, link = self.sc, self.rec, self.link
-        read = self.plant.output_reader(self.signals)
-        write = self.plant.input_writer([f"{d}.u_ss" for d in DEVICES])
-        events = list(sc.events)
-        ev_i = 0
-        end, step = sc.duration_ns, sc.step_ns
-        applied = {d: 0.0 for d in DEVICES}
-        last_good = {d: 0.0 for d in DEVICES}
-        rtf = sc.realtime_factor
-        n_est = int(math.ceil(end / step)) + len(events) + 2
-        roundtrip = np.zeros(n_est)
-        busy = np.zeros(n_est)
-        lateness = np.zeros(n_est) if rtf else np.zeros(0)
-        max_age = {d: 0 for d in self.devices}
-        last_rec_k = {d: None for d in self.devices}  # real time holds a command: record it once
-        # Step k's commands, inputs and timing are written during step k+1's round trip (after its
-        # measurements are out), so that work overlaps the nodes' computing; file order stays t order.
-        pending: list = []
-        missed = 0
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=round(sc.duration, 6), unit="s sim", desc=f"{sc.name} ({link.mode})",
-                       bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
-                                  "[{elapsed}<{remaining}]", leave=False, disable=None)  # None: a terminal only
-        timing_label = TIMING_LABEL + "".join(f",age_{d}" for d in self.devices)
-        run_id = getattr(link, "run_id", 0)
-        link.start()
-        wall0 = time.perf_counter()
-        next_house = wall0
-        shown = 0.0
-        k = 0
-        try:
-            while True:
-                self.k = k
-                t_ns = self.t_ns
-                while ev_i < len(events) and events[ev_i].t_ns <= t_ns:
-                    self._flush(pending)
-                    self.plant.apply_event(events[ev_i])
-                    self._event(events[ev_i])
-                    ev_i += 1
-                if rtf:
-                    deadline = wall0 + t_ns / 1e9 / rtf
-                    link.idle_until(deadline)
-                    start = time.perf_counter()
-                    lateness[k] = start - deadline
-                else:
-                    start = time.perf_counter()
-                y = read()
-                t = t_ns / 1e9
-                if t_ns >= end:
-                    link.publish_signals(t_ns, y)  # the final instant: published and recorded, no command
-                    self._flush(pending)
-                    self._record_step(t_ns, y, {})
-                    for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
-                        if rec:
-                            rec.message(topic, msgtype, t_ns, msg)
-                    break
-                nxt = min(t_ns + step, end, events[ev_i].t_ns if ev_i < len(events) else end)
-                h_ns = nxt - t_ns
-                h = h_ns / 1e9
-                meas = {d: (k, t, h, y[self.dev_index[d]], run_id) for d in self.devices}
-                t_pub = time.perf_counter()
-                link.publish_step(k, t_ns, h_ns, y, meas)
-                # Recording while the nodes compute: the bridge's own work overlaps the round trip.
-                self._flush(pending)
-                self._record_step(t_ns, y, meas)
-                answers, notes = link.collect(k)
-                roundtrip[k] = link.last_arrival(t_pub) - t_pub
-                for note in notes:
-                    self._fault(note.device, note.kind, note.detail)
-                for d in self.devices:
-                    a = answers.get(d)
-                    if a is not None and a.k == k and math.isfinite(a.u):
-                        applied[d] = last_good[d] = a.u
-                    elif a is not None and a.k != k:
-                        # Real time: the latest command, answering an earlier step, is held.
-                        applied[d] = last_good[d] = a.u if math.isfinite(a.u) else last_good[d]
-                        max_age[d] = max(max_age[d], k - a.k)
-                    else:
-                        if a is not None:
-                            self._fault(d, "invalid", f"non-finite command {a.u!r} for step {k}")
-                        applied[d] = last_good[d] if sc.on_timeout == "hold" else 0.0
-                    if rec and a is not None and a.k != last_rec_k[d]:
-                        last_rec_k[d] = a.k
-                        pending.append((command_stamped_topic(d), t_ns, COMMAND_LABEL,
-                                        (a.k, a.t, a.u, a.flags, a.run)))
-                        pending.append((command_topic(d), t_ns, None, a.u))
-                inputs = [applied[d] for d in DEVICES]
-                write(inputs)
-                link.publish_inputs(t_ns, applied)
-                if rec:
-                    for d in self.devices:
-                        pending.append((f"/plant/{d}/u_ss", t_ns, None, applied[d]))
-                self.plant.do_step(t, h)
-                done = time.perf_counter()
-                busy[k] = done - start
-                if rtf and done > wall0 + nxt / 1e9 / rtf:
-                    missed += 1
-                if rec:
-                    timing = [k, t, lateness[k] if rtf else 0.0, busy[k], roundtrip[k]]
-                    timing += [float(k - answers[d].k) if d in answers else math.nan for d in self.devices]
-                    pending.append((BRIDGE_TIMING_TOPIC, t_ns, timing_label, timing))
-                if done >= next_house:
-                    for topic, msgtype, msg in link.housekeeping(t_ns, self._status(k)):
-                        if rec:
-                            rec.message(topic, msgtype, t_ns, msg)
-                    next_house = done + 1.0
-                self.t_ns = nxt
-                k += 1
-                if bar is not None and nxt / 1e9 - shown >= 0.1:
-                    bar.update(round(nxt / 1e9 - shown, 6))
-                    shown = nxt / 1e9
-        finally:
-            self._flush(pending)  # also when the FMU failed: what was computed is recorded
-            if bar is not None:
-                bar.close()
-        wall = time.perf_counter() - wall0
-        n = k
-        return RunResult(steps=n, faults=list(self.faults),
-                         fault_devices=[d for d in DEVICES if d in self._fault_devs], wall_s=wall,
-                         sim_s=self.t_ns / 1e9, roundtrip_s=roundtrip[:n], step_wall_s=busy[:n],
-                         lateness_s=lateness[:n] if rtf else np.zeros(0), missed_deadlines=missed,
-                         max_age_steps=max_age if rtf else {},
-                         crosstalk=[f["detail"] for f in self.faults if f["kind"] == "crosstalk"])
-
-    def _flush(self, pending: list) -> None:
-        """Write the deferred records: (topic, t_ns, label or None for Float64, value(s))."""
-        rec = self.rec
-        if rec:
-            for topic, t_ns, label, v in pending:
-                if label is None:
-                    rec.float64(topic, t_ns, v)
-                else:
-                    rec.array(topic, t_ns, label, v)
-        pending.clear()
-
     def _record_step(self, t_ns: int, y, meas: dict) -> None:
         rec = self.rec
         if rec:
@@ -377,9 +430,108 @@ class CoSimulation:
             for d, m in meas.items():
                 rec.array(measurement_topic(d), t_ns, MEASUREMENT_LABEL, m)
 
+    def _housekeeping(self, t_ns: int, k: int) -> None:
+        """The link's once-a-second work; what it returns is recorded."""
+        for topic, msgtype, msg in self.link.housekeeping(t_ns, self._status(k)):
+            if self.rec:
+                self.rec.message(topic, msgtype, t_ns, msg)
+
     def _status(self, k: int) -> dict:
         return {"step": k, "t": self.t_ns / 1e9, "faults": len(self.faults),
                 "fault_devices": ",".join(sorted(self._fault_devs))}
+
+    # -- the loop -------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        """Run the scenario to its end; faults of controllers never stop it.
+
+        Raises
+        ------
+        UserError
+            When the FMU refuses an event or a step (the recording is closed by the caller).
+        """
+        sc, link = self.sc, self.link
+        read = self.plant.output_reader(self.signals)
+        write = self.plant.input_writer([f"{d}.u_ss" for d in DEVICES])
+        self.deferred.rec = self.rec  # a recorder may be attached after construction (bridge.run does)
+        progress = Progress(sc, link.mode, self.progress)
+        link.start()
+        wall0 = time.perf_counter()
+        self.pacing.begin(wall0)
+        next_house = wall0
+        k = 0
+        try:
+            while True:
+                self.k = k
+                for ev in self.schedule.due(self.t_ns):
+                    self._apply_event(ev)
+                start = self.pacing.start_step(k, self.t_ns, link)
+                y = read()
+                if self.t_ns >= sc.duration_ns:
+                    self._final_instant(k, y)
+                    break
+                next_t_ns = min(self.t_ns + sc.step_ns, sc.duration_ns, self.schedule.next_t_ns(sc.duration_ns))
+                done = self._step(k, next_t_ns, y, write, start)
+                if done >= next_house:
+                    self._housekeeping(self.t_ns, k)
+                    next_house = done + 1.0
+                self.t_ns = next_t_ns
+                k += 1
+                progress.update(next_t_ns)
+        finally:
+            self.deferred.flush()  # also when the FMU failed: what was computed is recorded
+            progress.close()
+        return self._result(k, time.perf_counter() - wall0)
+
+    def _apply_event(self, ev) -> None:
+        self.deferred.flush()
+        self.plant.apply_event(ev)
+        self._event(ev)
+
+    def _step(self, k: int, next_t_ns: int, y, write, start: float) -> float:
+        """Step k, from publishing its measurements ``y`` to ``doStep``; returns when it was done, wall s."""
+        link, t_ns = self.link, self.t_ns
+        t, h_ns = t_ns / 1e9, next_t_ns - t_ns
+        h = h_ns / 1e9
+        meas = {d: (k, t, h, y[self.dev_index[d]], self.run_id) for d in self.devices}
+        t_pub = time.perf_counter()
+        link.publish_step(k, t_ns, h_ns, y, meas)
+        # Recording while the nodes compute: the bridge's own work overlaps the round trip.
+        self.deferred.flush()
+        self._record_step(t_ns, y, meas)
+        answers, notes = link.collect(k)
+        self.roundtrip[k] = link.last_arrival(t_pub) - t_pub
+        for note in notes:
+            self._fault(note.device, note.kind, note.detail)
+        for device, detail in self.policy.apply(k, answers):
+            self._fault(device, "invalid", detail)
+        self.deferred.commands(t_ns, answers)
+        write(self.policy.inputs())
+        link.publish_inputs(t_ns, self.policy.applied)
+        self.deferred.inputs(t_ns, self.policy.applied)
+        self.plant.do_step(t, h)
+        done = time.perf_counter()
+        self.busy[k] = done - start
+        self.pacing.end_step(next_t_ns, done)
+        ages = [float(k - answers[d].k) if d in answers else math.nan for d in self.devices]
+        self.deferred.timing(t_ns, self.timing_label,
+                              [k, t, self.pacing.lateness_of(k), self.busy[k], self.roundtrip[k]] + ages)
+        return done
+
+    def _final_instant(self, k: int, y) -> None:
+        """The end time: published and recorded, no command."""
+        self.link.publish_signals(self.t_ns, y)
+        self.deferred.flush()
+        self._record_step(self.t_ns, y, {})
+        self._housekeeping(self.t_ns, k)
+
+    def _result(self, n: int, wall: float) -> RunResult:
+        paced = bool(self.sc.realtime_factor)
+        return RunResult(steps=n, faults=list(self.faults),
+                         fault_devices=[d for d in DEVICES if d in self._fault_devs], wall_s=wall,
+                         sim_s=self.t_ns / 1e9, roundtrip_s=self.roundtrip[:n], step_wall_s=self.busy[:n],
+                         lateness_s=self.pacing.lateness[:n] if paced else np.zeros(0),
+                         missed_deadlines=self.pacing.missed, max_age_steps=self.policy.max_age if paced else {},
+                         crosstalk=[f["detail"] for f in self.faults if f["kind"] == "crosstalk"])
 
 
 def check_signals(plant, signals) -> None:

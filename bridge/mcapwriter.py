@@ -1,13 +1,14 @@
 """A lean MCAP writer for the bridge's hot loop.
 
 The ``mcap`` package's writer builds each record through several small
-Python calls; on this machine that is 80+ us per message, and a three-device
-run writes about twenty messages a step -- more time than the FMU step and
-the ROS 2 round trip together. This writer does the same job for the subset
-the recorder needs (schemas, channels, messages, metadata; zstd chunks with
-message indexes; the summary with statistics, chunk and metadata indexes and
-summary offsets) with one ``struct.pack`` and one ``bytearray`` append per
-message. The files are checked by the ``mcap`` package's reader and by
+Python calls, and a three-device run writes about twenty messages a step.
+This writer does the same job for the subset the recorder needs (schemas,
+channels, messages, metadata; zstd chunks with message indexes; the summary
+with statistics, chunk and metadata indexes and summary offsets) with one
+``struct.pack`` and one ``bytearray`` append per message.
+``bench/ros_hotpath.py`` (part 2) writes the same run with both and reads
+both files back; this writer is kept because it finds it several times
+faster. The files are checked by the ``mcap`` package's reader and by
 ``rosbags`` in the tests.
 
 Record layouts follow the MCAP specification (format version 0): every
@@ -21,6 +22,8 @@ from __future__ import annotations
 
 import struct
 import zlib
+
+import zstandard
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -60,8 +63,6 @@ class McapWriter:
     """
 
     def __init__(self, stream, profile: str = "", library: str = "", chunk_size: int = 64 * 1024):
-        import zstandard
-
         self._out = stream
         self._pos = 0
         self._chunk_size = chunk_size

@@ -20,7 +20,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from interarea.wire import msgdefs
+from interarea.bridge.mcapwriter import McapWriter
+from interarea.core.version import __version__
+from interarea.wire import cdr, msgdefs
 
 #: Chunk size, bytes: about half a second of a three-device run per chunk, so a killed
 #: run loses well under a second of data.
@@ -67,10 +69,6 @@ class Recorder:
     """
 
     def __init__(self, path, metadata: dict | None = None):
-        from interarea.core.version import __version__
-
-        from interarea.bridge.mcapwriter import McapWriter
-
         self.path = Path(path)
         self._fh = open(self.path, "wb")
         self._writer = McapWriter(self._fh, profile="ros2", library=f"interarea {__version__}",
@@ -107,20 +105,20 @@ class Recorder:
         self._writer.add_message(cid, seq, t_ns, t_ns, data)
 
     def float64(self, topic: str, t_ns: int, value: float) -> None:
-        self.write(topic, msgdefs.FLOAT64, t_ns, msgdefs.cdr_float64(value))
+        self.write(topic, msgdefs.FLOAT64, t_ns, cdr.cdr_float64(value))
 
     def array(self, topic: str, t_ns: int, label: str, values) -> None:
-        self.write(topic, msgdefs.FLOAT64_ARRAY, t_ns, msgdefs.cdr_float64_array(label, values))
+        self.write(topic, msgdefs.FLOAT64_ARRAY, t_ns, cdr.cdr_float64_array(label, values))
 
     def clock(self, t_ns: int) -> None:
-        self.write("/clock", msgdefs.CLOCK, t_ns, msgdefs.cdr_clock(t_ns))
+        self.write("/clock", msgdefs.CLOCK, t_ns, cdr.cdr_clock(t_ns))
 
     def string(self, topic: str, t_ns: int, text: str) -> None:
-        self.write(topic, msgdefs.STRING, t_ns, msgdefs.cdr_string(text))
+        self.write(topic, msgdefs.STRING, t_ns, cdr.cdr_string(text))
 
     def message(self, topic: str, msgtype: str, t_ns: int, msg) -> None:
         """Write an rclpy message object (serialized by rclpy)."""
-        self.write(topic, msgtype, t_ns, msgdefs.cdr_of(msg))
+        self.write(topic, msgtype, t_ns, cdr.cdr_of(msg))
 
     def close(self, result: dict | None = None) -> None:
         """Write the closing metadata, the summary and the Statistics record."""

@@ -26,8 +26,8 @@ the publishers once a second.
 Hot-path messages are published as serialized CDR and taken from raw
 subscriptions (:mod:`interarea.wire.cdr`). The plain Float64 topics
 and ``/clock`` are published only while someone subscribes (checked once a
-second), because the bridge records them itself and each publish costs tens
-of microseconds here.
+second), because the bridge records them itself and every publish costs
+time on the hot path.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-retune", action="store_true",
                    help="stop after the paper's sequential design: no multi-model retuning of each "
                         "controller's gain, lead-lag, washout and pole damping over the operating points of "
-                        "Tables V-VII (beyond the paper; about 60 s; see design/retune.py)")
+                        "Tables V-VII (beyond the paper; about 60 s; see design/procedure/retune.py)")
     p.add_argument("--force", action="store_true", help="design again even if a matching design exists")
     p.set_defaults(func=run)
 

@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("-o", "--output", required=True, metavar="PATH.fmu", help="FMU file to write")
     b.add_argument("--step-size", type=float, default=None, metavar="S",
                    help="default of the co-simulation step parameter solver.step_size "
-                        f"(default 0.005 s, see the README's step-size study; at most {STEP_SIZE_MAX:g} s, "
+                        f"(default 0.005 s, see the step-size study in docs/plant.md; at most {STEP_SIZE_MAX:g} s, "
                         "the largest stable step of the plant's RK4 integrator)")
     b.set_defaults(func=run_build)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

@@ -14,8 +14,9 @@ them, the nodes stop by themselves within a fraction of a second.
 The nodes get a process group of their own (so a terminal's Ctrl-C reaches
 the launcher, which stops them in order) but stay in the launcher's session:
 with the kernel's scheduler autogroups, a new session per node (``setsid``)
-put each node in its own CPU group and raised the lockstep round trip from
-about 1 ms to 8 ms on this 2-core machine under load.
+puts each node in its own CPU group, which made the lockstep round trip
+several times longer on a loaded 2-core machine (``interarea run`` prints
+the round trip; ``bench/cosim.py`` measures it).
 """
 
 from __future__ import annotations

@@ -21,6 +21,13 @@ validate, or a pole the step cannot represent, stops the node at start-up,
 before it subscribes or publishes anything: one line per problem on stderr,
 exit status 2. SIGINT or SIGTERM (once or repeatedly) stops it with exit
 status 0 (:mod:`interarea.controllers.stopsignals`).
+
+Every parameter is read at start-up only and declared read-only: setting one
+on a running node is refused, with the reason, by its parameter service.
+
+rclpy, the message packages and the controller code are imported inside the
+functions that use them: :func:`main` takes the stop signals before those
+slow imports.
 """
 
 from __future__ import annotations
@@ -93,9 +100,12 @@ class ControllerNode:
         self._node = node
 
         def declare(name, value, description):
-            return node.declare_parameter(name, value, ParameterDescriptor(description=description)).value
+            # Every parameter is read once, here: read-only, so that a change at runtime is refused
+            # (rclpy answers with the reason) rather than accepted and ignored.
+            descriptor = ParameterDescriptor(description=f"{description} (start-up only)", read_only=True)
+            return node.declare_parameter(name, value, descriptor).value
 
-        declare("device", dev0, "device this node controls: csc, svc or cps (read-only after start)")
+        declare("device", dev0, "device this node controls: csc, svc or cps")
         cfile = declare("controller_file", defaults.controllers,
                         "controller file (YAML, format interarea-controllers v1); '' or 'committed' = the "
                         "committed design, 'placeholder' = the shipped PLACEHOLDER file")

@@ -25,7 +25,7 @@ from interarea.plant_fmu.layout import (MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, St
                                         state_table)
 from interarea.plant_fmu.opfile import write_operating_point
 
-#: Default co-simulation step (s): from the step-halving study in the README
+#: Default co-simulation step (s): from the step-halving study in docs/plant.md
 #: ("The plant FMU"): at 5 ms the fault scenario's angles are within 1e-4 deg
 #: of the 2.5 ms run and of CVode at rtol 1e-8.
 DEFAULT_STEP_SIZE = 0.005

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from interarea.bridge.core import CoSimulation, LinkNote, LocalLink
+from interarea.bridge.core import Answer, CommandPolicy, CoSimulation, LinkNote, LocalLink
 from interarea.bridge.recorder import Recorder
 from interarea.bridge.recording import read_recording
 from interarea.bridge.scenario import Event, load_scenario, parse_scenario
@@ -150,3 +150,22 @@ events: [{time: 3, action: fault_on, bus: 1}, {time: 1, action: open}]
                      "bad.yaml: events[0].time: 3 must be a number within [0, duration = 2] s",
                      "bad.yaml: events[1]: action open takes time, line; found ['action', 'time']"]
     assert math.isclose(parse_scenario("format: interarea-scenario\nversion: 1\nmode: realtime\n").realtime_factor, 1.0)
+
+
+@pytest.mark.parametrize("policy", ["hold", "zero"])
+def test_command_policy(policy):
+    """This step's command is applied; an older one (real time) is held and aged; none holds or zeroes."""
+    p = CommandPolicy(["csc", "svc"], policy)
+    assert p.apply(0, {"csc": Answer(0, 0.0, 0.1, 0), "svc": Answer(0, 0.0, -0.2, 0)}) == []
+    assert p.inputs() == [0.1, -0.2, 0.0]                       # the CPS, out of the loop, stays 0
+    # step 1: the CSC's latest command answers step 0 again (real time), the SVC has none
+    assert p.apply(1, {"csc": Answer(0, 0.0, 0.1, 0)}) == []
+    assert p.inputs() == [0.1, -0.2 if policy == "hold" else 0.0, 0.0]
+    # step 4: a command of step 2 (age 2); a non-finite one for step 4 is reported, never applied
+    invalid = p.apply(4, {"csc": Answer(2, 0.02, 0.3, 0), "svc": Answer(4, 0.04, math.nan, 1)})
+    assert invalid == [("svc", "non-finite command nan for step 4")]
+    assert p.inputs() == [0.3, -0.2 if policy == "hold" else 0.0, 0.0]
+    # a non-finite command of an earlier step holds the last good value, whatever the policy
+    assert p.apply(5, {"csc": Answer(3, 0.03, math.inf, 0)}) == []
+    assert p.applied["csc"] == 0.3
+    assert p.max_age == {"csc": 2, "svc": 0}

@@ -56,7 +56,7 @@ def settling(t, y, t_clear):
 
 def oscillation_settling(t, y, t_clear):
     """The same after removing the trend below 0.15 Hz: zero-phase 4th-order Butterworth, ends
-    padded by odd extension over 10 s or the whole record if shorter (bridge/analysis.py's
+    padded by odd extension over 10 s or the whole record if shorter (core/metrics.py's
     definition), from scipy directly."""
     from scipy.signal import butter, filtfilt
 

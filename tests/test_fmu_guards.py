@@ -169,7 +169,7 @@ def test_build_and_cli_refuse_a_step_above_the_maximum(op700, md700, tmp_path, c
 
 def test_fault_scenario_at_the_maximum_step_is_stable_and_close_to_a_small_step(fmu700, md700):
     """At the declared maximum the paper's contingency neither diverges nor drifts: within the
-    README's accuracy standard (angles 0.01 deg, tie flows 1e-3 pu) of an eight times smaller step."""
+    accuracy standard of docs/plant.md (angles 0.01 deg, tie flows 1e-3 pu) of an eight times smaller step."""
     from fmpy import simulate_fmu
     from fmu_fixtures import post_event
 

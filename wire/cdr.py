@@ -1,13 +1,17 @@
-"""Hand-written CDR for the hot-path message types (Float64, Float64MultiArray, Clock, String).
+"""CDR of the project's messages: hand-written for the hot-path types, rclpy's serializer for the rest.
 
-rclpy converts a Python message to C and back on every publish and take; on
-this machine that costs about 130 us for a Float64MultiArray, more than the
-whole controller update. The bridge and the nodes therefore publish
-serialized bytes and use raw subscriptions, encoding and decoding these few
-layouts with ``struct`` (little-endian plain CDR with its 4-byte
-encapsulation header, the encoding rosbag2 records). Tests check the bytes
-decode, with rclpy's and with the independent rosbags/mcap-ros2 decoders, to
-the values written.
+rclpy converts a Python message to C and back on every publish and take,
+several times on every step. The bridge and the nodes therefore publish
+serialized bytes and use raw subscriptions, encoding and decoding the few
+layouts of every step (Float64, Float64MultiArray, Clock, String) with
+``struct``: little-endian plain CDR with its 4-byte
+encapsulation header, the encoding rosbag2 records. ``bench/ros_hotpath.py``
+(part 1) times each against rclpy's ``serialize_message`` /
+``deserialize_message``; they are kept because it finds them several times
+faster. Tests check the bytes decode, with rclpy's and with the independent
+rosbags/mcap-ros2 decoders, to the values written. Any other message goes
+through rclpy's serializer (:func:`cdr_of`; rclpy imported there, for the
+start-up time of the processes that never need it).
 """
 
 from __future__ import annotations
@@ -89,3 +93,10 @@ def parse_float64_array(data: bytes) -> tuple[str, tuple]:
 def parse_float64(data: bytes) -> float:
     """Decode the CDR of a std_msgs/Float64."""
     return _F64.unpack_from(data, 4)[0]
+
+
+def cdr_of(msg) -> bytes:
+    """CDR of any rclpy message (rclpy's serializer)."""
+    from rclpy.serialization import serialize_message
+
+    return serialize_message(msg)

@@ -1,13 +1,10 @@
-"""``ros2msg`` schemas and CDR encoding of the recorded message types.
+"""``ros2msg`` schemas of the recorded message types.
 
 Schemas are the concatenated ``.msg`` definitions rosbag2 writes into MCAP
 (the main type, then each dependency after a line of 80 ``=`` and
 ``MSG: pkg/Type``), read from the ``.msg`` files the installed ROS 2 message
-packages ship under ``<prefix>/share``.
-
-The types written on every step are encoded by
-:mod:`interarea.wire.cdr`; anything else goes through rclpy's
-serializer (:func:`cdr_of`).
+packages ship under ``<prefix>/share`` (else where the ament index says).
+Their CDR encoding is :mod:`interarea.wire.cdr`'s.
 """
 
 from __future__ import annotations
@@ -17,8 +14,8 @@ import re
 import sys
 from pathlib import Path
 
-from interarea.wire.cdr import (cdr_clock, cdr_float64, cdr_float64_array, cdr_string,  # noqa: F401
-                                       parse_float64, parse_float64_array)
+from ament_index_python.packages import get_package_share_directory
+
 from interarea.core.errors import UserError
 
 FLOAT64 = "std_msgs/msg/Float64"
@@ -32,28 +29,16 @@ _BUILTIN = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int1
 _SEP = "=" * 80
 
 
-def _share_dirs() -> list[Path]:
-    dirs = [Path(sys.prefix) / "share"]
-    try:
-        from ament_index_python.packages import get_package_share_directory  # noqa: F401
-    except ImportError:
-        pass
-    return dirs
-
-
 def _msg_file(full: str) -> Path:
     pkg, _, name = full.split("/")
-    for d in _share_dirs():
-        p = d / pkg / "msg" / f"{name}.msg"
-        if p.is_file():
-            return p
+    p = Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+    if p.is_file():
+        return p
     try:
-        from ament_index_python.packages import get_package_share_directory
-
         p = Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg"
         if p.is_file():
             return p
-    except Exception:
+    except (LookupError, OSError, ValueError):  # not in the index, or no index (AMENT_PREFIX_PATH unset)
         pass
     raise UserError(f"message definition {full} not found under {sys.prefix}/share: "
                     f"is the ROS 2 package {pkg} installed?")
@@ -106,12 +91,3 @@ def schema_text(full: str) -> str:
         pkg, _, name = d.split("/")
         parts.append(f"{_SEP}\nMSG: {pkg}/{name}\n{_strip(texts[d])}")
     return "".join(parts)
-
-
-def cdr_of(msg) -> bytes:
-    """CDR of any rclpy message (rclpy's serializer)."""
-    from rclpy.serialization import serialize_message
-
-    return serialize_message(msg)
-
-

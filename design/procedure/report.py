@@ -192,7 +192,7 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
     L = [f"# interarea design report", "",
          f"Operating point: NETS→NYPS {op.nets_to_nyps_mw:.1f} MW ({', '.join(op.case.notes) or 'as scheduled'}); "
          f"post-fault: circuit 1-2:1 out, same dispatch. Design time {result.seconds:.0f} s.", "",
-         "Procedure (design/sequential.py): per device in the order "
+         "Procedure (design/procedure/sequential.py): per device in the order "
          f"{' → '.join(d.upper() for d in o.sequence)}: SISO plant from the supplementary input to the "
          f"signal on the current closed-loop model; balanced truncation to {o.plant_order} states; "
          f"LMI S/KS H∞ synthesis with the paper's weights (20)-(21) plus an input disturbance of weight "
@@ -291,7 +291,7 @@ def retune_section(rt) -> list[str]:
          f"-{o.sigma_min:g} 1/s, the devices {o.limit_margin:.0%} of their range inside their limits in the "
          "fault transient below, and the sampled "
          f"loop's eigenvalues beyond a quarter of the sampling rate inside |z| = {o.sampled_fast_max:g} "
-         "(design/retune.py; Powell's method from several starts). The points marked *validation* are not "
+         "(design/procedure/retune.py; Powell's method from several starts). The points marked *validation* are not "
          "in the model set. Sampled: the loop at the co-simulation step (ZOH plant, Tustin controllers), "
          "largest |z| and largest |z| beyond a quarter of the sampling rate.", "",
          f"Objective {rt.objective_start:.4g} → {rt.objective_end:.4g} in {rt.evaluations} evaluations "
@@ -314,7 +314,7 @@ def retune_section(rt) -> list[str]:
     L.append("")
     for tr, pk in rt.transients:
         L += [f"Fault transient ({tr.name}; linear response over {o.transient_horizon:g} s from the state at "
-              f"the clearing, design/fault_transient.py), with the retuned controllers:", "",
+              f"the clearing, design/robustness/fault_transient.py), with the retuned controllers:", "",
               "| quantity | range / peak | limit |", "| --- | --- | --- |"]
         for k, (lo, hi) in pk.outputs.items():
             a, b = tr.output_limits[k]

@@ -4,8 +4,8 @@ Status: on by default (``interarea design --no-retune`` skips it). On the
 committed design it moves ``interarea evaluate`` from 2 to 11 of the 11 rows
 meeting the robustness criteria, every row stable, keeps the devices off
 their limits in the paper's fault and lets its oscillation settle within
-15 s; what it costs and what it does not reach is in the README (*The
-sequential decentralized design*).
+15 s; what it costs and what it does not reach is in docs/design.md (the
+retuning and its decision records).
 
 The sequential H-infinity design (:mod:`.sequential`) sees one operating point,
 the 700 MW base case (and checks the post-fault one). On this model its
@@ -56,7 +56,7 @@ keeps its eigenvalues beyond a quarter of the sampling rate inside
 tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
 can move (the local modes) add a constant. The last term keeps the devices off their limits
 after the paper's fault: its linear post-fault response from the state at the clearing
-(:mod:`.fault_transient`) must keep kc, B and phi ``limit_margin`` of their range inside their limits
+(:mod:`interarea.design.robustness.fault_transient`) must keep kc, B and phi ``limit_margin`` of their range inside their limits
 and each supplementary command below ``1 - limit_margin`` of its limit (4 %: with 2 % the
 nonlinear run's B touched its limit where the linear response kept 2 % off it). The minimizer
 is Powell's method (scipy): derivative-free, since J
@@ -151,7 +151,7 @@ class RetuneOptions:
     step_size: float = 0.01
     #: Order of each point's reduced plant in the search (0: the full models).
     model_order: int = 50
-    #: Weight of the fault transient's limit violation (:mod:`.fault_transient`), its margin
+    #: Weight of the fault transient's limit violation (:mod:`interarea.design.robustness.fault_transient`), its margin
     #: (fraction of each device's range kept free) and its horizon, s.
     effort_weight: float = 100.0
     limit_margin: float = 0.04
