@@ -1,6 +1,6 @@
 # The two commands of the README:
 #   make demo   set everything up (.venv) and run the main job
-#   make test   set everything up (.venv) and run the test suite
+#   make test   set everything up (.venv), lint (ruff) and run the test suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -19,8 +19,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/interarea demo
 
+# ruff first (configured in pyproject.toml), then the suite (the layer contracts are one of its tests).
 # pytest exits 5 when it collected no tests: that is a failure, not a pass.
 test: $(STAMP)
+	$(BIN)/ruff check .
 	@$(BIN)/python -m pytest $(PYTEST_ARGS); s=$$?; \
 	if [ $$s -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$s
 

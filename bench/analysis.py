@@ -24,11 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.design.linear.plant import (DEVICE_INPUT, PAPER_SIGNALS, candidate_signals, device_plant,
-                                       linear_plant, modes_of, residue_tables)
 from interarea.design.grid.case import load_case
-from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu
+from interarea.design.linear.plant import (
+    DEVICE_INPUT,
+    PAPER_SIGNALS,
+    candidate_signals,
+    device_plant,
+    linear_plant,
+    modes_of,
+    residue_tables,
+)
 from interarea.design.linear.reduction import balanced_truncation
 from interarea.plant_fmu.builder import build_fmu, compile_model
 from interarea.plant_fmu.instance import FmuInstance
@@ -107,7 +114,8 @@ def main() -> int:
         peer, t_peer = python_control_linearize(fmu, outputs)
     diff = np.max(np.abs(np.asarray(peer.A) - ours.a)) / np.max(np.abs(ours.a))
     print("linearization of the FMU (3 inputs, 3 outputs)")
-    print(f"  interarea central differences:      {t_ours:7.3f} s  ({t_ours_checked:.3f} s with the step-halving check)")
+    print(f"  interarea central differences:      {t_ours:7.3f} s  "
+          f"({t_ours_checked:.3f} s with the step-halving check)")
     print(f"  control.linearize (python-control): {t_peer:7.3f} s")
     print(f"  ratio python-control / interarea:   {t_peer / t_ours:7.2f}")
     print(f"  largest difference in A, relative:  {diff:.1e} (python-control: one-sided differences)")

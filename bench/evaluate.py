@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from interarea.controllers.spec import load_controller_file
-from interarea.design.linear.plant import linear_plant, modes_of
 from interarea.core.blas import single_blas_thread
 from interarea.design.linear.closedloop import close_loops
 from interarea.design.linear.continuation import track_eigenvalues
+from interarea.design.linear.plant import linear_plant, modes_of
 from interarea.design.robustness.evaluate import EXTRA_OUTPUTS, evaluate, loop_controllers, operating_point_of
 from interarea.design.robustness.paper_tables import ALL_ROWS, TABLE_V
 

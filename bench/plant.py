@@ -96,7 +96,7 @@ def step_study(path: str) -> None:
         try:
             runs[h] = post(simulate_fmu(path, fmi_type="CoSimulation", stop_time=20.0, output_interval=0.02,
                                         start_values=dict(FAULT, **{"solver.step_size": h}), output=outs))
-        except Exception as exc:  # an unstable step shows as a failed run
+        except Exception as exc:  # noqa: BLE001 - an unstable or refused step shows as a failed run
             print(f"h = {h * 1e3:g} ms: run failed ({exc})", file=sys.stderr)
     me = post(simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
                            stop_time=20.0, output_interval=0.02, start_values=FAULT, output=outs))
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         cs = min((run_cs(path) for _ in range(3)), key=lambda r: r[0])
         cs1 = min((run_cs(path, comm_step=1.0) for _ in range(3)), key=lambda r: r[0])
         me = run_me(path)
-    print(f"plant FMU, 30 s fault scenario (bolted fault at bus 1 for 80 ms, then line 1-2:1 opens)")
+    print("plant FMU, 30 s fault scenario (bolted fault at bus 1 for 80 ms, then line 1-2:1 opens)")
     print(f"  co-simulation, RK4 5 ms, 10 ms communication: wall {cs[0]:.3f} s  -> {T_END / cs[0]:7.0f}x real time"
           f"  (CPU {cs[1]:.3f} s -> {T_END / cs[1]:.0f}x)")
     print(f"  co-simulation, RK4 5 ms, 1 s communication:  wall {cs1[0]:.3f} s  -> {T_END / cs1[0]:7.0f}x real time"

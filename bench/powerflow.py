@@ -20,12 +20,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from pypower.api import runpf  # noqa: E402
-from pypower_oracle import PYPOWER_OPTIONS, pypower_case  # noqa: E402
+from pypower.api import runpf
 
-from interarea.design.grid.case import load_case  # noqa: E402
-from interarea.design.grid.casegen import DEFAULT_CASE  # noqa: E402
-from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow  # noqa: E402
+from interarea.design.grid.case import load_case
+from interarea.design.grid.casegen import DEFAULT_CASE
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow
+
+from pypower_oracle import PYPOWER_OPTIONS, pypower_case
 
 
 def median_time(fn, repeat: int) -> float:

@@ -61,8 +61,17 @@ from interarea.bridge.recorder import CHUNK_SIZE, qos_yaml
 from interarea.core.blas import single_blas_thread
 from interarea.wire import cdr, messages, msgdefs
 from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
-from interarea.wire.topics import (BRIDGE_TIMING_TOPIC, CLOCK_TOPIC, COMMAND_LABEL, MEASUREMENT_LABEL, TIMING_LABEL,
-                                   command_stamped_topic, command_topic, measurement_topic, reliable_qos)
+from interarea.wire.topics import (
+    BRIDGE_TIMING_TOPIC,
+    CLOCK_TOPIC,
+    COMMAND_LABEL,
+    MEASUREMENT_LABEL,
+    TIMING_LABEL,
+    command_stamped_topic,
+    command_topic,
+    measurement_topic,
+    reliable_qos,
+)
 from interarea.wire.waitset import SubscriptionWaiter
 
 

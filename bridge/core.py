@@ -28,6 +28,8 @@ README's topic table): ``/clock``; ``/plant/<var>`` per recorded FMU output;
 ``/bridge/faults``; ``/bridge/timing``; ``/diagnostics``.
 """
 
+# tqdm: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import json
@@ -37,10 +39,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from interarea.wire.topics import (BRIDGE_FAULTS_TOPIC, BRIDGE_TIMING_TOPIC, COMMAND_LABEL, DEVICES,
-                                          MEASUREMENT_LABEL, SCENARIO_EVENTS_TOPIC, TIMING_LABEL,
-                                          command_stamped_topic, command_topic, device_mask, measurement_topic,
-                                          signal_topic)
+from interarea.wire.topics import (
+    BRIDGE_FAULTS_TOPIC,
+    BRIDGE_TIMING_TOPIC,
+    COMMAND_LABEL,
+    DEVICES,
+    MEASUREMENT_LABEL,
+    SCENARIO_EVENTS_TOPIC,
+    TIMING_LABEL,
+    command_stamped_topic,
+    command_topic,
+    device_mask,
+    measurement_topic,
+    signal_topic,
+)
 
 
 @dataclass

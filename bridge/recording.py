@@ -13,6 +13,8 @@ were written, which for the project's recordings is simulation-time order.
 to copy what survived into a readable file.
 """
 
+# mcap, mcap_ros2: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import json
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from interarea.bridge.mcapwriter import MAGIC
 from interarea.core.errors import UserError
 
 #: What a ROS 2 recording (rosbag2's MCAP layout) uses: the encodings this project reads.
@@ -335,7 +338,6 @@ class RecordWalk:
 
     def _opening_magic(self) -> Damage | None:
         """What is wrong with the first 8 bytes, None when they are the MCAP magic."""
-        from interarea.bridge.mcapwriter import MAGIC
 
         self._fh.seek(0)
         head = self._fh.read(8)

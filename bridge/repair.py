@@ -20,6 +20,8 @@ CRCs, and takes any MCAP (attachments, other profiles), not only the subset
 the recorder produces.
 """
 
+# mcap: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import hashlib
@@ -27,7 +29,11 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from interarea.bridge.recorder import CHUNK_SIZE
+from interarea.bridge.recording import RecordWalk
 from interarea.core.errors import UserError
+from interarea.core.fileio import write_atomic
+from interarea.core.version import __version__
 
 #: Name of the metadata record the repair adds.
 REPAIR_METADATA = "repair"
@@ -76,7 +82,6 @@ class _Copier:
     def __init__(self, stream):
         from mcap.writer import CompressionType, Writer
 
-        from interarea.bridge.recorder import CHUNK_SIZE
 
         self.writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD,
                              enable_data_crcs=True)
@@ -152,7 +157,6 @@ def lost_text(damage) -> str:
 
 def repair_metadata(src: Path, data: bytes, damage, copier: _Copier) -> dict[str, str]:
     """The ``repair`` metadata record: from which file, what was wrong, what was kept and lost."""
-    from interarea.core.version import __version__
 
     md = {"source": str(src), "source_bytes": str(len(data)), "source_sha256": hashlib.sha256(data).hexdigest(),
           "damage": f"{damage.kind}: {damage.reason}" if damage else "none",
@@ -183,9 +187,6 @@ def repair(src, out) -> RepairResult:
     UserError
         If ``src`` is missing, or has no complete MCAP header (nothing to copy).
     """
-    from interarea.core.fileio import write_atomic
-
-    from interarea.bridge.recording import RecordWalk
 
     src, out = Path(src), Path(out)
     if not src.is_file():

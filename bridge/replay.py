@@ -19,8 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from interarea.wire.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
+from interarea.bridge.recording import read_recording
+from interarea.bridge.rosio import RosLink
+from interarea.controllers.launcher import Launcher, graph_watcher
+from interarea.controllers.spec import load_controller_file, recorded_controller_file
 from interarea.core.errors import UserError
+from interarea.wire.rosenv import choose_domain_id
+from interarea.wire.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
 
 
 @dataclass
@@ -107,7 +112,6 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     UserError
         Bad input, or an incomplete recording without ``allow_incomplete``.
     """
-    from interarea.bridge.recording import read_recording
 
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     rec = read_recording(path, topics=[t for d in DEVICES for t in (measurement_topic(d), command_stamped_topic(d))])
@@ -124,7 +128,6 @@ def replay(path, devices=None, controllers=None, tolerance: float = 1e-9, domain
     except (KeyError, ValueError):
         raise UserError(f"{path} has no run metadata with the step size: not a recording of interarea run") from None
     tmpdir = None
-    from interarea.controllers.spec import load_controller_file, recorded_controller_file
 
     if controllers is None:
         recorded = recorded_controller_file(rec.metadata)
@@ -165,10 +168,6 @@ def check_complete(rec, allow_incomplete: bool, log) -> str | None:
 
 
 def _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, log) -> ReplayResult:
-    from interarea.controllers.launcher import Launcher, graph_watcher
-    from interarea.wire.rosenv import choose_domain_id
-
-    from interarea.bridge.rosio import RosLink
 
     domain_id = choose_domain_id(domain_id)
     run_id = new_run_id()   # the replay is a run of its own: another run in the domain cannot steer it

@@ -44,9 +44,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interarea.bridge.recording import read_recording
+from interarea.controllers.spec import recorded_controller_file
+from interarea.core.blas import single_blas_thread
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
 from interarea.design.grid.opspec import OperatingPointSpec, post_fault_point
+from interarea.design.linear.matrix_pencil import estimate_modes
+from interarea.wire.topics import signal_topic
 
 #: The signals of the paper's Figs. 10-11 used by default (those present in the recording).
 DEFAULT_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta")
@@ -210,8 +215,6 @@ def _too_short(t_all: np.ndarray, t: np.ndarray, h: float, step: int, end: float
 
 def estimate(t, ys, dt) -> tuple:
     """(list of Estimate, fit) of normalized channels, with the spread over model orders."""
-    from interarea.design.linear.matrix_pencil import estimate_modes
-
     y = ys - ys.mean(axis=1, keepdims=True)
     rms = np.sqrt(np.mean(y ** 2, axis=1, keepdims=True))
     if np.any(rms == 0):
@@ -314,16 +317,11 @@ def ringdown_report(path, *, signals=None, start: float | None = None, end: floa
     say : callable, optional
         Progress lines.
     """
-    from interarea.core.blas import single_blas_thread
-
     with single_blas_thread():  # small dense problems: BLAS threads only cost on a shared machine
         return _ringdown_report(path, signals, start, end, dt_fit, linear, say)
 
 
 def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> RingdownReport:
-    from interarea.wire.topics import signal_topic
-
-    from interarea.bridge.recording import read_recording
 
     rec = read_recording(path)
     run = rec.metadata.get("run", {})
@@ -367,9 +365,9 @@ def _ringdown_report(path, signals, start, end, dt_fit, linear, say) -> Ringdown
 
 
 def _linear_side(rec, run, events, t_start, devices, ests, say):
-    from interarea.controllers.spec import recorded_controller_file
-    from interarea.design.robustness.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
+    # The design's libraries (python-control, scipy, slycot) only for the linear side (not --no-linear).
     from interarea.design.linear.plant import linear_plant
+    from interarea.design.robustness.evaluate import EXTRA_OUTPUTS, closed_loop_modes, loop_controllers
 
     op_spec = {k: json.loads(v) for k, v in rec.metadata.get("operating_point", {}).items()}
     if not rec.metadata.get("operating_point") and "operating_point" not in rec.metadata:
@@ -431,6 +429,7 @@ def format_report(r: RingdownReport) -> str:
         ok, n = r.inter_area_agreement()
         lines.append(f"inter-area modes: {ok} of {n} estimates agree with their eigenvalue")
     lines.append(f"agreement asked for: frequency within {FREQ_TOL:.0%}, damping ratio within {ZETA_TOL:g}; "
-                 f"spread = largest change of zeta over model orders (sv thresholds {', '.join(map(str, SPREAD_TOLS))})")
+                 f"spread = largest change of zeta over model orders "
+                 f"(sv thresholds {', '.join(map(str, SPREAD_TOLS))})")
     lines += [f"note: {n}" for n in r.notes]
     return "\n".join(lines)

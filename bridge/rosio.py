@@ -30,20 +30,34 @@ second), because the bridge records them itself and every publish costs
 time on the hot path.
 """
 
+# diagnostic_msgs, rosgraph_msgs, std_msgs: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import math
 import time
 
-from interarea.wire import cdr
-from interarea.wire.topics import (BRIDGE_FAULTS_TOPIC, CLOCK_TOPIC, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY,
-                                          FLAG_PING, MEASUREMENT_LABEL, PING_STEP, SCENARIO_EVENTS_TOPIC,
-                                          command_stamped_topic, measurement_topic, node_name, reliable_qos,
-                                          run_id_of, signal_topic)
-from interarea.core.errors import UserError
-
 from interarea.bridge.core import Answer, LinkNote
+from interarea.core.errors import UserError
+from interarea.wire import cdr
 from interarea.wire.msgdefs import DIAGNOSTIC_ARRAY
+from interarea.wire.topics import (
+    BRIDGE_FAULTS_TOPIC,
+    CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    END_STEP,
+    FLAG_BUSY,
+    FLAG_PING,
+    MEASUREMENT_LABEL,
+    PING_STEP,
+    SCENARIO_EVENTS_TOPIC,
+    command_stamped_topic,
+    measurement_topic,
+    node_name,
+    reliable_qos,
+    run_id_of,
+    signal_topic,
+)
 
 #: Steps between two chances for a lost device to answer again (lockstep).
 PROBE_EVERY = 100

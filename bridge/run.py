@@ -6,6 +6,8 @@ lockstep and real-time modes and for the in-process reference (``link =
 metadata.
 """
 
+# rclpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import datetime as _dt
@@ -16,14 +18,15 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
-from interarea.controllers.discrete import METHOD, DiscreteController
-from interarea.controllers.spec import load_controller_file
-from interarea.wire.topics import new_run_id, node_name
-from interarea.core.errors import UserError
-
 from interarea.bridge.core import CoSimulation, LocalLink, RunResult, check_signals, signal_list
 from interarea.bridge.plant import FmuPlant, ensure_fmu, file_sha256
 from interarea.bridge.recorder import Recorder
+from interarea.controllers.discrete import METHOD, DiscreteController
+from interarea.controllers.spec import load_controller_file
+from interarea.core.errors import UserError
+from interarea.core.version import __version__
+from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
+from interarea.wire.topics import new_run_id, node_name
 
 
 def default_output(scenario, link: str) -> Path:
@@ -33,7 +36,6 @@ def default_output(scenario, link: str) -> Path:
 
 def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_id: int = 0) -> dict:
     """The MCAP metadata records of a run (written first)."""
-    from interarea.core.version import __version__
 
     run = {"scenario": scenario.name, "scenario_file": scenario.path, "scenario_sha256": scenario.sha256,
            "mode": scenario.mode, "link": link_mode, "step_size": repr(scenario.step_size),
@@ -203,8 +205,8 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
     point (also while the nodes are starting) stops the nodes before it
     propagates.
     """
+    # The ROS side only here: a --no-ros run neither loads rclpy nor starts DDS.
     from interarea.controllers.launcher import Launcher
-    from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
 
     domain_id = choose_domain_id(domain_id)
     apply_to_this_process(domain_id)

@@ -33,16 +33,20 @@ defaults are the paper's run)::
 Relative paths (``fmu``, ``controllers``) are relative to the scenario file.
 """
 
+# yaml: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from interarea.wire.topics import DEVICES, is_fmu_variable_name
+from interarea.controllers.spec import COMMITTED_NAME, PLACEHOLDER_NAME
 from interarea.core.errors import UserError
+from interarea.wire.topics import DEVICES, is_fmu_variable_name
 
 FORMAT = "interarea-scenario"
 VERSION = 1
@@ -121,7 +125,6 @@ class Scenario:
         return self.duration_ns / 1e9
 
     def with_changes(self, **kw) -> "Scenario":
-        import dataclasses
 
         return dataclasses.replace(self, **kw)
 
@@ -250,7 +253,6 @@ def parse_scenario(text: str, path: str = "<scenario>", base: Path | None = None
         p = Path(str(v))
         return p if p.is_absolute() else (base / p)
 
-    from interarea.controllers.spec import COMMITTED_NAME, PLACEHOLDER_NAME
 
     ctrl = doc.get("controllers")
     ctrl = ctrl if ctrl in (COMMITTED_NAME, PLACEHOLDER_NAME) else rel(ctrl)

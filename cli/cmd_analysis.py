@@ -66,11 +66,16 @@ def _modes_record(lin, ma) -> dict:
 
 
 def run_modes(args: argparse.Namespace) -> int:
-    from interarea.design.linear.plant import (PAPER_OPEN_LOOP, POST_FAULT_OUTAGE, linear_plant,
-                                           machine_areas, modes_of, post_fault_point)
-    from interarea.design.procedure.plots import plot_mode_shape
-
     from interarea.core.fileio import write_json
+    from interarea.design.linear.plant import (
+        PAPER_OPEN_LOOP,
+        POST_FAULT_OUTAGE,
+        linear_plant,
+        machine_areas,
+        modes_of,
+        post_fault_point,
+    )
+    from interarea.design.procedure.plots import plot_mode_shape
 
     pre = operating_point_from_args(args)
     _say(f"operating point solved: NETS->NYPS {pre.nets_to_nyps_mw:.1f} MW")
@@ -93,8 +98,11 @@ def run_modes(args: argparse.Namespace) -> int:
         b = im_post[k] if k < len(im_post) else None
         pp = PAPER_OPEN_LOOP["pre-fault"][k] if k < 4 else None
         pq = PAPER_OPEN_LOOP["post-fault"][k] if k < 4 else None
-        cell = (lambda m: f"{m.damping_ratio:8.4f}{m.freq_hz:8.4f}" if m else f"{'-':>8}{'-':>8}")
-        paper = (lambda t: f"{t[0]:8.4f}{t[1]:8.4f}" if t else f"{'-':>8}{'-':>8}")
+        def cell(m):
+            return f"{m.damping_ratio:8.4f}{m.freq_hz:8.4f}" if m else f"{'-':>8}{'-':>8}"
+
+        def paper(t):
+            return f"{t[0]:8.4f}{t[1]:8.4f}" if t else f"{'-':>8}{'-':>8}"
         swing = (a.description if a else "")[:15]
         print(f"{k + 1:<5}{cell(a)}  {swing:<16}{cell(b)}  {paper(pp)}{paper(pq)}")
     for m in im_pre:
@@ -124,10 +132,8 @@ def run_modes(args: argparse.Namespace) -> int:
 
 
 def run_residues(args: argparse.Namespace) -> int:
-    from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
-                                           residue_tables)
-
     from interarea.core.fileio import write_json
+    from interarea.design.linear.plant import PAPER_SIGNALS, candidate_signals, linear_plant, modes_of, residue_tables
 
     op = operating_point_from_args(args)
     cands = candidate_signals(op.case)
@@ -166,14 +172,21 @@ def run_residues(args: argparse.Namespace) -> int:
 
 
 def run_reduce(args: argparse.Namespace) -> int:
-    from interarea.design.linear.plant import (PAPER_SIGNALS, REDUCTION_BAND_HZ, band_error,
-                                           candidate_signals, device_plant, frequency_response,
-                                           linear_plant, modes_of, residue_tables)
-    from interarea.design.procedure.plots import plot_sigma
-    from interarea.design.linear.reduction import balanced_truncation
     from interarea.core.errors import UserError
-
     from interarea.core.fileio import write_json
+    from interarea.design.linear.plant import (
+        PAPER_SIGNALS,
+        REDUCTION_BAND_HZ,
+        band_error,
+        candidate_signals,
+        device_plant,
+        frequency_response,
+        linear_plant,
+        modes_of,
+        residue_tables,
+    )
+    from interarea.design.linear.reduction import balanced_truncation
+    from interarea.design.procedure.plots import plot_sigma
 
     if args.order < 1:
         raise UserError(f"--order {args.order}: the reduced plant needs at least one state")

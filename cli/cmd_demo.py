@@ -29,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from interarea.design.grid.case import SETTLING_SIGNALS   # the signals whose settling the demo reports
+from interarea.design.grid.case import SETTLING_SIGNALS  # the signals whose settling the demo reports
 
 #: The settling the project claims for the inter-area oscillation, s after the fault clearing.
 SETTLING_LIMIT_S = 15.0
@@ -130,8 +130,8 @@ def settling_record(rec, name: str, t_clear: float) -> dict:
 
 def device_ranges(rec) -> list[dict]:
     """Range of csc.kc, svc.B, cps.phi against the case's device limits."""
-    from interarea.wire.topics import signal_topic
     from interarea.design.grid.case import DEVICE_OUTPUTS, load_case
+    from interarea.wire.topics import signal_topic
 
     lims = load_case().device_output_limits()
     topics = set(rec.channels)
@@ -164,17 +164,16 @@ def _fmt_s(x) -> str:
 def run(args: argparse.Namespace) -> int:
     import signal as _signal
 
-    from interarea.core.metrics import TREND_CORNER_HZ
     from interarea.bridge.recording import read_recording
     from interarea.bridge.ringdown import format_report, ringdown_report
     from interarea.bridge.run import report_line, run_scenario
     from interarea.bridge.scenario import load_scenario
+    from interarea.cmd_run import _interrupt
     from interarea.controllers.spec import load_controller_file
     from interarea.core.errors import UserError
-    from interarea.main import main as cli_main
-
-    from interarea.cmd_run import _interrupt
     from interarea.core.fileio import write_atomic, write_json
+    from interarea.core.metrics import TREND_CORNER_HZ
+    from interarea.main import main as cli_main
 
     _signal.signal(_signal.SIGTERM, _interrupt)
     t_start = time.perf_counter()

@@ -50,9 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from interarea.core.errors import UserError
     from interarea.design.procedure.design_run import run_design
     from interarea.design.procedure.sequential import DesignOptions
-    from interarea.core.errors import UserError
 
     for name in ("plant_order", "controller_order"):
         if getattr(args, name) < 1:

@@ -43,11 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.controllers.spec import load_controller_file
-    from interarea.devices import devices_option
-    from interarea.design.robustness.evaluate import evaluate, format_tables, select_rows
     from interarea.core.errors import UserError
-
     from interarea.core.fileio import write_json
+    from interarea.design.robustness.evaluate import evaluate, format_tables, select_rows
+    from interarea.devices import devices_option
 
     cfile = load_controller_file(args.controllers)
     for w in cfile.warnings():

@@ -96,7 +96,6 @@ def run(args: argparse.Namespace) -> int:
 
     from interarea.bridge.recording import read_recording
     from interarea.core.errors import UserError
-
     from interarea.core.fileio import write_atomic
 
     rec = read_recording(args.file)

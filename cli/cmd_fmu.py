@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from interarea.plant_fmu.layout import STEP_SIZE_MAX
-
 from interarea.oparg import add_operating_point_args, operating_point_from_args
+from interarea.plant_fmu.layout import STEP_SIZE_MAX
 
 
 def register(sub: argparse._SubParsersAction) -> None:

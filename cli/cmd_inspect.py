@@ -24,8 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def inspect_report(path) -> dict:
     """The report of ``interarea inspect`` as a dict."""
-    from interarea.core.metrics import signal_stats
     from interarea.bridge.recording import read_recording
+    from interarea.core.metrics import signal_stats
 
     rec = read_recording(path)
     topics = rec.topics()

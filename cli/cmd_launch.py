@@ -27,9 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.controllers.launcher import launch_and_wait
-    from interarea.wire.rosenv import choose_domain_id
     from interarea.controllers.spec import load_controller_file
     from interarea.devices import devices_option
+    from interarea.wire.rosenv import choose_domain_id
 
     devices = devices_option(args.devices)
     cfile = load_controller_file(args.controllers)  # refuse a bad file before any process starts

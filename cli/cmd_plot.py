@@ -118,8 +118,8 @@ def parse_limits(items: list[str]) -> dict[str, tuple[float, float]]:
 def device_limits(rec) -> dict[str, tuple[float, float]]:
     """Limits of the device outputs (case file) and supplementary signals (recorded controller file)."""
     from interarea.controllers.spec import parse_controller_text
-    from interarea.wire.topics import command_topic, signal_topic
     from interarea.design.grid.case import load_case
+    from interarea.wire.topics import command_topic, signal_topic
 
     out = {signal_topic(name): lim for name, lim in load_case().device_output_limits().items()}
     text = rec.metadata.get("controllers", {}).get("yaml")
@@ -184,7 +184,6 @@ def plot_recordings(files, signals: list[str], output: Path, *, labels=None, lim
     import numpy as np
 
     from interarea.core.errors import UserError
-
     from interarea.core.fileio import write_atomic
 
     if not signals:

@@ -23,9 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from interarea.design.grid.pfreport import summary_text, to_json
-
     from interarea.core.fileio import write_json
+    from interarea.design.grid.pfreport import summary_text, to_json
 
     def progress(it, err_mw):
         print(f"  flow targets: iteration {it}, largest error {err_mw:.3g} MW", file=sys.stderr)

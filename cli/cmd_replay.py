@@ -31,8 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from interarea.bridge.replay import replay
-    from interarea.devices import devices_option
     from interarea.core.errors import UserError
+    from interarea.devices import devices_option
 
     devices = devices_option(args.devices or None)
     if not args.tolerance >= 0:

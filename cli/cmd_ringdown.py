@@ -44,8 +44,8 @@ def check_recording(path, signals, check: bool) -> str | None:
     """
     from interarea.bridge.recording import FLOAT64, read_recording
     from interarea.bridge.ringdown import DEFAULT_SIGNALS
-    from interarea.wire.topics import is_fmu_variable_name, signal_topic
     from interarea.core.errors import UserError
+    from interarea.wire.topics import is_fmu_variable_name, signal_topic
 
     rec = read_recording(path, topics=())
     rec.require_ros2()
@@ -69,7 +69,6 @@ def check_recording(path, signals, check: bool) -> str | None:
 def run(args: argparse.Namespace) -> int:
     from interarea.bridge.ringdown import DT_FIT, format_report, ringdown_report
     from interarea.core.errors import UserError
-
     from interarea.core.fileio import write_json
 
     dt = DT_FIT if args.dt is None else args.dt

@@ -46,8 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def apply_overrides(sc, args):
     """The scenario with the command line's overrides."""
-    from interarea.devices import devices_option
     from interarea.core.errors import UserError
+    from interarea.devices import devices_option
 
     kw = {}
     if args.mode:

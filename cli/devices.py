@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from interarea.wire.topics import parse_devices
 from interarea.core.errors import UserError
+from interarea.wire.topics import parse_devices
 
 
 def devices_option(text: str | None, allow_none: bool = False) -> list[str] | None:

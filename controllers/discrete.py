@@ -50,17 +50,16 @@ touched, and the next finite sample is integrated over the whole gap.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from interarea.core.errors import UserError
-
 from interarea.controllers.spec import ControllerSpec
-from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
-
+from interarea.core.errors import UserError
 from interarea.design.linear.discretize import REFUSE_PH, WARN_PH, format_pole, residualize_abcd
+from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
 METHOD = "tustin (trapezoidal, original coordinates), conditional-integration anti-windup"
 
@@ -151,7 +150,6 @@ def residualize_fast_modes(spec: ControllerSpec, h: float, bound: float = REFUSE
     StepTooLongError
         If a fast mode is not asymptotically stable (it cannot be replaced by its steady state).
     """
-    import dataclasses
 
     if spec.order == 0:
         return spec, 0

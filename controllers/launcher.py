@@ -19,6 +19,8 @@ several times longer on a loaded 2-core machine (``interarea run`` prints
 the round trip; ``bench/cosim.py`` measures it).
 """
 
+# rclpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import os
@@ -30,11 +32,10 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from interarea.core.errors import UserError
-
-from interarea.wire.rosenv import ros_env
 from interarea.controllers.stopsignals import PARENT_PID_ENV
-from interarea.wire.topics import node_name
+from interarea.core.errors import UserError
+from interarea.wire.rosenv import apply_to_this_process, ros_env
+from interarea.wire.topics import device_mask, node_name
 
 
 @dataclass
@@ -195,7 +196,6 @@ def graph_watcher(domain_id: int):
     import rclpy
     from rclpy.context import Context
 
-    from interarea.wire.rosenv import apply_to_this_process
 
     apply_to_this_process(domain_id)
     ctx = Context()
@@ -224,7 +224,6 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
     UserError
         A node refused to start (its error line) or never appeared in the graph.
     """
-    from interarea.wire.topics import device_mask
 
     launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log)
     log = launcher.log

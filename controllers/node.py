@@ -39,12 +39,24 @@ import sys
 import time
 
 from interarea.core.errors import UserError
-
 from interarea.wire.cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
-from interarea.wire.topics import (COMMAND_LABEL, DEVICES, DIAGNOSTICS_TOPIC, END_STEP, FLAG_BUSY, FLAG_NONFINITE, FLAG_PING,
-                     PING_STEP,
-                     command_stamped_topic, command_topic, measurement_topic, node_name, reliable_qos, run_id_of,
-                     signal_topic)
+from interarea.wire.topics import (
+    COMMAND_LABEL,
+    DEVICES,
+    DIAGNOSTICS_TOPIC,
+    END_STEP,
+    FLAG_BUSY,
+    FLAG_NONFINITE,
+    FLAG_PING,
+    PING_STEP,
+    command_stamped_topic,
+    command_topic,
+    measurement_topic,
+    node_name,
+    reliable_qos,
+    run_id_of,
+    signal_topic,
+)
 
 #: How often the idle loop lets the executor serve parameter services, s.
 HOUSEKEEPING_PERIOD = 0.2

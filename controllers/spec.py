@@ -33,6 +33,8 @@ limits are enforced inside the FMU.
 naming the file, the item and the value.
 """
 
+# yaml: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import datetime as _dt
@@ -44,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from interarea.core.errors import UserError
-
+from interarea.core.resources import committed_design_dir
 from interarea.wire.topics import DEVICES, is_fmu_variable_name
 
 FORMAT = "interarea-controllers"
@@ -181,7 +183,6 @@ def committed_controller_file() -> Path:
 
     See :func:`interarea.core.resources.committed_design_dir`.
     """
-    from interarea.core.resources import committed_design_dir
 
     path = committed_design_dir() / "controllers.yaml"
     if not path.is_file():

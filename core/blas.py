@@ -2,16 +2,17 @@
 
 The evaluation computes hundreds of eigen-decompositions of ~140 x 140
 matrices. OpenBLAS threads buy nothing at that size, and on a shared 2-core
-machine whose other core is busy they cost a lot: measured here with another
-process at full load, ``scipy.linalg.eig`` of the 134-state closed loop took
-0.7-1.1 s with OpenBLAS's default two threads (they spin waiting for each
-other) against 0.009 s with one. :func:`single_blas_thread` sets the thread
+machine whose other core is busy they cost a lot (they spin waiting for each
+other): ``bench/ros_hotpath.py`` measures it, and docs/design.md (decision
+D8) says what it does to the design's reproducibility. :func:`single_blas_thread` sets the thread
 count of every OpenBLAS loaded in the process (numpy's and scipy's wheels
 each bring one) through its ``*_set_num_threads`` entry point, as
 threadpoolctl does, and restores it afterwards. Without OpenBLAS it does
 nothing.
 """
 
+# numpy, scipy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import ctypes

@@ -6,6 +6,8 @@ fault's clearing), of the signal or of its oscillation: the one rule the demo
 applies to the recordings and the fault transient to its linear prediction.
 """
 
+# scipy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -13,15 +13,22 @@ number of CPUs, at most 4; 1 runs everything in this process).
 :func:`map_forked` with the default count runs up to 4 pieces one process
 each even on fewer CPUs: the design's pieces take about equally long, so
 three on two cores end in 1.5 rounds of CPU time where two workers take two
-(measured: the nine syntheses of the design 88 s -> 72 s).
+(``bench/design.py`` measures the design with workers against one process).
 """
 
+# control: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
+import copyreg
+import heapq
+import io
 import multiprocessing as mp
 import os
 import pickle
+import time
 import traceback
+from multiprocessing.connection import wait
 
 from interarea.core.errors import UserError
 
@@ -53,8 +60,6 @@ def _reduce_state_space(sys):
 
 
 def _dumps(obj) -> bytes:
-    import copyreg
-    import io
 
     import control as ct
 
@@ -137,7 +142,6 @@ def map_forked(fn, items, workers: int | None = None) -> list:
             proc.join()
         results[i] = _answer(status, value, "a parallel design step")
 
-    from multiprocessing.connection import wait
 
     while pending or running:
         while pending and len(running) < workers:
@@ -216,7 +220,6 @@ class ForkedTerms:
         self._helpers = []
 
     def _split(self, seconds: list[float]) -> None:
-        import heapq
 
         n = min(self.workers, len(self.terms))
         loads = [(0.0, k, []) for k in range(n)]
@@ -238,7 +241,6 @@ class ForkedTerms:
 
     def values(self, x) -> list[float]:
         """``[f_i(x) for each term]``, in order."""
-        import time
 
         if not self._timed:
             self._timed = True

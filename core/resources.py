@@ -8,13 +8,12 @@ editable install and a wheel.
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 
 def committed_design_dir() -> Path:
     """The folder of the committed design (``docs/design`` in a source tree)."""
-    from importlib import resources
-
     try:
         return Path(str(resources.files("interarea.committed_design")))
     except ModuleNotFoundError:   # a source tree imported without installing it

@@ -6,10 +6,13 @@ compiled library serves every operating point. It is cached under
 ``$INTERAREA_CACHE`` (default ``~/.cache/interarea``) in ``plant_fmu/<hash>/``.
 """
 
+# fmpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import datetime as _dt
 import hashlib
+import math
 import os
 import platform
 import shutil
@@ -20,9 +23,8 @@ import zipfile
 from pathlib import Path
 
 from interarea.core.errors import UserError
-
-from interarea.plant_fmu.layout import (MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, State, model_description,
-                                        state_table)
+from interarea.core.version import __version__
+from interarea.plant_fmu.layout import MODEL_IDENTIFIER, SRC, STEP_SIZE_MAX, State, model_description, state_table
 from interarea.plant_fmu.opfile import write_operating_point
 
 #: Default co-simulation step (s): from the step-halving study in docs/plant.md
@@ -188,7 +190,6 @@ def check_step_size(step_size: float | None) -> float:
         Unless ``0 < step_size <= STEP_SIZE_MAX`` (the largest stable RK4
         step, ``src/model.h``): the FMU would refuse it at initialization.
     """
-    import math
 
     h = DEFAULT_STEP_SIZE if step_size is None else float(step_size)
     if not (math.isfinite(h) and 0.0 < h <= STEP_SIZE_MAX):
@@ -244,7 +245,6 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
     UserError
         For a bad step size, a missing compiler or a failed compilation.
     """
-    from interarea.core.version import __version__
 
     h = check_step_size(step_size)
     out_path = Path(out_path)

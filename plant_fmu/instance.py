@@ -23,6 +23,8 @@ fmpy (about 0.3 s to import) is imported only when an instance is opened, so
 that the commands that never touch an FMU do not pay for it.
 """
 
+# fmpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import ctypes
@@ -114,8 +116,12 @@ class FmuInstance:
     def _make_callbacks(self):
         """fmi2CallbackFunctions whose logger appends to :attr:`messages` (fmpy formats the message)."""
         from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
         from fmpy.logging import addLoggerProxy
 
         def logger(_env, _name, status, _category, message):

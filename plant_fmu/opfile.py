@@ -107,8 +107,8 @@ def write_operating_point(op: PowerFlowResult, guid: str, step_size: float, stat
         out.append(" ".join(["exciter", str(e_i), str(g), e["type"], *(_f(e.get(k, 0.0)) for k in keys)]))
     for p_i, p in enumerate(case.pss):
         g = machine_index(case, p["machine"])
-        out.append(" ".join(["pss", str(p_i), str(g), *(_f(p[k]) for k in
-                                                       ("gain", "T_w", "T_n1", "T_d1", "T_n2", "T_d2", "v_max", "v_min"))]))
+        keys = ("gain", "T_w", "T_n1", "T_d1", "T_n2", "T_d2", "v_max", "v_min")
+        out.append(" ".join(["pss", str(p_i), str(g), *(_f(p[k]) for k in keys)]))
     c = case.csc
     out.append(" ".join(["csc", str(case.branch_index(c.from_bus, c.to_bus, c.circuit)), _f(op.devices.kc),
                          _f(c.T_csc), _f(c.kc_min), _f(c.kc_max)]))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from pypower.api import ppoption, runpf
-from pypower.idx_brch import BR_B, BR_R, BR_STATUS, BR_X, F_BUS, PF, QF, PT, QT, SHIFT, T_BUS, TAP
+from pypower.idx_brch import BR_B, BR_R, BR_STATUS, BR_X, F_BUS, PF, PT, QF, QT, SHIFT, T_BUS, TAP
 from pypower.idx_bus import BS, BUS_I, BUS_TYPE, GS, PD, QD, VA, VM
 from pypower.idx_gen import GEN_BUS, GEN_STATUS, PG, QG, QMAX, QMIN, VG
 

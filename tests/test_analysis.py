@@ -6,11 +6,17 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of,
-                                       post_fault_point, residue_tables)
 from interarea.design.grid.case import load_case
-from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu, relative_angle_model
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.linear.linearize import DEVICE_INPUTS, linearize_fmu, relative_angle_model
+from interarea.design.linear.plant import (
+    PAPER_SIGNALS,
+    candidate_signals,
+    linear_plant,
+    modes_of,
+    post_fault_point,
+    residue_tables,
+)
 
 SIGNALS = ["line_50_51.P", "line_52_68.P", "line_37_65.P", "line_8_9.P"]
 
@@ -164,7 +170,7 @@ def test_tenth_order_plants_match_in_the_band(op700, lin_candidates, device):
         # Independent check of the error measure: c (sI - A)^-1 b + d by direct solves.
         f = np.linspace(*REDUCTION_BAND_HZ, 300)
 
-        def direct(sys):
+        def direct(sys, f=f):
             a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
             eye = np.eye(a.shape[0])
             return np.array([(c @ np.linalg.solve(2j * np.pi * x * eye - a, b) + d).item() for x in f])

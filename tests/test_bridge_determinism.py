@@ -12,6 +12,7 @@ import numpy as np
 from interarea.bridge.recording import read_recording
 from interarea.wire import cdr
 from interarea.wire.topics import reliable_qos
+
 from ros_helpers import domain_id, interarea, ros_node, start_interarea, write_scenario
 
 WATCH = {"/plant/line_50_51/P": "f64", "/plant/csc/u_ss": "f64", "/clock": "clock",
@@ -125,7 +126,8 @@ def test_wait_for_subscribers_is_refused_where_it_cannot_apply(tmp_path):
     for extra, msg in ((["--no-ros", "--wait-for-subscribers", "/clock"], "--wait-for-subscribers needs ROS 2"),
                        (["--wait-for-subscribers", "clock"], "clock: a topic name starts with '/'"),
                        (["--wait-for-subscribers", "/plant/nope"],
-                        "--wait-for-subscribers: this run does not publish /plant/nope (it publishes /bridge/faults, /clock, ")):
+                        "--wait-for-subscribers: this run does not publish /plant/nope "
+                        "(it publishes /bridge/faults, /clock, ")):
         r = interarea("run", sc, *extra, "-o", tmp_path / "w.mcap", "--no-progress", dom=dom, timeout=90)
         assert r.returncode == 2 and msg in r.stderr, r.stderr
         assert not (tmp_path / "w.mcap").exists()

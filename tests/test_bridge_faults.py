@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from interarea.bridge.recording import read_recording
+
 from ros_helpers import domain_id, pid_alive, start_interarea, write_scenario
 
 
@@ -116,7 +117,7 @@ def test_bridge_killed_leaves_readable_recording(tmp_path):
         try:
             for _sch, ch, _msg in NonSeekingReader(fh).iter_messages(log_time_order=False):
                 n += ch.topic == "/clock"
-        except (McapError, EOFError, Exception):
+        except (McapError, EOFError, Exception):  # noqa: BLE001 - a cut file ends in any error; count what came
             pass
     assert n == len(clock)
 
@@ -151,6 +152,7 @@ def test_a_late_command_is_stale_and_never_applied(tmp_path):
     from interarea.wire import cdr
     from interarea.wire.topics import COMMAND_LABEL, FLAG_PING, reliable_qos
     from interarea.wire.waitset import SubscriptionWaiter
+
     from ros_helpers import ros_node
 
     sc = write_scenario(tmp_path / "late.yaml", duration=1.2, devices=["csc"], command_timeout=0.3, events=[],

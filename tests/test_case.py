@@ -7,9 +7,9 @@ import re
 
 import pytest
 
+from interarea.core.errors import UserError
 from interarea.design.grid.case import load_case
 from interarea.design.grid.casegen import DEFAULT_CASE, SOURCE_JSON, build_case_text
-from interarea.core.errors import UserError
 
 
 @pytest.fixture(scope="module")

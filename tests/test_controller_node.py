@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import math
+import subprocess
 import time
 
 import yaml
 
-from interarea.wire import cdr
 from interarea.controllers.spec import placeholder_controller_file
+from interarea.wire import cdr
 from interarea.wire.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
-from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
 
-import subprocess
+from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
 
 
 def test_malformed_controller_file_refuses_to_start(tmp_path):
@@ -32,7 +32,8 @@ def test_fast_pole_refused_via_ros_parameter():
     """-p step_size:=... is honoured; a step the controller cannot be run at is refused in one line."""
     dom = domain_id()
     p = subprocess.run([PYTHON, "-m", "interarea.controllers.node", "--device", "svc", "--controllers",
-                        "placeholder", "--ros-args", "-p", "step_size:=0.2"], env=ros_env(dom), capture_output=True, text=True, timeout=60)
+                        "placeholder", "--ros-args", "-p", "step_size:=0.2"], env=ros_env(dom), capture_output=True,
+                       text=True, timeout=60)
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "svc controller pole -20 rad/s at step 0.2 s: |p|h = 4 > 2" in lines[0]

@@ -6,8 +6,12 @@ import numpy as np
 import pytest
 import yaml
 
-from interarea.controllers.spec import (ControllerFileError, load_controller_file, parse_controller_text,
-                                        placeholder_controller_file)
+from interarea.controllers.spec import (
+    ControllerFileError,
+    load_controller_file,
+    parse_controller_text,
+    placeholder_controller_file,
+)
 
 GOOD = {
     "format": "interarea-controllers", "version": 1, "created": "2026-12-13T10:00:00Z",

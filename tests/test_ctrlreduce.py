@@ -11,17 +11,19 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio
 from interarea.design.synthesis.ctrlreduce import reduce_controller, scale_gain_for_damping
 from interarea.design.synthesis.lmi_hinf import lmi_hinf
 from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
-from interarea.core.errors import UserError
-from interarea.core.lti import damping_ratio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_lmi_hinf import PLANTS  # noqa: E402  (the four plants of the synthesis tests)
+from test_lmi_hinf import PLANTS
+
+_W = np.logspace(-4, 4, 1500)
 
 
-def _sweep_peak(sys_, w=np.logspace(-4, 4, 1500)):
+def _sweep_peak(sys_, w=_W):
     r = np.asarray(sys_(1j * w)).reshape(sys_.noutputs, sys_.ninputs, -1)
     return max(np.linalg.norm(r[:, :, k], 2) for k in range(r.shape[2]))
 

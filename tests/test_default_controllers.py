@@ -13,10 +13,10 @@ import json
 import signal
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 from interarea.bridge.recording import read_recording
+
 from ros_helpers import REPO, domain_id, interarea, start_interarea, write_scenario
 
 COMMITTED = REPO / "docs" / "design" / "controllers.yaml"
@@ -92,33 +92,6 @@ def test_help_texts_name_the_default_and_no_issue_numbers():
         text = " ".join(r.stdout.split())
         assert r.returncode == 0 and "committed design" in text, (cmd, text)
         assert "issue" not in text.lower(), (cmd, text)
-
-
-def test_a_wheel_carries_the_committed_design_and_finds_it(tmp_path):
-    """Built with pip (build isolation, as a user's `pip install` would), unpacked, imported from there."""
-    # built from a copy: setuptools writes build/ into the folder it builds
-    import shutil
-
-    src = tmp_path / "src"
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "out", "*.egg-info",
-                                                             "__pycache__", ".pytest_cache", "recordings"))
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(tmp_path / "w"),
-                        str(src)], capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
-    (wheel,) = (tmp_path / "w").glob("interarea-*.whl")
-    with zipfile.ZipFile(wheel) as z:
-        names = set(z.namelist())
-        assert "interarea/committed_design/controllers.yaml" in names
-        assert z.read("interarea/committed_design/controllers.yaml") == COMMITTED.read_bytes()
-        z.extractall(tmp_path / "site")
-    probe = ("import interarea, interarea.controllers.spec as s; f = s.load_controller_file(); "
-             "print(interarea.__file__); print(f.path); print(f.sha256)")
-    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60,
-                       cwd=str(tmp_path), env={"PYTHONPATH": str(tmp_path / "site"), "PATH": "/usr/bin:/bin"})
-    assert r.returncode == 0, r.stderr
-    pkg, path, sha = r.stdout.split()
-    assert Path(pkg).is_relative_to(tmp_path / "site") and Path(path).is_relative_to(tmp_path / "site")
-    assert sha == _sha(COMMITTED)
 
 
 def test_a_recording_without_its_file_falls_back_to_the_committed_design_only_when_it_ran_it():

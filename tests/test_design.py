@@ -11,8 +11,8 @@ import yaml
 
 from interarea.core.lti import damping_ratio
 from interarea.design.grid.case import load_case
-from interarea.design.synthesis.mixsens import mixsens_plant, paper_weights
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.synthesis.mixsens import mixsens_plant, paper_weights
 
 
 def test_input_disturbance_adds_w1_s_g_to_t_zd():
@@ -128,8 +128,8 @@ def test_committed_design_is_current_and_its_claims_hold():
     import json
 
     from interarea.controllers.spec import load_controller_file
-    from interarea.design.linear.plant import linear_plant
     from interarea.design.linear.closedloop import close_loops
+    from interarea.design.linear.plant import linear_plant
     from interarea.design.procedure.design_run import COMMITTED_DESIGN, design_input_hash
     from interarea.design.procedure.sequential import DesignOptions
 

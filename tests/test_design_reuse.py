@@ -13,8 +13,8 @@ import stat
 from pathlib import Path
 
 from interarea.design.grid.case import load_case
-from interarea.design.procedure.design_run import design_input_hash
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.procedure.design_run import design_input_hash
 from interarea.design.procedure.sequential import DesignOptions
 
 
@@ -98,8 +98,9 @@ def test_the_code_fingerprint_is_the_same_on_other_python_versions():
     def runs(exe):     # a pyenv shim exists for every version but runs only the selected ones
         return exe and subprocess.run([exe, "-c", "pass"], capture_output=True, timeout=60).returncode == 0
 
-    others = [exe for exe in (shutil.which("python3.12"), shutil.which("python3.13"),
-                              *map(str, (Path.home() / ".pyenv" / "versions").glob("3.1[23]*/bin/python"))) if runs(exe)]
+    pyenv = (Path.home() / ".pyenv" / "versions").glob("3.1[23]*/bin/python")
+    others = [exe for exe in (shutil.which("python3.12"), shutil.which("python3.13"), *map(str, pyenv))
+              if runs(exe)]
     if not others:
         pytest.skip("no python3.12 or python3.13 on PATH to compare with")
     files = [str(p) for _name, p in design_source_files()]

@@ -15,9 +15,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from controller_files import write_washout_lag_file
 from interarea.design.linear.continuation import track_eigenvalues
 from interarea.design.robustness.paper_tables import ALL_ROWS, TABLE_V, TABLE_VI, TABLE_VII
+
+from controller_files import write_washout_lag_file
 
 
 def write_controllers(path, k=0.05, kc=-0.05):
@@ -196,9 +197,9 @@ def test_json_has_the_documented_shape(ev_json):
 
 def test_closed_loop_modes_are_eigenvalues_of_the_loop_computed_another_way(ev_json):
     """700 MW row: the loop closed by python-control instead of close_loops and continuation."""
-    from interarea.design.linear.plant import linear_plant, modes_of
     from interarea.design.grid.case import load_case
     from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.plant import linear_plant, modes_of
 
     doc, _ = ev_json
     row = next(r for r in doc["rows"] if r["table"] == "V" and r["scenario"] == "700 MW")
@@ -257,13 +258,13 @@ def test_a_failing_operating_point_is_a_row_message():
 def test_motor_and_constant_current_plants_linearize():
     """The two points a plain angle shift cannot handle: the motor's EMF rotates with the angles; CC
     loads' D block is rounding noise. The reduced model keeps every eigenvalue but the common-rotation zero."""
-    from interarea.design.grid.case import load_case
-    from interarea.design.linear.linearize import common_rotation, linearize_fmu, relative_angle_model
-    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
-    from interarea.plant_fmu.builder import build_fmu
-
     import tempfile
     from pathlib import Path
+
+    from interarea.design.grid.case import load_case
+    from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.linearize import common_rotation, linearize_fmu, relative_angle_model
+    from interarea.plant_fmu.builder import build_fmu
 
     for case in (load_case().with_motor(True), load_case().with_load_model("cc")):
         op = solve_operating_point(case, FlowTargets(tie_flow_mw=700))

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from interarea.design.grid.case import DEVICE_OUTPUTS
-from interarea.design.robustness.fault_transient import FaultTransient, TransientPeaks, limit_violation, transient_peaks
 from interarea.design.linear.linearize import LinearModel
+from interarea.design.robustness.fault_transient import FaultTransient, TransientPeaks, limit_violation, transient_peaks
 
 
 def toy_transient():
@@ -72,8 +72,8 @@ def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     from fmpy import simulate_fmu
 
     from interarea.design.grid.case import load_case
-    from interarea.design.robustness.fault_transient import paper_fault_transient
     from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.robustness.fault_transient import paper_fault_transient
     from interarea.plant_fmu.builder import build_fmu
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))

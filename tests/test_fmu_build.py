@@ -12,9 +12,10 @@ import zipfile
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmu_fixtures import FAULT, Instance, fmu700, md700, op700  # noqa: F401  (fixtures)
 
 from interarea.design.grid.network import DeviceSettings, build_ybus
+
+from fmu_fixtures import FAULT, Instance, fmu700, md700, op700  # noqa: F401  (fixtures)
 
 
 def test_validate_fmu_reports_no_problem(fmu700):

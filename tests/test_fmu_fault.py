@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from fmu_fixtures import TIES, angle_outputs, fault_cs, fault_me, fmu700, md700, op700  # noqa: F401
 
 
@@ -79,11 +80,12 @@ def test_fault_with_constant_power_loads_and_motor_agrees_across_interfaces(tmp_
     """The load iteration (CP loads turning into impedance below 0.7 pu at the faulted bus) and the
     induction motor: CS and ME+CVode agree, the motor does not stall."""
     from fmpy import simulate_fmu
-    from fmu_fixtures import FAULT, post_event
 
     from interarea.design.grid.case import load_case
     from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
     from interarea.plant_fmu.builder import build_fmu
+
+    from fmu_fixtures import FAULT, post_event
 
     op = solve_operating_point(load_case().with_load_model("cp").with_motor(True), FlowTargets(tie_flow_mw=700))
     path = str(build_fmu(op, tmp_path / "cp.fmu"))

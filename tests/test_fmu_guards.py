@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime
-from fmu_fixtures import FAULT, TIES, Instance, angle_outputs, fmu700, md700, op700  # noqa: F401  (fixtures)
 
 from interarea.core.errors import UserError
+
+from fmu_fixtures import FAULT, TIES, Instance, angle_outputs, fmu700, md700, op700  # noqa: F401  (fixtures)
 
 #: A legal internal step with an exact binary value that nothing else in an FMU state equals,
 #: so that its 8 bytes can be found in a serialized state.
@@ -171,6 +172,7 @@ def test_fault_scenario_at_the_maximum_step_is_stable_and_close_to_a_small_step(
     """At the declared maximum the paper's contingency neither diverges nor drifts: within the
     accuracy standard of docs/plant.md (angles 0.01 deg, tie flows 1e-3 pu) of an eight times smaller step."""
     from fmpy import simulate_fmu
+
     from fmu_fixtures import post_event
 
     h_max = declared_max(md700)

@@ -12,9 +12,10 @@ import zipfile
 from ctypes import byref
 
 import pytest
-from fmu_fixtures import fmu700, md700, op700  # noqa: F401  (fixtures)
 
 from interarea.core.errors import UserError
+
+from fmu_fixtures import fmu700, md700, op700  # noqa: F401  (fixtures)
 
 MACHINE_STATES = ["delta_abs", "omega", "E_q_t", "psi_kd", "E_d_t", "psi_kq"]
 ANGLES = {"delta_abs", "phi_state"}          # the states in rad; every other one is in pu
@@ -84,8 +85,13 @@ def test_motor_and_outage_variant_states_follow_the_model(tmp_path):
 def instantiate(fmu: str) -> tuple[bool, list[str]]:
     """Instantiate the FMU (co-simulation): whether it succeeded, and the messages it logged."""
     from fmpy import calloc, extract, free, read_model_description
-    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
     from fmpy.logging import addLoggerProxy
 
     md = read_model_description(fmu)

@@ -10,6 +10,7 @@ import yaml
 
 from interarea.bridge.recording import read_recording
 from interarea.controllers.spec import default_controller_file
+
 from ros_helpers import domain_id, interarea, pid_alive, ros_node, start_interarea, write_scenario
 
 

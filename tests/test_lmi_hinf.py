@@ -15,6 +15,8 @@ import control as ct
 import numpy as np
 import pytest
 
+from interarea.core.errors import UserError
+from interarea.core.lti import damping_ratio
 from interarea.design.synthesis.lmi_hinf import (
     LMIInfeasibleError,
     NotStabilizableError,
@@ -25,8 +27,6 @@ from interarea.design.synthesis.lmi_hinf import (
     lmi_hinf,
 )
 from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
-from interarea.core.errors import UserError
-from interarea.core.lti import damping_ratio
 
 VERIFY = 1e-3  # the library's claim: ||T_zd|| <= gamma_requested (1 + 1e-3)
 
@@ -75,7 +75,10 @@ def _riccati_gamma_of(name):
     return _riccati_gamma(PLANTS[name]())
 
 
-def _sweep_peak(sys, w=np.logspace(-4, 4, 1500)):
+_W = np.logspace(-4, 4, 1500)
+
+
+def _sweep_peak(sys, w=_W):
     """Largest singular value on a frequency grid: a lower bound of the H-inf norm."""
     resp = sys(1j * w)  # (p, m, len(w))
     resp = np.asarray(resp).reshape(sys.noutputs, sys.ninputs, -1)

@@ -6,15 +6,15 @@ import control as ct
 import numpy as np
 import pytest
 
+from interarea.core.errors import UserError
 from interarea.design.synthesis.mixsens import (
     DEFAULT_EPS,
-    modal_plant,
     mixsens_plant,
+    modal_plant,
     paper_weights,
     plant_loop,
     shift_weight_poles,
 )
-from interarea.core.errors import UserError
 
 W = np.array([1e-3, 0.03, 0.5, 2.0, 7.0, 40.0, 300.0])
 

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from interarea.core.parallel import default_workers, map_forked
 from interarea.core.errors import UserError
+from interarea.core.parallel import default_workers, map_forked
 
 
 def test_results_in_order_same_as_in_process_and_closures_work():

@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from interarea.core.errors import ConvergenceError, UserError
 from interarea.design.grid.case import load_case
 from interarea.design.grid.casegen import DEFAULT_CASE
 from interarea.design.grid.network import DeviceSettings
 from interarea.design.grid.pfreport import to_json
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow
-from interarea.core.errors import ConvergenceError, UserError
+
 from pypower_oracle import pypower_solve
 
 

@@ -23,13 +23,13 @@ from pypower.idx_brch import F_BUS, PF, PT, T_BUS
 from pypower.idx_bus import BUS_I, PD, QD, VA, VM
 from pypower.idx_gen import PG
 
+from interarea.core.errors import ConvergenceError
 from interarea.design.grid.case import load_case
 from interarea.design.grid.casegen import DEFAULT_CASE
 from interarea.design.grid.network import DeviceSettings
-from interarea.design.grid.pfdiagnosis import (TIME_BUDGET_S, V_BOUND_PU, PowerFlowFailure,
-                                          diagnose_power_flow, follow)
+from interarea.design.grid.pfdiagnosis import TIME_BUDGET_S, V_BOUND_PU, PowerFlowFailure, diagnose_power_flow, follow
 from interarea.design.grid.powerflow import FlowTargets, power_flow_problem, solve_operating_point
-from interarea.core.errors import ConvergenceError
+
 from pypower_oracle import PYPOWER_OPTIONS, pypower_case, pypower_solve
 
 RAW = tomllib.loads(DEFAULT_CASE.read_text())

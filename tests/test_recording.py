@@ -78,13 +78,15 @@ def test_mcap_layout_and_independent_readers(tmp_path):
             assert qos[0]["reliability"] == "reliable" and qos[0]["durability"] == "volatile"
         md = {m.name: m.metadata for m in reader.iter_metadata()}
         assert md["run"]["scenario"] == "unit" and md["run_result"]["status"] == "completed"
-        got = [(m.log_time, d.data[2]) for _s, _c, m, d in reader.iter_decoded_messages(topics=["/csc/command_stamped"])]
+        got = [(m.log_time, d.data[2])
+               for _s, _c, m, d in reader.iter_decoded_messages(topics=["/csc/command_stamped"])]
         assert got == [(k * 10_000_000, -0.001 * k) for k in range(300)]
     with AnyReader([p]) as ar:
         conns = {c.topic: c for c in ar.connections}
         assert conns["/clock"].msgtype == "rosgraph_msgs/msg/Clock"
         assert conns["/plant/line_50_51/P"].ext.offered_qos_profiles[0].depth == 100
-        vals = [ar.deserialize(raw, c.msgtype).data for c, _t, raw in ar.messages(connections=[conns["/plant/line_50_51/P"]])]
+        vals = [ar.deserialize(raw, c.msgtype).data
+                for c, _t, raw in ar.messages(connections=[conns["/plant/line_50_51/P"]])]
         assert vals == [11.5 + math.sin(0.1 * k) for k in range(300)]
         diag = [ar.deserialize(raw, c.msgtype) for c, _t, raw in ar.messages(connections=[conns["/diagnostics"]])]
         assert diag[0].status[0].name == "csc_controller: damping controller"

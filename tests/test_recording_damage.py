@@ -31,6 +31,7 @@ from interarea.bridge.recorder import Recorder
 from interarea.bridge.recording import read_recording
 from interarea.core.errors import UserError
 from interarea.main import main
+
 from ros_helpers import REPO, domain_id, interarea
 
 REFERENCE = REPO / "recordings" / "reference_short.mcap"

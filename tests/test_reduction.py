@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from interarea.core.errors import UserError
 from interarea.design.linear.reduction import (
     balanced_truncation,
     hankel_singular_values,
     kept_modes,
 )
-from interarea.core.errors import UserError
 
 
 def _stable(n, p, m, seed):
@@ -31,7 +31,10 @@ def _gramian_hsv(sys):
     return np.sort(np.sqrt(np.abs(np.linalg.eigvals(Wc @ Wo))))[::-1]
 
 
-def _linf_sweep(sys, w=np.logspace(-3, 3, 3000)):
+_W = np.logspace(-3, 3, 3000)
+
+
+def _linf_sweep(sys, w=_W):
     r = np.asarray(sys(1j * w)).reshape(sys.noutputs, sys.ninputs, -1)
     return max(np.linalg.norm(r[:, :, k], 2) for k in range(r.shape[2]))
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import yaml
 
 from interarea.bridge.recording import read_recording
+
 from ros_helpers import REPO, domain_id, interarea
 
 REFERENCE = REPO / "recordings" / "reference_short.mcap"

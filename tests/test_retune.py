@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from interarea.design.linear.linearize import LinearModel
-from interarea.design.robustness.paper_tables import ALL_ROWS
 from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, model_set_rows, retune
+from interarea.design.robustness.paper_tables import ALL_ROWS
 
 
 def two_mode_plant(f1: float, z1: float, f2: float, z2: float) -> tuple[LinearModel, ct.StateSpace]:
@@ -71,7 +71,8 @@ def test_retuned_controller_is_gain_lead_lag_washout_times_the_base(tuned):
 
 def test_an_evaluation_budget_stop_says_so():
     lin, _ = two_mode_plant(0.45, 0.02, 0.7, 0.03)
-    rt = retune({"svc": ("y", ct.ss([], [], [], [[-0.05]]))}, [("p", lin)], RetuneOptions(max_evaluations=5, starts=((1.0, 1.0, 1.0),), probe_evaluations=5))
+    rt = retune({"svc": ("y", ct.ss([], [], [], [[-0.05]]))}, [("p", lin)],
+                RetuneOptions(max_evaluations=5, starts=((1.0, 1.0, 1.0),), probe_evaluations=5))
     assert not rt.converged and "stopped after" in rt.message
 
 
@@ -96,9 +97,9 @@ def test_model_set_is_the_distinct_points_of_the_tables_and_validation_is_outsid
 
 def test_point_check_on_the_700_mw_plant_agrees_with_python_control():
     """check_point's lowest band damping and stability against the loop closed by python-control."""
-    from interarea.design.linear.plant import linear_plant
     from interarea.design.grid.case import load_case
     from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.plant import linear_plant
     from interarea.design.procedure.retune import check_point
 
     op = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700.0))

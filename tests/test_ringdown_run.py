@@ -38,9 +38,9 @@ def linear_post():
     """Eigenvalues of the post-disturbance point, open and with the SVC loop, by an independent path."""
     import control as ct
 
-    from interarea.design.linear.plant import linear_plant, post_fault_point
     from interarea.design.grid.case import load_case
     from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+    from interarea.design.linear.plant import linear_plant, post_fault_point
 
     pre = solve_operating_point(load_case(), FlowTargets(tie_flow_mw=700))
     post = post_fault_point(pre, "1-2:1")

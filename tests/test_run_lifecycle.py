@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from interarea.bridge.recording import read_recording
+
 from ros_helpers import domain_id, interarea, pid_alive, start_interarea, write_scenario
 
 #: How long after its parent died a node may still be alive (issue 11: "no node survives 5 s later").
@@ -145,7 +146,8 @@ def test_a_second_run_in_the_same_domain_is_refused_and_the_first_is_not_disturb
     # The first run is exactly what it would have been alone: its in-process reference.
     ref = interarea("run", first, "--no-ros", "-o", tmp_path / "ref.mcap", "--no-progress", dom=dom)
     assert ref.returncode == 0, ref.stderr
-    got, want = _recorded_run(read_recording(tmp_path / "first.mcap")), _recorded_run(read_recording(tmp_path / "ref.mcap"))
+    got = _recorded_run(read_recording(tmp_path / "first.mcap"))
+    want = _recorded_run(read_recording(tmp_path / "ref.mcap"))
     assert sorted(got) == sorted(want)
     for t in want:
         assert got[t].shape == want[t].shape and want[t].size, t
@@ -185,11 +187,13 @@ def test_a_node_answers_another_runs_ping_as_busy_and_takes_a_new_run_when_the_f
     """The node's side of the run id (controllers/node.py), driven by a probe in this process."""
     import math
 
+    from std_msgs.msg import Float64MultiArray
+
     from interarea.wire import cdr
     from interarea.wire.topics import FLAG_BUSY, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
     from interarea.wire.waitset import SubscriptionWaiter
+
     from ros_helpers import ros_node, start_node
-    from std_msgs.msg import Float64MultiArray
 
     dom = domain_id()
     node = start_node("csc", dom=dom)
@@ -241,7 +245,7 @@ def test_the_recording_names_the_run_id_and_every_message_carries_it(tmp_path):
         m, c = rec.arrays(f"/{d}/measurement"), rec.arrays(f"/{d}/command_stamped")
         assert m.shape[1] == c.shape[1] == 5
         assert np.all(m[:, 4] == run_id) and np.all(c[:, 4] == run_id)
-    labels = {rec.of("/csc/measurement")[0][1].layout.dim[0].label, rec.of("/csc/command_stamped")[0][1].layout.dim[0].label}
+    labels = {rec.of(t)[0][1].layout.dim[0].label for t in ("/csc/measurement", "/csc/command_stamped")}
     assert labels == {"k,t,h,y,run", "k,t,u,flags,run"}
     assert json.loads(rec.metadata["run_result"]["node_exit_status"]) == {
         "csc_controller": 0, "svc_controller": 0, "cps_controller": 0}

@@ -11,6 +11,7 @@ import pytest
 
 from interarea.bridge.scenario import parse_scenario
 from interarea.core.errors import UserError
+
 from ros_helpers import domain_id, interarea, write_scenario
 
 BASE = [{"time": 0.3, "action": "fault_on", "bus": 1}, {"time": 0.38, "action": "fault_off"}]

@@ -14,6 +14,8 @@ through rclpy's serializer (:func:`cdr_of`; rclpy imported there, for the
 start-up time of the processes that never need it).
 """
 
+# rclpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import functools

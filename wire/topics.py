@@ -34,9 +34,12 @@ Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
 used, so nothing has to be built.
 """
 
+# rclpy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import re
+import secrets
 
 #: Devices known to the project, in the order used everywhere (bit i of a
 #: fault mask is DEVICES[i]).
@@ -69,7 +72,6 @@ END_STEP = -2
 
 def new_run_id() -> int:
     """A random run id in 1 .. 2**31 - 1 (exactly representable in the float64 messages)."""
-    import secrets
 
     return 1 + secrets.randbelow(2**31 - 1)
 

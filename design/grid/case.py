@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from interarea.core.errors import UserError
-
 from interarea.design.grid.casegen import DEFAULT_CASE
 
 BUS_TYPES = ("slack", "PV", "PQ")
@@ -448,7 +447,7 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
         if e.get("type") not in ("dc1", "static"):
             raise UserError(f"{where}: type = {e.get('type')!r} is not 'dc1' or 'static'")
         ee = {"machine": mid, "type": e["type"]}
-        for key, val in e.items():
+        for key in e:
             if key not in ("machine", "type"):
                 ee[key] = _num(where, key, e)
         _limits(where, "V_Rmin", ee["V_Rmin"], "V_Rmax", ee["V_Rmax"])

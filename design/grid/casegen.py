@@ -28,7 +28,6 @@ import json
 import sys
 from pathlib import Path
 
-
 CASES_DIR = Path(__file__).resolve().parent / "cases"
 SOURCE_JSON = CASES_DIR / "source" / "data16m.json"
 DEFAULT_CASE = CASES_DIR / "nets_nyps_68.toml"

@@ -22,7 +22,6 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from interarea.core.errors import UserError
-
 from interarea.design.grid.case import Case
 
 

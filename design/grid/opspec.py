@@ -19,7 +19,6 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 
 from interarea.core.errors import UserError
-
 from interarea.design.grid.case import Case, load_case
 from interarea.design.grid.network import DeviceSettings
 from interarea.design.grid.powerflow import FlowTargets, PowerFlowResult, solve_operating_point, solve_power_flow

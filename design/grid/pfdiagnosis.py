@@ -42,7 +42,6 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
 from interarea.core.errors import ConvergenceError
-
 from interarea.design.grid.case import Case
 from interarea.design.grid.powerflow import OuterTrack, PowerFlowProblem, newton_raphson, power_flow_problem
 

@@ -45,7 +45,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from interarea.core.errors import ConvergenceError, UserError
-
 from interarea.design.grid.case import Case
 from interarea.design.grid.network import BranchAdmittances, DeviceSettings, build_ybus, check_connected
 
@@ -382,7 +381,7 @@ def solve_power_flow(case: Case, devices: DeviceSettings | None = None,
         if not diagnose:
             raise
         # Imported here: the diagnosis is only needed once something failed.
-        from interarea.design.grid.pfdiagnosis import diagnose_power_flow
+        from interarea.design.grid.pfdiagnosis import diagnose_power_flow  # imports this module: not at the top
         raise diagnose_power_flow(prob, exc) from exc
     return prob.result(v, it, norm)
 
@@ -491,7 +490,7 @@ def solve_operating_point(case: Case, targets: FlowTargets | None = None,
     except ConvergenceError as exc:
         if getattr(exc, "reason", None) is not None:  # already diagnosed
             raise
-        from interarea.design.grid.pfdiagnosis import diagnose_targets
+        from interarea.design.grid.pfdiagnosis import diagnose_targets  # imports this module: not at the top
         raise diagnose_targets(case, targets, track, exc) from exc
 
 

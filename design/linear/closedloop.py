@@ -24,7 +24,6 @@ from dataclasses import replace
 import numpy as np
 
 from interarea.core.errors import UserError
-
 from interarea.design.linear.linearize import LinearModel
 
 

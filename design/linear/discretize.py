@@ -12,6 +12,8 @@ the evaluation emulate that here, so the bounds live in one place:
   (:func:`residualize_abcd`, singular perturbation) when the file asks.
 """
 
+# scipy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import numpy as np

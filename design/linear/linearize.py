@@ -28,6 +28,8 @@ internal EMF (``motor.E_re``, ``motor.E_im``, in the network's synchronous
 frame): ``dE = j E eps``, and :func:`common_rotation` includes it.
 """
 
+# control: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import re

@@ -21,10 +21,11 @@ import numpy as np
 
 from interarea.design.grid import opspec
 from interarea.design.grid.case import Case
+from interarea.design.grid.powerflow import PowerFlowResult
 from interarea.design.linear.linearize import DEVICE_INPUTS, LinearModel, linearize_fmu, relative_angle_model
 from interarea.design.linear.modal import ModalAnalysis, modal_analysis
-from interarea.design.grid.powerflow import PowerFlowResult
 from interarea.design.linear.residues import best_signal, normalized, residues
+from interarea.plant_fmu.builder import build_fmu
 
 DEVICES = ("csc", "svc", "cps")
 DEVICE_INPUT = dict(zip(DEVICES, DEVICE_INPUTS))
@@ -82,7 +83,6 @@ def linear_plant(op: PowerFlowResult, outputs: list[str], *, progress=None,
     check : bool
         Step-halving check of the finite differences.
     """
-    from interarea.plant_fmu.builder import build_fmu
 
     with tempfile.TemporaryDirectory(prefix="interarea-plant-") as tmp:
         fmu = build_fmu(op, Path(tmp) / "plant.fmu")

@@ -33,6 +33,8 @@ in the stable part; balanced truncation keeps it when it is controllable
 and observable, because such a mode has a large Hankel singular value.
 """
 
+# slycot: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -243,7 +245,7 @@ def _ab09md(ss, nr, margin, equil):
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     try:
         return slycot.ab09md("C", "B", equil, n, m, p, A, B, C, alpha=-margin, nr=nr, tol=0.0)
-    except Exception as exc:  # SlycotArithmeticError and friends: say which routine
+    except Exception as exc:  # noqa: BLE001 - SlycotArithmeticError and friends: say which routine
         raise UserError(f"balanced truncation (SLICOT AB09MD) failed: {exc}") from None
 
 
@@ -255,7 +257,7 @@ def _ab09nd(ss, nr, margin, equil):
     try:
         return slycot.ab09nd("C", "B", equil, n, m, p, A, B, C, D, alpha=-margin, nr=nr,
                              tol1=0.0, tol2=0.0)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - slycot raises several kinds: say which routine
         raise UserError(f"singular perturbation approximation (SLICOT AB09ND) failed: {exc}") from None
 
 

@@ -8,6 +8,8 @@ the same input hash: the case file, the operating point, the design options,
 the plant model's C sources and the design package's own sources.
 """
 
+# control: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import hashlib
@@ -19,17 +21,34 @@ import numpy as np
 import yaml
 
 import interarea.core
+from interarea.core.blas import single_blas_thread
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
 from interarea.core.resources import committed_design_dir
-
-from interarea.design.linear.plant import (PAPER_SIGNALS, candidate_signals, linear_plant, modes_of, post_fault_point,
-                       residue_tables)
+from interarea.core.version import __version__
 from interarea.design.grid.powerflow import PowerFlowResult
-from interarea.design.procedure.report import (controller_file_dict, input_hash, plot_stage_figures, report_markdown,
-                     write_controller_file)
+from interarea.design.linear.plant import (
+    PAPER_SIGNALS,
+    candidate_signals,
+    linear_plant,
+    modes_of,
+    post_fault_point,
+    residue_tables,
+)
 from interarea.design.procedure.codehash import code_fingerprint
+from interarea.design.procedure.report import (
+    controller_file_dict,
+    input_hash,
+    plot_stage_figures,
+    report_markdown,
+    write_controller_file,
+)
+from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
 from interarea.design.procedure.sequential import DesignOptions, sequential_design
+from interarea.design.robustness.evaluate import OperatingPointCache, operating_point_of
+from interarea.design.robustness.fault_transient import paper_fault_transient
+from interarea.design.synthesis.mixsens import paper_weights
+from interarea.plant_fmu.builder import source_hash
 
 #: The committed design (reused by ``make demo`` on a fresh clone when its inputs match).
 COMMITTED_DESIGN = committed_design_dir()
@@ -75,7 +94,6 @@ def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
     differs in its last bits on another machine would call the committed
     design stale there.
     """
-    from interarea.plant_fmu.builder import source_hash
 
     src = hashlib.sha256()
     for name, path in design_source_files():
@@ -139,17 +157,12 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     post = linear_plant(post_fault_point(op), outputs)
     tables = residue_tables(pre, modes_of(pre, op.case), cands)
     # One BLAS thread: faster for these small dense problems on a shared machine, and the
-    # design's path (which W2 scale and reduction pass the checks) depends on rounding: measured,
-    # the CPS stage chose W2 x 100 with OpenBLAS's two threads and W2 x 10 with one.
-    from interarea.core.blas import single_blas_thread
+    # design's path (which W2 scale and reduction pass the checks) depends on rounding
+    # (docs/design.md, decision D8).
 
     with single_blas_thread():
         result = sequential_design(pre, post, op.case, options, progress=say)
         rt = run_retune(result, op, progress=say) if options.retune else None
-    from interarea.core.version import __version__
-    from interarea.plant_fmu.builder import source_hash
-
-    from interarea.design.synthesis.mixsens import paper_weights
 
     W1, W2 = paper_weights(options.weight_scale)
     provenance = {
@@ -195,8 +208,6 @@ def run_retune(result, op: PowerFlowResult, progress=None):
     RetuneResult
         With ``points`` filled: the model set, then the validation set.
     """
-    from interarea.design.robustness.evaluate import OperatingPointCache, operating_point_of
-    from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
 
     say = progress or (lambda m: None)
     o = RetuneOptions(step_size=result.options.step_size)
@@ -212,7 +223,6 @@ def run_retune(result, op: PowerFlowResult, progress=None):
         return out
 
     models = linearized(model_set_rows())
-    from interarea.design.robustness.fault_transient import paper_fault_transient
 
     fault = paper_fault_transient(op, signals, progress=say)
     rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say, transients=[fault])

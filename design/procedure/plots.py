@@ -1,5 +1,7 @@
 """Figures of the design package (matplotlib, Agg backend: no screen needed)."""
 
+# matplotlib: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 from pathlib import Path

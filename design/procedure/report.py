@@ -19,9 +19,20 @@ import control as ct
 import numpy as np
 import yaml
 
+from interarea.core.fileio import write_atomic
 from interarea.core.lti import damping_ratio, frequency_hz
-from interarea.design.linear.plant import (DEVICE_INPUT, PAPER_SIGNALS, REDUCTION_BAND_HZ, frequency_response)
+from interarea.design.linear.closedloop import close_loop
+from interarea.design.linear.plant import (
+    DEVICE_INPUT,
+    PAPER_SIGNALS,
+    REDUCTION_BAND_HZ,
+    device_plant,
+    frequency_response,
+)
+from interarea.design.linear.reduction import balanced_truncation
+from interarea.design.procedure.plots import plot_sigma
 from interarea.design.procedure.sequential import DesignResult
+from interarea.design.robustness.fault_transient import SETTLING_RECORD_S
 
 #: The paper's Tables II-IV: per stage, per mode, (pre open zeta, f, pre closed zeta, f,
 #: post open zeta, f, post closed zeta, f). Source: Chaudhuri et al. 2003, Tables II-IV.
@@ -92,7 +103,6 @@ def retune_text(p: dict) -> str:
 
 def write_controller_file(path: Path, data: dict) -> str:
     """Write the controller file (YAML) atomically; returns its text."""
-    from interarea.core.fileio import write_atomic
 
     header = ("# interarea controller file, written by `interarea design`: one decentralized\n"
               "# damping controller per FACTS device (continuous-time state space, u = K (y - bias),\n"
@@ -156,10 +166,6 @@ def stage_table(result: DesignResult, index: int) -> str:
 
 def plot_stage_figures(result: DesignResult, out_dir: Path, pre_open) -> dict[str, list[Path]]:
     """Fig. 8 (plant, full vs reduced) and Fig. 9 (closed loop, full vs reduced controller)."""
-    from interarea.design.linear.plant import device_plant
-    from interarea.design.linear.closedloop import close_loop
-    from interarea.design.procedure.plots import plot_sigma
-    from interarea.design.linear.reduction import balanced_truncation
 
     f = np.logspace(-2, 1, 600)
     figs: dict[str, list[Path]] = {}
@@ -189,7 +195,7 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
                     out_dir: Path, retuned=None) -> str:
     """The design report (Markdown); ``retuned``: the multi-model retuning, if it ran."""
     o = result.options
-    L = [f"# interarea design report", "",
+    L = ["# interarea design report", "",
          f"Operating point: NETS→NYPS {op.nets_to_nyps_mw:.1f} MW ({', '.join(op.case.notes) or 'as scheduled'}); "
          f"post-fault: circuit 1-2:1 out, same dispatch. Design time {result.seconds:.0f} s.", "",
          "Procedure (design/procedure/sequential.py): per device in the order "
@@ -263,7 +269,7 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
                      for lam in other_modes(lin, tracked)]
     L += ["| point | f (Hz) | ζ |", "| --- | --- | --- |"] + (rows or ["| - | - | - |"]) + [""]
     L += ["## Figures", ""]
-    for dev, paths in figs.items():
+    for paths in figs.values():
         for p in paths:
             L.append(f"![{p.stem}]({p.name})")
         L.append("")
@@ -323,7 +329,6 @@ def retune_section(rt) -> list[str]:
             L.append(f"| {d} command \\|u\\| | {u:.4g} | {tr.command_limits[d]:.4g} |")
         L.append("")
         if pk.settling:
-            from interarea.design.robustness.fault_transient import SETTLING_RECORD_S
 
             L += [f"Predicted by the same linear response over the co-simulated {SETTLING_RECORD_S:g} s: the "
                   "2 % settling of each oscillation after the clearing (the rule `make demo` applies to the "

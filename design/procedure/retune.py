@@ -24,10 +24,9 @@ The washout (``Tw``, fixed) makes every controller's DC gain exactly zero: a
 damping controller must not move the steady state, and the CPS on 37-65, the
 only branch of the swing bus, would otherwise turn every relative angle. The
 pole-damping factor is there because the SVC's reduced H-infinity controller
-is a resonance of its own (0.42 Hz, zeta 0.10): in closed loop it rang as a
-0.415 Hz mode with zeta 0.07 in G14's angle, the slowest part of the fault
-run (measured: G14's oscillation settled 17.9 s after the clearing), and no
-gain or lead-lag in series damps it (more SVC gain made it ring longer). The
+is a resonance of its own: in closed loop it rang in G14's angle, the
+slowest part of the fault run, and no gain or lead-lag in series damps it
+(more SVC gain made it ring longer; docs/design.md, decision D11). The
 4 x 3 parameters minimize, over a set of linearized operating points (the
 *model set*),
 
@@ -45,9 +44,9 @@ in it) is pushed to a damping of at least ``zeta_t``, and much harder (``w_f``)
 every one of the floor band (0.02-0.75 Hz) below the floor ``zeta_f`` (the 0.10
 of the robustness criteria, with a margin). The floor band stops below mode 4
 (0.79 Hz, G14-G16): the criteria ask it only not to lose damping, and only the
-SVC reaches it (measured: zeta 0.037 -> 0.062 as the SVC gain goes x10 ->
-x200, with B far beyond its limits), so with the floor on it the search spent
-the SVC's range on mode 4 and left 900 MW's mode 2 below 0.10. Every pole is
+SVC reaches it, with B far beyond its limits, so with the floor on it the
+search spent the SVC's range on mode 4 and left 900 MW's mode 2 below 0.10
+(docs/design.md, decision D15). Every pole is
 kept to the left of ``-sigma_min`` and every oscillatory one to the left of
 ``-sigma_osc``, and the loop sampled as the co-simulation runs it (zero-order-
 hold plant, Tustin controllers, :func:`~interarea.design.robustness.evaluate.sampled_check`)
@@ -56,9 +55,10 @@ keeps its eigenvalues beyond a quarter of the sampling rate inside
 tolerates rings at the Nyquist rate in the co-simulation. Poles no controller
 can move (the local modes) add a constant. The last term keeps the devices off their limits
 after the paper's fault: its linear post-fault response from the state at the clearing
-(:mod:`interarea.design.robustness.fault_transient`) must keep kc, B and phi ``limit_margin`` of their range inside their limits
-and each supplementary command below ``1 - limit_margin`` of its limit (4 %: with 2 % the
-nonlinear run's B touched its limit where the linear response kept 2 % off it). The minimizer
+(:mod:`interarea.design.robustness.fault_transient`) must keep kc, B and phi ``limit_margin`` of
+their range inside their limits
+and each supplementary command below ``1 - limit_margin`` of its limit (why 4 %: docs/design.md,
+decision D14). The minimizer
 is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
 stops on its evaluation budget says so. The starts are probed side by side, and
@@ -70,10 +70,9 @@ The search runs on reduced models: each point's plant, from the three
 supplementary inputs to the controllers' signals, is cut by balanced
 truncation (:func:`~interarea.design.linear.reduction.balanced_truncation`, modes
 with Re >= -1e-3 kept exactly) to ``model_order`` states (default 50 of
-about 128), which makes an evaluation about four times cheaper. Measured on
-the model set with the committed controllers and random retunings of them:
-at order 50 the lowest band damping ratios differ from the full model's by
-at most 2e-5 and the sampled loop's fast |z| by 1e-6. What is dropped is
+about 128), which makes an evaluation several times cheaper at a damping
+error far below the criteria's resolution (docs/design.md, decision D13,
+says what was measured). What is dropped is
 what the three channels neither excite nor see (local modes), which no
 controller moves. The fault transient is reduced the same way
 (:func:`~interarea.design.robustness.fault_transient.reduced_transient`). The result
@@ -103,13 +102,23 @@ from scipy.signal import ss2tf, tf2ss
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio
 from interarea.core.parallel import ForkedTerms, map_forked
-
 from interarea.design.grid.case import load_case
 from interarea.design.linear.closedloop import close_loops
 from interarea.design.linear.linearize import LinearModel
 from interarea.design.linear.reduction import balanced_truncation
-from interarea.design.robustness.evaluate import LoopController, SampledCheck, closed_loop_modes, sampled_check, zoh_plant
-from interarea.design.robustness.fault_transient import FaultTransient, limit_violation, reduced_transient, transient_peaks
+from interarea.design.robustness.evaluate import (
+    LoopController,
+    SampledCheck,
+    closed_loop_modes,
+    sampled_check,
+    zoh_plant,
+)
+from interarea.design.robustness.fault_transient import (
+    FaultTransient,
+    limit_violation,
+    reduced_transient,
+    transient_peaks,
+)
 from interarea.design.robustness.paper_tables import ALL_ROWS, TableRow
 
 
@@ -163,7 +172,8 @@ class RetuneOptions:
     def to_json(self) -> dict:
         return {"zeta_target": self.zeta_target, "zeta_floor": self.zeta_floor,
                 "floor_weight": self.floor_weight, "band_hz": list(self.band_hz),
-                "floor_band_hz": None if self.floor_band_hz is None else list(self.floor_band_hz), "sigma_min": self.sigma_min,
+                "floor_band_hz": None if self.floor_band_hz is None else list(self.floor_band_hz),
+                "sigma_min": self.sigma_min,
                 "sigma_osc": self.sigma_osc,
                 "stability_weight": self.stability_weight, "sampled_fast_max": self.sampled_fast_max,
                 "washout": self.washout,
@@ -645,9 +655,8 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     if o.model_order > 0:
         say(f"retuning: plants reduced to {o.model_order} states for the search (largest error bound "
             f"{max(b for _, b in searched):.3g})")
-    # the transients on balanced truncations of their models too (measured at order 50: device
-    # ranges within 1.4e-4 and commands within 1e-5 of the full model's with the committed
-    # controllers, ranges within 4.3e-3 with one SVC loop alone); the result's are on the full models
+    # the transients on balanced truncations of their models too (accurate enough: docs/design.md,
+    # decision D13); the result's are on the full models
     searched_transients = [reduced_transient(tr, o.model_order, signals)[0] for tr in transients]
     loops = _LoopCache(par)
     terms = _objective_terms(loops, _with_zoh([lin for lin, _ in searched], o.step_size), searched_transients, o)

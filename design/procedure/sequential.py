@@ -36,9 +36,9 @@ disturbance, a disturbance at the plant input with weight
 ``input_disturbance`` (seen through W1). With the output disturbance alone
 the S/KS optimum is pinned at DC (W2's integrator forces ``K(0) = 0``, so
 ``S(0) = 1`` and gamma_opt = W1(0) whatever K does in the inter-area band),
-and the optimal controllers only cancel the lightly damped modes — measured
-here: no inter-area damping gain for the CSC and the SVC, and unstable
-controllers once a pole region forces damping. The input disturbance adds
+and the optimal controllers only cancel the lightly damped modes (no
+inter-area damping gain for the CSC and the SVC, and unstable controllers
+once a pole region forces damping: docs/design.md, decision D2). The input disturbance adds
 ``W1 S G`` to T_zd, which peaks at every undamped mode.
 
 A device's target mode is the inter-area mode its controller damps most
@@ -61,13 +61,17 @@ import numpy as np
 
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
-
-from interarea.design.linear.plant import DEVICE_INPUT, PAPER_SIGNALS, device_plant, modes_of
+from interarea.core.parallel import map_forked
 from interarea.design.linear.closedloop import close_loop
-from interarea.design.linear.linearize import LinearModel
-from interarea.design.synthesis.mixsens import PAPER_SCALE, mixsens_plant, paper_weights
-from interarea.design.linear.reduction import balanced_truncation
 from interarea.design.linear.continuation import track_eigenvalues
+from interarea.design.linear.discretize import residualize_for_step
+from interarea.design.linear.linearize import LinearModel
+from interarea.design.linear.modal import eigen_decomposition
+from interarea.design.linear.plant import DEVICE_INPUT, PAPER_SIGNALS, band_error, device_plant, modes_of
+from interarea.design.linear.reduction import balanced_truncation, kept_modes
+from interarea.design.robustness.evaluate import sampled_check
+from interarea.design.synthesis.lmi_hinf import lmi_hinf_bisection
+from interarea.design.synthesis.mixsens import PAPER_SCALE, mixsens_plant, paper_weights
 
 #: A reduced controller must keep this share of the full controller's damping
 #: gain on its target mode, and keep the full-plant loop stable.
@@ -171,7 +175,6 @@ def _sampled_stable(G: ct.StateSpace, K: ct.StateSpace, device: str, signal: str
     Tustin — is stable, with every eigenvalue beyond a quarter of the sampling rate inside
     |z| <= ``NYQUIST_MARGIN`` (:func:`interarea.design.robustness.evaluate.sampled_check`, the common-speed
     eigenvalue left out)."""
-    from interarea.design.robustness.evaluate import sampled_check
 
     lin = LinearModel(a=np.asarray(G.A), b=np.asarray(G.B), c=np.asarray(G.C), d=np.asarray(G.D),
                       state_names=[f"x{i}" for i in range(G.nstates)], input_names=[DEVICE_INPUT[device]],
@@ -199,7 +202,6 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
 
     Returns (controller, method, modes residualized).
     """
-    from interarea.design.linear.reduction import kept_modes
 
     G = plants[0]
     lam0 = modes[target]
@@ -232,7 +234,6 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
 
 
 def _residualize(K: ct.StateSpace, step: float, bound: float) -> tuple[ct.StateSpace, int]:
-    from interarea.design.linear.discretize import residualize_for_step
 
     a, b, c, d, nf = residualize_for_step(K.A, K.B, K.C, K.D, step, bound)
     return (ct.ss(a, b, c, d) if a.size else ct.ss([], [], [], d)), nf
@@ -246,7 +247,6 @@ def electromechanical_band_modes(a: np.ndarray, mech: list[int], band_hz=(0.1, 1
                                  mech_share_min: float = 0.5) -> np.ndarray:
     """Eigenvalues (Im > 0) in the band with at least ``mech_share_min`` of their participation
     in the rotor angle and speed states ``mech`` (the test of :mod:`.modal`)."""
-    from interarea.design.linear.modal import eigen_decomposition
 
     lam, v, w = eigen_decomposition(a)
     f = frequency_hz(lam)
@@ -325,7 +325,6 @@ def synthesize(Gr: ct.StateSpace, opts: DesignOptions, effort: float = 1.0, prog
     (a plant input in degrees instead of radians, or in percent instead of per unit, scales the
     weight on K S by the same factor).
     """
-    from interarea.design.synthesis.lmi_hinf import lmi_hinf_bisection
 
     W1, W2 = paper_weights(opts.weight_scale)
     P = mixsens_plant(Gr, W1, effort * W2, feedback="positive", input_disturbance=opts.input_disturbance)
@@ -340,8 +339,6 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     pre- and post-fault loops have the smallest damping shortfall is kept.
     UserError if none gives a usable controller.
     """
-    from interarea.design.linear.plant import band_error
-    from interarea.core.parallel import map_forked
 
     say(f"{dev.upper()}: plant {DEVICE_INPUT[dev]} -> {signal}, {G.nstates} states; "
         f"balanced truncation to {plant_order}")
@@ -406,7 +403,6 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
     -------
     DesignResult
     """
-    from interarea.design.linear.plant import band_error
 
     opts = options or DesignOptions()
     say = progress or (lambda msg: None)

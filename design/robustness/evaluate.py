@@ -36,6 +36,8 @@ every eigenvalue but the common-speed mode's (z = 1) lies inside the unit
 circle (``step=None`` skips it).
 """
 
+# scipy: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import time
@@ -43,11 +45,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interarea.core.blas import single_blas_thread
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
-
 from interarea.design.grid.opspec import post_fault_point
-from interarea.design.robustness.paper_tables import ALL_ROWS, SOURCE, TableRow
+from interarea.design.linear.closedloop import close_loops
+from interarea.design.linear.continuation import track_eigenvalues
+from interarea.design.linear.discretize import residualize_for_step
+from interarea.design.linear.plant import linear_plant, modes_of
+from interarea.design.robustness.paper_tables import ALL_ROWS, SOURCE, TITLES, TableRow
 
 #: Damping ratio that modes 1-3 must reach with control.
 MIN_DAMPING = 0.10
@@ -96,7 +102,6 @@ def loop_controllers(cfile, devices=None, step: float | None = None) -> dict:
         run it: an entry with ``fast_poles: residualize`` loses its modes
         beyond the step's bound (:func:`interarea.design.linear.discretize.residualize_for_step`).
     """
-    from interarea.design.linear.discretize import residualize_for_step
 
     out = {}
     for dev in (devices if devices is not None else list(cfile.controllers)):
@@ -193,9 +198,6 @@ def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
     UserError
         No inter-area mode found, or a signal the model does not output.
     """
-    from interarea.design.linear.plant import modes_of
-    from interarea.design.linear.closedloop import close_loops
-    from interarea.design.linear.continuation import track_eigenvalues
 
     ma = modes_of(lin, case)
     inter = ma.inter_area_modes()
@@ -427,7 +429,6 @@ def evaluate_row(row: TableRow, controllers: dict, cache: OperatingPointCache | 
         Step and the controllers as the nodes run them at that step: adds the
         sampled-loop check (:func:`sampled_check`).
     """
-    from interarea.design.linear.plant import linear_plant
 
     t0 = time.perf_counter()
     out = EvalRow(row=row)
@@ -520,7 +521,6 @@ def evaluate(cfile, rows=ALL_ROWS, devices=None, progress=None, step: float | No
         Co-simulation step of the sampled-loop check (default 0.01 s, the
         paper scenario's); None skips it.
     """
-    from interarea.core.blas import single_blas_thread
 
     t0 = time.perf_counter()
     ctrls = loop_controllers(cfile, devices)
@@ -554,7 +554,6 @@ def _jsonable(obj):
 
 def format_tables(ev: Evaluation) -> str:
     """The tables as text: per row and mode, open loop, closed loop and the paper's closed loop."""
-    from interarea.design.robustness.paper_tables import TITLES
 
     lines = []
     ctrl = ev.controllers

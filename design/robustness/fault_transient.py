@@ -26,28 +26,22 @@ initial-value problem that is cheap to evaluate for any set of controllers:
    within 2 % of its largest deviation);
    the report gives them beside the tail left after ``settle_by`` seconds.
 
-Measured on the committed design before this stage existed: the linear
-prediction put the SVC command above its 0.1 pu limit for 3.1 s and the
-CSC's kc down to 0.17 (limit 0.2); the nonlinear fault run saturated the SVC
-command from 1.0 to 6.4 s and kc at its limit for about 1 s.
-
-Measured on the committed design of the stop before this stage: the linear
-prediction of the oscillation's settling after the clearing, G14 18.9 s,
-G15 16.7 s, G16 14.5 s, G1 10.8 s, against 17.9, 15.5, 13.4 and 9.5 s in the
-nonlinear co-simulation (``make demo``). The slow tail was a 0.415 Hz pole
-(zeta 0.071) of the SVC controller's own resonance swinging with G14, not
-one of the four inter-area modes.
+Why the retuning needs it, and how well the linear prediction matched the
+nonlinear fault run before and after: docs/design.md, decisions D11 and
+D14 (what was measured on the committed designs of those stops).
 
 The linear model does not know the limits themselves (it is the unlimited
 loop), so a prediction beyond a limit is a warning that the real device
 would saturate, not the size of the saturated swing.
 """
 
+# control: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,14 +49,14 @@ import scipy.linalg as sla
 
 from interarea.core.errors import UserError
 from interarea.core.metrics import settling_after
-from interarea.plant_fmu.builder import build_fmu
-from interarea.plant_fmu.instance import FmuInstance
-
 from interarea.design.grid.case import DEVICE_OUTPUTS, SETTLING_SIGNALS
 from interarea.design.grid.opspec import post_fault_point
 from interarea.design.linear.closedloop import close_loops
 from interarea.design.linear.linearize import relative_state
 from interarea.design.linear.plant import linear_plant
+from interarea.design.linear.reduction import balanced_truncation
+from interarea.plant_fmu.builder import build_fmu
+from interarea.plant_fmu.instance import FmuInstance
 
 #: The paper's fault (Sec. VI): three-phase at bus 1 for 80 ms from 1 s, circuit 1 of 1-2 opened.
 PAPER_FAULT = {"bus": 1, "start": 1.0, "duration": 0.08, "line": "line_1_2_1", "outage": "1-2:1"}
@@ -211,11 +205,9 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     (FaultTransient, float)
         The reduced transient and the truncation's bound on ``||G - Gr||_inf``.
     """
-    from dataclasses import replace
 
     import control as ct
 
-    from interarea.design.linear.reduction import balanced_truncation
 
     lin = tr.lin
     if order <= 0 or order >= lin.n_states:
@@ -224,7 +216,7 @@ def reduced_transient(tr: FaultTransient, order: int, signals=()) -> tuple[Fault
     rows = [signal_row(lin, n) for n in names]
     c, d_u, y0 = np.vstack([r[0] for r in rows]), np.vstack([r[1] for r in rows]), np.array([r[2] for r in rows])
     # dz at its own size: scaled to a unit column it weighs less in the balancing than the
-    # inputs and the device ranges came out 3x less accurate (measured at order 50)
+    # inputs and the device ranges come out less accurate (docs/design.md, decision D13)
     b = np.hstack([lin.b, tr.dz[:, None]])
     red = balanced_truncation(ct.ss(lin.a, b, c, np.hstack([d_u, np.zeros((len(names), 1))])), order,
                               method="truncate", stability_margin=1e-3)

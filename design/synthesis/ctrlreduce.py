@@ -28,10 +28,9 @@ from scipy.optimize import brentq
 
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
-
+from interarea.design.linear.reduction import DEFAULT_STABILITY_MARGIN, Reduction, balanced_truncation
 from interarea.design.synthesis.lmi_hinf import hinf_norm
 from interarea.design.synthesis.mixsens import FEEDBACK_CONVENTIONS, GeneralizedPlant, drop_hidden_axis_modes
-from interarea.design.linear.reduction import DEFAULT_STABILITY_MARGIN, Reduction, balanced_truncation
 
 #: Paper's controller order (Section V).
 DEFAULT_ORDER = 5
@@ -161,11 +160,9 @@ def reduce_controller(
         truncation (:func:`~interarea.design.linear.reduction.balanced_truncation`).
         ``"matchdc"`` is the default because mixed-sensitivity weights are
         large at low frequency (the paper's W2 is 2e5 at DC, a W1 with a
-        near-integrator) and truncation's DC error is amplified by them:
-        measured on the 10th-order plant with the paper's weights (backoff
-        0.01, order 15 -> 5) ``||T_zd||`` grew by +83 % with matchdc and by a
-        factor 8000 with truncate; on the test plants of
-        ``tests/test_lmi_hinf.py`` matchdc was never worse.
+        near-integrator) and truncation's DC error is amplified by them
+        (docs/design.md, decision D6, for what was measured); on the test
+        plants of ``tests/test_lmi_hinf.py`` matchdc was never worse.
     stability_margin : float
         Controller modes with ``Re >= -stability_margin`` are kept.
 
@@ -184,7 +181,7 @@ def reduce_controller(
     warnings: list[str] = list(red.notes)
     try:
         lerr = float(ct.linfnorm(ct.ss(Ks) - Kr, tol=1e-8)[0])
-    except Exception:  # imaginary-axis poles in the difference
+    except Exception:  # noqa: BLE001 - python-control raises several kinds for imaginary-axis poles
         lerr = math.inf
     out = ControllerReduction(K=Kr, K_full=Ks, reduction=red, linf_error=lerr, warnings=warnings)
     if P is not None:

@@ -113,6 +113,8 @@ plant built by :func:`interarea.design.synthesis.mixsens.mixsens_plant`, ``feedb
 says whether that is positive (the paper) or negative feedback around ``G``.
 """
 
+# slycot: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 import math
@@ -127,7 +129,6 @@ import scipy.linalg as sla
 
 from interarea.core.errors import ConvergenceError, UserError
 from interarea.core.lti import damping_ratio
-
 from interarea.design.synthesis.mixsens import GeneralizedPlant
 
 #: Clarabel tolerances (gap abs/rel, feasibility) used unless overridden.
@@ -624,7 +625,7 @@ def _check_fixed_modes(plant: _Plant, region: dict) -> None:
             hint = (" (a weight pole on the imaginary axis? build P with mixsens_plant, which "
                     "shifts it by eps)" if uno else "")
             raise NotStabilizableError("generalized plant " + "; ".join(which) + hint)
-    for lam, unc, uno in fixed:
+    for lam, unc, _uno in fixed:
         bad = _region_violation(lam, region)
         if bad:
             raise LMIInfeasibleError(
@@ -923,8 +924,8 @@ def _solver_options(solver: str, user: dict | None, kind: str) -> dict:
         # The controller solve is a feasibility problem: only primal
         # feasibility matters (its point is re-checked with margins and the
         # controller verified independently), so its duality-gap tolerance
-        # is relaxed; measured: the sector-LMI problems otherwise stall at a
-        # gap of 1e-7 with primal residuals already below 1e-8.
+        # is relaxed: the sector-LMI problems otherwise stall on the gap with their primal residuals
+        # already below the tolerance (docs/design.md, decision D18).
         gap = SOLVER_TOL if kind != "feas" else FEAS_GAP_TOL
         opts = {"tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": SOLVER_TOL,
                 "tol_infeas_abs": SOLVER_TOL, "tol_infeas_rel": SOLVER_TOL,
@@ -1230,6 +1231,6 @@ def _balanced_ss(Ak, Bk, Ck, Dk) -> ct.StateSpace:
     try:
         _, Ab, Bb, Cb, _ = slycot.tb01id(n, Bk.shape[1], Ck.shape[0], 0.0,
                                          Ak.copy(), Bk.copy(), Ck.copy(), job="A")
-    except Exception:  # pragma: no cover
+    except Exception:  # noqa: BLE001 - balancing is cosmetic: keep the unbalanced realization
         Ab, Bb, Cb = Ak, Bk, Ck
     return ct.ss(Ab, Bb, Cb, Dk)

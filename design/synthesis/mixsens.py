@@ -35,6 +35,8 @@ touched) and says so in :attr:`GeneralizedPlant.notes`. The weight then
 differs from the requested one only below about ``eps`` rad/s.
 """
 
+# scipy, slycot: imported inside the functions that use them, for start-up time (the commands
+# and nodes that never call those functions do not load them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -49,10 +51,7 @@ from interarea.core.errors import UserError
 PAPER_SCALE = 0.8475
 #: Default shift of imaginary-axis weight poles (rad/s): two decades below
 #: the inter-area band (1-5 rad/s), so the shifted weight is the paper's
-#: weight there. Measured on the 15-state paper problem (10th-order plant and
-#: the paper's weights): with eps = 1e-3 the min_damping pole-region LMI
-#: stopped with a numerical error in Clarabel, with 1e-2 it solved; without
-#: a region both work and give the same gamma_opt within 0.6 %.
+#: weight there; why not smaller: docs/design.md, decision D18.
 DEFAULT_EPS = 1e-2
 #: A weight pole with |Re(p)| <= this * max(1, |p|) is on the imaginary axis
 #: (shifted); one with Re(p) above it is unstable (refused).
@@ -600,7 +599,7 @@ def _balanced_realization(tf) -> ct.StateSpace:
     A, B, C = (np.array(x, float) for x in (ss.A, ss.B, ss.C))
     try:
         nr, Ar, Br, Cr, _ = slycot.ab09ad("C", "B", "N", n, 1, 1, A, B, C, nr=n, tol=0.0)
-    except Exception:  # pragma: no cover - AB09AD only fails on unstable input
+    except Exception:  # noqa: BLE001 - AB09AD only fails on unstable input: keep it as it is
         return ss
     return ct.ss(Ar[:nr, :nr], Br[:nr, :], Cr[:, :nr], np.asarray(ss.D, float))
 

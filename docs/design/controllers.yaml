@@ -3,13 +3,13 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-17T15:04:17Z'
+created: '2026-12-17T15:47:46Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: ab4c8b1a0995578e1bc0b2855578bb58fdb97eea7979a3096a593fa78757fb8a
+  input_hash: 9c1916c6b3f362ab289af1935610819af8d7150810e445fae8bdf812236dd081
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
-  plant_source_hash: 3569b9fc3ee5ca24ff8f21c25d0b559f6f66a66e83f11bda0df2df52d7b376f0
+  plant_source_hash: d9bbd89eb6cc377e2ce2f8ce6172102fa7b644f7cc9316fc8fd7aeb321ae69f7
   operating_point:
     nets_to_nyps_mw: 700.0
     dispatch_scale: 1.1194842899626642
