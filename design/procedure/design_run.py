@@ -12,6 +12,7 @@ the plant model's C sources and the design package's own sources.
 # and nodes that never call those functions do not load them).
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import shutil
@@ -53,17 +54,45 @@ from interarea.plant_fmu.builder import source_hash
 #: The committed design (reused by ``make demo`` on a fresh clone when its inputs match).
 COMMITTED_DESIGN = committed_design_dir()
 
-#: Sources whose change invalidates a design: every module of the design package and of the core
-#: (their code: comments and docstrings do not count, see codehash).
-_DESIGN_PACKAGES = (Path(__file__).resolve().parents[1], Path(interarea.core.__file__).resolve().parent)
+#: Sources whose change invalidates a design: every module of the design package and the core
+#: modules it imports (their code: comments and docstrings do not count, see codehash).
+_DESIGN_ROOT = Path(__file__).resolve().parents[1]
+_CORE_ROOT = Path(interarea.core.__file__).resolve().parent
+
+
+def _core_modules_imported(paths) -> set[str]:
+    """Names of the ``interarea.core`` modules that ``paths`` import, directly or through each other.
+
+    Read from the sources (every ``import``, function-local ones included), not
+    from what happens to be loaded: a core module the design does not use (the
+    sweep's cluster, say) must not call the committed design stale.
+    """
+    seen: set[str] = set()
+    todo = list(paths)
+    while todo:
+        tree = ast.parse(Path(todo.pop()).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = ([node.module] if isinstance(node, ast.ImportFrom) and node.module else
+                     [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            if isinstance(node, ast.ImportFrom) and node.module == "interarea.core":
+                names = [f"interarea.core.{a.name}" for a in node.names]
+            for name in names:
+                if name.startswith("interarea.core.") and name not in seen:
+                    path = _CORE_ROOT / (name.split(".")[2] + ".py")
+                    if path.is_file():
+                        seen.add(name)
+                        todo.append(path)
+    return seen
 
 
 def design_source_files() -> list[tuple[str, Path]]:
     """(name relative to its package folder, path) of every source the design depends on, sorted."""
-    out = []
-    for root in _DESIGN_PACKAGES:
-        out += [(f"{root.name}/{p.relative_to(root).as_posix()}", p) for p in root.rglob("*.py")]
-    return sorted(out)
+    design = sorted(_DESIGN_ROOT.rglob("*.py"))
+    out = [(f"{_DESIGN_ROOT.name}/{p.relative_to(_DESIGN_ROOT).as_posix()}", p) for p in design]
+    core = [_CORE_ROOT / "__init__.py"] + [_CORE_ROOT / (m.split(".")[2] + ".py")
+                                            for m in _core_modules_imported(design)]
+    out += [(f"{_CORE_ROOT.name}/{p.name}", p) for p in core]
+    return sorted(set(out))
 
 
 def _tf_coefficients(w) -> dict:
