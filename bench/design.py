@@ -4,9 +4,9 @@ Runs, in one run, the whole design (700 MW operating point, linearization,
 the sequential CSC -> SVC -> CPS LMI design, the multi-model retuning, the
 report) twice with ``--force``:
 
-* the project as shipped: the W2 scales of each stage (one process each),
+* the project as shipped: the W2 scales of each stage (one task each),
   the retuning's starts side by side and its continued search's objective
-  terms split over a forked helper (design/parallel.py);
+  terms split over Dask actors, on a local Dask cluster (core/parallel.py);
 * the peer: the same work in one process (``INTERAREA_DESIGN_WORKERS=1``),
 
 prints both wall times, their ratio, the 3-minute goal, and whether the two

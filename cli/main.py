@@ -28,6 +28,7 @@ COMMAND_MODULES = [
     "interarea.cmd_export",
     "interarea.cmd_replay",
     "interarea.cmd_evaluate",
+    "interarea.cmd_robustness",
     "interarea.cmd_ringdown",
     "interarea.cmd_demo",
 ]

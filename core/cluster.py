@@ -57,9 +57,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         n = default_worker_count() if workers is None else int(workers)
         if n < 1:
             raise UserError(f"--workers {workers}: at least one worker is needed")
-        # Loopback only, no dashboard: nothing listens beyond this machine.
+        # Loopback only: nothing listens beyond this machine. The scheduler's HTTP server (dashboard,
+        # health) always starts; on a free port, not 8787, so two clusters side by side do not collide.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         yield client

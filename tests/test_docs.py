@@ -40,7 +40,7 @@ REPO = Path(__file__).resolve().parents[1]
 README_MAX_BYTES = 10240
 
 #: Top-level folders and files whose names start a repository path in the docs.
-TOP_LEVEL = ("core", "design", "plant_fmu", "wire", "controllers", "bridge", "cli", "tests", "bench",
+TOP_LEVEL = ("core", "design", "plant_fmu", "wire", "controllers", "bridge", "sweep", "cli", "tests", "bench",
              "docs", "recordings", ".ci", "Makefile", "pyproject.toml", "README.md")
 #: Bare file names of these kinds must be a file of the tree (generated outputs have other kinds).
 SOURCE_SUFFIXES = (".py", ".c", ".h")

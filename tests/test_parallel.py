@@ -1,95 +1,102 @@
-"""design/parallel.py: forked workers give what the loop in this process gives."""
+"""core/parallel.py: the design's pieces on Dask workers give what the loop in this process gives."""
 
 from __future__ import annotations
 
 import os
 import time
+from contextlib import ExitStack
 
 import numpy as np
 import pytest
 
+from interarea.core.blas import _openblas_libs
 from interarea.core.errors import UserError
-from interarea.core.parallel import default_workers, map_forked
+from interarea.core.parallel import DaskPool, InProcessPool, default_workers, design_pool
+
+WORKER_COUNTS = (1, 2, 3)
 
 
-def test_results_in_order_same_as_in_process_and_closures_work():
+@pytest.fixture(scope="module")
+def pools():
+    """A design pool for each worker count, all started as a design run starts its own.
+
+    The clusters are started without the OpenBLAS thread variable Dask's nanny sets by default,
+    so one BLAS thread in a task is the task's doing (test_the_blas_setting_holds_in_the_workers).
+    """
+    import dask
+    import distributed  # noqa: F401  (its defaults first: the setting below overrides them)
+
+    with ExitStack() as stack, pytest.MonkeyPatch.context() as mp:
+        mp.delenv("OPENBLAS_NUM_THREADS", raising=False)
+        stack.enter_context(dask.config.set({"distributed.nanny.pre-spawn-environ": {}}))
+        out = {}
+        for n in WORKER_COUNTS:
+            mp.setenv("INTERAREA_DESIGN_WORKERS", str(n))
+            out[n] = stack.enter_context(design_pool(widest=3))
+        yield out
+
+
+def _blas_threads() -> list[int]:
+    return [get() for _, get in _openblas_libs()]
+
+
+def test_one_worker_is_this_process_and_more_are_a_cluster(pools):
+    assert isinstance(pools[1], InProcessPool)
+    for n in (2, 3):
+        assert isinstance(pools[n], DaskPool)
+        assert pools[n].workers == 3          # the widest step's three pieces, one process each
+        assert pools[n].shares == n
+
+
+@pytest.mark.parametrize("n", WORKER_COUNTS)
+def test_map_gives_the_in_process_results_in_order_and_closures_travel(pools, n):
     rng = np.random.default_rng(0)
-    mats = [rng.normal(size=(30, 30)) for _ in range(5)]       # captured by the closure, not pickled
+    mats = [rng.normal(size=(30, 30)) for _ in range(5)]       # captured by the closure
 
     def eig_of(i):
         if i == 3:
             raise UserError("item 3 refused")
         return os.getpid(), np.sort_complex(np.linalg.eigvals(mats[i]))
 
-    forked = map_forked(eig_of, range(5), workers=2)
-    local = map_forked(eig_of, range(5), workers=1)
-    assert isinstance(forked[3], UserError) and str(forked[3]) == "item 3 refused"
-    assert isinstance(local[3], UserError)
+    got = pools[n].map(eig_of, range(5))
+    assert isinstance(got[3], UserError) and str(got[3]) == "item 3 refused"
     for i in (0, 1, 2, 4):
-        assert np.array_equal(forked[i][1], local[i][1])
-        assert np.array_equal(forked[i][1], np.sort_complex(np.linalg.eigvals(mats[i])))
-        assert forked[i][0] != os.getpid() and local[i][0] == os.getpid()
+        assert np.array_equal(got[i][1], np.sort_complex(np.linalg.eigvals(mats[i])))
+        assert (got[i][0] == os.getpid()) == (n == 1)
 
 
-def test_a_crash_in_a_worker_is_raised_with_its_traceback():
-    def bad(i):
-        return 1 / (i - 1)
-
-    with pytest.raises(RuntimeError, match="ZeroDivisionError"):
-        map_forked(bad, [0, 1, 2], workers=2)
-
-
-def test_worker_count_from_the_environment(monkeypatch):
-    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "3")
-    assert default_workers() == 3
-    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "0")
-    with pytest.raises(UserError, match="at least 1"):
-        default_workers()
-    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "two")
-    with pytest.raises(UserError, match="whole number"):
-        default_workers()
-
-
-def test_an_unpicklable_result_is_reported_not_lost():
-    with pytest.raises(RuntimeError, match="cannot be sent back"):
-        map_forked(lambda i: (lambda: i), [0, 1], workers=2)
-
-
-def test_state_space_results_come_back_whole():
-    import control as ct
-
-    def make(i):
-        return {"K": ct.ss(ct.tf([1.0, i], [1.0, 2.0, 5.0]), inputs=["y"], outputs=["u"], name=f"K{i}")}
-
-    for i, r in enumerate(map_forked(make, [1, 2], workers=2), start=1):
-        want = make(i)["K"]
-        got = r["K"]
-        assert got.name == f"K{i}" and got.input_labels == ["y"] and got.output_labels == ["u"]
-        for m in ("A", "B", "C", "D"):
-            assert np.array_equal(getattr(got, m), getattr(want, m))
-
-
-def test_forked_terms_give_the_in_process_values_in_order():
+@pytest.mark.parametrize("n", WORKER_COUNTS)
+def test_split_terms_give_the_in_process_values_in_order(pools, n):
     """Each term a closure over its own matrix (a term's cost differs, so the split is uneven);
-    every call after the first is answered by the helper for its share."""
-    from interarea.core.parallel import ForkedTerms
-
+    every call after the first is answered by this process and the actors, each for its share."""
     rng = np.random.default_rng(1)
     mats = [rng.normal(size=(10 + 10 * i, 10 + 10 * i)) for i in range(6)]
     terms = [lambda x, m=m: float(np.max(np.abs(np.linalg.eigvals(m * x[0] + x[1])))) for m in mats]
     xs = [np.array([1.0 + 0.1 * k, 0.5 * k]) for k in range(4)]
-    with ForkedTerms(terms, workers=2) as forked:
-        got = [forked.values(x) for x in xs]
-        assert forked._helpers and len(forked._own) < len(terms)     # a share was handed out
-        pids = {p.pid for p, _, _ in forked._helpers}
-    assert os.getpid() not in pids
+    with pools[n].split_terms(terms) as split:
+        got = [split.values(x) for x in xs]
+        if n > 1:
+            assert len(split._actors) == n - 1 and len(split._own) < len(terms)   # shares handed out
     for x, values in zip(xs, got):
         assert values == [f(x) for f in terms]                        # same numbers, same order
 
 
-def test_forked_terms_report_a_helpers_error():
-    from interarea.core.parallel import ForkedTerms
+def test_a_crash_in_a_worker_is_raised_with_its_traceback(pools):
+    def bad(i):
+        return 1 / (i - 1)
 
+    with pytest.raises(RuntimeError, match="ZeroDivisionError: division by zero"):
+        pools[2].map(bad, [0, 1, 2])
+
+
+def test_a_result_that_cannot_travel_is_reported_not_lost(pools):
+    import threading
+
+    with pytest.raises(RuntimeError, match="(?i)serialize"):
+        pools[2].map(lambda i: threading.Lock(), [0, 1])
+
+
+def test_split_terms_report_a_terms_error(pools):
     def refuse(x):
         if x > 0:
             raise UserError("x must not be positive")
@@ -101,33 +108,73 @@ def test_forked_terms_report_a_helpers_error():
         return 1.0
 
     def slow(x):
-        time.sleep(0.02)          # the longest term stays in this process (longest first)
+        time.sleep(0.05)          # the longest term stays in this process (longest first)
         return 2.0
 
-    terms = [refuse, crash, slow]
-    with ForkedTerms(terms, workers=3) as forked:
-        assert forked.values(-1.0) == [0.0, 1.0, 2.0]
+    with pools[3].split_terms([refuse, crash, slow]) as split:
+        assert split.values(-1.0) == [0.0, 1.0, 2.0]
+        assert split._own == [2]
         with pytest.raises(UserError, match="not be positive"):
-            forked.values(0.5)
-    with ForkedTerms([lambda x: slow(x) - 2.0, crash], workers=2) as forked:
-        forked.values(0.0)
+            split.values(0.5)
+    with pools[2].split_terms([lambda x: slow(x) - 2.0, crash]) as split:
+        split.values(0.0)
         with pytest.raises(RuntimeError, match="ZeroDivisionError: boom"):
-            forked.values(2.0)
+            split.values(2.0)
 
 
-def test_default_count_runs_a_few_pieces_one_process_each(monkeypatch):
-    """Three pieces with two workers allowed: all three run at once (each waits at a three-party
-    barrier, which two at a time could never pass); with one worker, all in this process."""
-    import multiprocessing as mp
+def test_state_space_results_and_arguments_come_back_whole(pools):
+    import control as ct
 
-    barrier = mp.get_context("fork").Barrier(3, timeout=20)
+    base = ct.ss(ct.tf([1.0, 3.0], [1.0, 2.0, 5.0]), inputs=["y"], outputs=["u"], name="base")
+
+    def make(i):
+        return {"K": ct.ss(ct.tf([1.0, i], [1.0, 2.0, 5.0]), inputs=["y"], outputs=["u"], name=f"K{i}"),
+                "base": base}
+
+    for i, r in enumerate(pools[2].map(make, [1, 2]), start=1):
+        for got, want in ((r["K"], make(i)["K"]), (r["base"], base)):
+            assert got.name == want.name and got.input_labels == ["y"] and got.output_labels == ["u"]
+            for m in ("A", "B", "C", "D"):
+                assert np.array_equal(getattr(got, m), getattr(want, m))
+
+
+def test_the_blas_setting_holds_in_the_workers(pools):
+    """One OpenBLAS thread in every task and every actor's term, though the workers start
+    with OpenBLAS's own default (a thread per CPU)."""
+    pool = pools[2]
+    outside = pool.client.run(_blas_threads)
+    if (os.cpu_count() or 1) > 1:
+        assert all(max(v) > 1 for v in outside.values())      # the cluster did not set it
+    inside = pool.map(lambda i: _blas_threads(), range(3))
+    assert all(v and set(v) == {1} for v in inside)
+    with pool.split_terms([lambda x: time.sleep(0.05) or 0.0, lambda x: float(max(_blas_threads()))]) as split:
+        split.values(0.0)
+        assert split.values(0.0) == [0.0, 1.0]
+
+
+def test_pieces_run_at_once_one_process_each(pools, tmp_path):
+    """Three pieces on the cluster of two workers' setting: all three run at once (each waits
+    until the three have started, which two at a time could never do)."""
 
     def meet(i):
-        barrier.wait()
+        (tmp_path / f"{i}.started").touch()
+        deadline = time.monotonic() + 30
+        while len(list(tmp_path.glob("*.started"))) < 3:
+            if time.monotonic() > deadline:
+                raise UserError("the three pieces did not run at once")
+            time.sleep(0.01)
         return os.getpid()
 
-    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "2")
-    pids = map_forked(meet, range(3))
+    pids = pools[2].map(meet, range(3))
     assert len(set(pids)) == 3 and os.getpid() not in pids
-    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "1")
-    assert map_forked(lambda i: os.getpid(), range(3)) == [os.getpid()] * 3
+
+
+def test_worker_count_from_the_environment(monkeypatch):
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "3")
+    assert default_workers() == 3
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "0")
+    with pytest.raises(UserError, match="at least 1"):
+        default_workers()
+    monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "two")
+    with pytest.raises(UserError, match="whole number"):
+        default_workers()

@@ -23,11 +23,16 @@ from interarea.design.grid.casegen import DEFAULT_CASE
 
 BUS_TYPES = ("slack", "PV", "PQ")
 
-#: Load models selectable for every bus at once (the paper's Table VI).
+#: Load models selectable for every bus at once: name -> ((Z, I, P) of the active load, (Z, I, P) of
+#: the reactive load). ci, cc and cp are the paper's Table VI. pst is the mix of the Power System
+#: Toolbox's 68-bus data (Chow and Rogers; data16m.m, its ``load_con`` on every load bus: 0.5 of the
+#: active load constant current, no constant power, no constant reactive current): active 50 %
+#: constant current and 50 % constant impedance, reactive all constant impedance.
 LOAD_MODELS = {
-    "ci": (1.0, 0.0, 0.0),  # constant impedance
-    "cc": (0.0, 1.0, 0.0),  # constant current
-    "cp": (0.0, 0.0, 1.0),  # constant power
+    "ci": ((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)),  # constant impedance
+    "cc": ((0.0, 1.0, 0.0), (0.0, 1.0, 0.0)),  # constant current
+    "cp": ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0)),  # constant power
+    "pst": ((0.5, 0.5, 0.0), (1.0, 0.0, 0.0)),  # PST's data16m.m mix
 }
 
 
@@ -252,13 +257,14 @@ class Case:
         return -SVC_SUPPLEMENTARY_LIMIT_PU, SVC_SUPPLEMENTARY_LIMIT_PU
 
     def with_load_model(self, model: str) -> "Case":
-        """Copy with every load of one type: ``ci``, ``cc`` or ``cp``."""
+        """Copy with every load of one model of :data:`LOAD_MODELS`: ``ci``, ``cc``, ``cp`` or ``pst``."""
         if model not in LOAD_MODELS:
             raise UserError(f"load model '{model}' is not one of {', '.join(LOAD_MODELS)}")
         new = copy.deepcopy(self)
+        p_mix, q_mix = LOAD_MODELS[model]
         for b in new.buses:
-            b.load_p_mix = LOAD_MODELS[model]
-            b.load_q_mix = LOAD_MODELS[model]
+            b.load_p_mix = p_mix
+            b.load_q_mix = q_mix
         new.notes.append(f"load model {model}")
         return new
 

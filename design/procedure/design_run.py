@@ -25,6 +25,7 @@ import interarea.core
 from interarea.core.blas import single_blas_thread
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
+from interarea.core.parallel import design_pool
 from interarea.core.resources import committed_design_dir
 from interarea.core.version import __version__
 from interarea.design.grid.powerflow import PowerFlowResult
@@ -187,11 +188,11 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     tables = residue_tables(pre, modes_of(pre, op.case), cands)
     # One BLAS thread: faster for these small dense problems on a shared machine, and the
     # design's path (which W2 scale and reduction pass the checks) depends on rounding
-    # (docs/design.md, decision D8).
-
-    with single_blas_thread():
-        result = sequential_design(pre, post, op.case, options, progress=say)
-        rt = run_retune(result, op, progress=say) if options.retune else None
+    # (docs/design.md, decision D8). One pool (a Dask cluster unless INTERAREA_DESIGN_WORKERS=1)
+    # for the whole run: its widest step is a stage's W2 scales.
+    with single_blas_thread(), design_pool(widest=len(options.effort_scales)) as pool:
+        result = sequential_design(pre, post, op.case, options, progress=say, pool=pool)
+        rt = run_retune(result, op, progress=say, pool=pool) if options.retune else None
 
     W1, W2 = paper_weights(options.weight_scale)
     provenance = {
@@ -226,11 +227,11 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     return cfile, False
 
 
-def run_retune(result, op: PowerFlowResult, progress=None):
+def run_retune(result, op: PowerFlowResult, progress=None, pool=None):
     """The multi-model retuning of the sequential design's controllers (:mod:`.retune`).
 
     Linearizes the model set (the distinct operating points of Tables V-VII)
-    and the validation set, retunes, and checks every point.
+    and the validation set, retunes (on ``pool``, :func:`~.retune.retune`), and checks every point.
 
     Returns
     -------
@@ -254,7 +255,8 @@ def run_retune(result, op: PowerFlowResult, progress=None):
     models = linearized(model_set_rows())
 
     fault = paper_fault_transient(op, signals, progress=say)
-    rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say, transients=[fault])
+    rt = retune(result.controllers(), [(n, lin) for n, lin, _ in models], o, progress=say, transients=[fault],
+                pool=pool)
     for tr, pk in rt.transients:
         say(f"retuning: {tr.name}: linear response "
             + ", ".join(f"{k} [{lo:.3g}, {hi:.3g}] (limits [{tr.output_limits[k][0]:.3g}, "

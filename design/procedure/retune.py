@@ -62,7 +62,7 @@ decision D14). The minimizer
 is Powell's method (scipy): derivative-free, since J
 has kinks where eigenvalues cross; its convergence is reported, and a run that
 stops on its evaluation budget says so. The starts are probed side by side, and
-the continued search splits each evaluation's terms over a forked helper
+the continued search splits each evaluation's terms with a worker that keeps its share
 (:mod:`interarea.core.parallel`; the same result with any number of workers). T1, T2 are kept inside
 ``lead_lag_range`` by a smooth map, the gain and the pole-damping factor are on a log scale.
 
@@ -101,7 +101,7 @@ from scipy.signal import ss2tf, tf2ss
 
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio
-from interarea.core.parallel import ForkedTerms, map_forked
+from interarea.core.parallel import InProcessPool
 from interarea.design.grid.case import load_case
 from interarea.design.linear.closedloop import close_loops
 from interarea.design.linear.linearize import LinearModel
@@ -455,7 +455,7 @@ class _PointTerm:
 
 def _objective_terms(loops: _LoopCache, plants: list, transients, o: RetuneOptions) -> list:
     """J's terms, one per fault transient, then one per operating point; J is their sum in this
-    order (the same with any split over processes, core/parallel.py: ForkedTerms).
+    order (the same with any split over processes, core/parallel.py: DaskPool.split_terms).
 
     ``plants`` holds each point's model with its sampled-loop part, :func:`_with_zoh`."""
     return ([_TransientTerm(loops, tr, o) for tr in transients]
@@ -502,7 +502,7 @@ class _PowellRun:
 
 @dataclass
 class _Probe:
-    """One start's probe run as it comes back from its fork."""
+    """One start's probe run as it comes back from its worker."""
 
     fun: float
     x: np.ndarray
@@ -510,7 +510,7 @@ class _Probe:
     #: Evaluations the probe made.
     evaluations: int
     #: The best point the probing process had seen at the probe's end (the evaluations before the
-    #: fork included).
+    #: probe included).
     best_j: float
     best_x: np.ndarray
 
@@ -528,7 +528,7 @@ class _Search:
     terms : list of callable
         J's terms (:func:`_objective_terms`): ``J(x) = sum(f(x) for f in terms)``.
     evaluations : int
-        Evaluations of J so far, those of the probes' forks included.
+        Evaluations of J so far, those of the probes in other processes included.
     best_j, best_x : float, numpy.ndarray or None
         The lowest J evaluated and its x (``best_x`` None before the first evaluation).
     """
@@ -544,7 +544,7 @@ class _Search:
         return [f(x) for f in self.terms]
 
     def evaluate(self, x, term_values) -> float:
-        """J at x from ``term_values(x)`` (:meth:`values_here`, or ForkedTerms.values), counted and
+        """J at x from ``term_values(x)`` (:meth:`values_here`, or a split's ``values``), counted and
         kept when it is the lowest so far."""
         self.evaluations += 1
         j = float(sum(term_values(x)))
@@ -571,7 +571,7 @@ class _Search:
         return _PowellRun(fun=float(r.fun), x=np.array(r.x, dtype=float), targets_met=False, result=r)
 
     def probe(self, start) -> _Probe:
-        """One start's Powell run on ``probe_evaluations`` (run in a fork by :meth:`probe_starts`)."""
+        """One start's Powell run on ``probe_evaluations`` (a task of :meth:`probe_starts`)."""
         before = self.evaluations
         run = self.minimize(self.par.start(*start), self.o.probe_evaluations, self.values_here)
         made = self.evaluations - before
@@ -579,15 +579,15 @@ class _Search:
         return _Probe(fun=run.fun, x=run.x, targets_met=run.targets_met, evaluations=made,
                       best_j=self.best_j, best_x=self.best_x)
 
-    def probe_starts(self) -> list[_Probe]:
-        """Every start probed, side by side (core/parallel.py).
+    def probe_starts(self, pool) -> list[_Probe]:
+        """Every start probed, side by side on ``pool`` (core/parallel.py).
 
-        In a fork the evaluation count and the best point move in the child only, so both are
-        merged here from what the probes send back (in this process they already moved: the merge
-        gives the same).
+        In another process the evaluation count and the best point move in that process only, so
+        both are merged here from what the probes send back (in this process they already moved:
+        the merge gives the same).
         """
         before = self.evaluations
-        probes = map_forked(self.probe, self.o.starts)
+        probes = pool.map(self.probe, self.o.starts)
         for p in probes:
             if isinstance(p, UserError):
                 raise p
@@ -596,13 +596,13 @@ class _Search:
                                        key=lambda b: b[0])
         return probes
 
-    def continue_best(self, probes: list[_Probe]) -> tuple[bool, str]:
+    def continue_best(self, probes: list[_Probe], pool) -> tuple[bool, str]:
         """The best probe continued on ``max_evaluations``: one Powell run whose evaluations are split
-        over forked helpers instead. Returns (converged, message)."""
+        over ``pool`` instead. Returns (converged, message)."""
         o = self.o
         used = self.evaluations
-        with ForkedTerms(self.terms) as forked:
-            run = self.minimize(min(probes, key=lambda p: p.fun).x, o.max_evaluations, forked.values)
+        with pool.split_terms(self.terms) as split:
+            run = self.minimize(min(probes, key=lambda p: p.fun).x, o.max_evaluations, split.values)
         if run.targets_met:
             return True, _targets_met_message(o)
         res = run.result
@@ -611,16 +611,16 @@ class _Search:
         return False, (f"stopped after {self.evaluations} evaluations without meeting the tolerances "
                        f"(xtol {o.xtol:g}, ftol {o.ftol:g}): {res.message}")
 
-    def run(self) -> tuple[bool, str]:
+    def run(self, pool) -> tuple[bool, str]:
         """Probes, then the continued search unless a probe met every target: (converged, message)."""
-        probes = self.probe_starts()
+        probes = self.probe_starts(pool)
         if any(p.targets_met for p in probes):
             return True, _targets_met_message(self.o)
-        return self.continue_best(probes)
+        return self.continue_best(probes, pool)
 
 
 def retune(base_controllers: dict, models: list, options: RetuneOptions | None = None,
-           progress=None, transients=()) -> RetuneResult:
+           progress=None, transients=(), pool=None) -> RetuneResult:
     """Tune gain, lead-lag, washout and pole damping of each controller over a model set.
 
     Parameters
@@ -637,6 +637,10 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
         Large disturbances whose linear response must keep the devices
         within their limits (:func:`~interarea.design.robustness.fault_transient.limit_violation`,
         weighted by ``effort_weight``).
+    pool : InProcessPool or DaskPool, optional
+        Where the starts are probed side by side and the continued search's terms are split
+        (:func:`interarea.core.parallel.design_pool`); default: all in this process. The result
+        is the same.
 
     Returns
     -------
@@ -665,7 +669,7 @@ def retune(base_controllers: dict, models: list, options: RetuneOptions | None =
     j0 = search.evaluate(par.start(1.0, 1.0, 1.0), search.values_here)      # the sequential design itself
     say(f"retuning {', '.join(d.upper() for d in base_controllers)} over {len(models)} operating points: "
         f"J = {j0:.4g} at the sequential design (washout {o.washout:g} s)")
-    converged, msg = (True, _targets_met_message(o)) if j0 <= o.j_met else search.run()
+    converged, msg = (True, _targets_met_message(o)) if j0 <= o.j_met else search.run(pool or InProcessPool())
 
     x, j = search.best_x, search.best_j
     if o.model_order > 0:

@@ -61,7 +61,7 @@ import numpy as np
 
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
-from interarea.core.parallel import map_forked
+from interarea.core.parallel import InProcessPool
 from interarea.design.linear.closedloop import close_loop
 from interarea.design.linear.continuation import track_eigenvalues
 from interarea.design.linear.discretize import residualize_for_step
@@ -332,7 +332,7 @@ def synthesize(Gr: ct.StateSpace, opts: DesignOptions, effort: float = 1.0, prog
     return P, lmi_hinf_bisection(P, backoff=opts.backoff, progress=progress, **region)
 
 
-def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, opts, say):
+def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, opts, say, pool):
     """Steps 1-5 for one device at one plant order, the best of ``opts.effort_scales``.
 
     Each effort scale gives an LMI controller, reduced and gain-scaled; the one whose
@@ -345,7 +345,7 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     red = balanced_truncation(G, plant_order)
     berr = band_error(G, red.sys)["peak_relative"]
     def candidate(effort):
-        """Synthesis, target mode, reduction and gain for one W2 scale (one forked worker)."""
+        """Synthesis, target mode, reduction and gain for one W2 scale (one task of the pool)."""
         say(f"{dev.upper()}: LMI synthesis (S/KS with the paper's weights, W2 x {effort:g}, input "
             f"disturbance {opts.input_disturbance:g}, gamma by bisection)")
         ts = time.perf_counter()
@@ -368,10 +368,10 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
                     method=method, n_res=n_res, k=k, zeta_k=zeta_k, score=score, effort=effort,
                     notes=notes)
 
-    # The W2 scales are independent: side by side (design/parallel.py), kept in their order.
+    # The W2 scales are independent: side by side (core/parallel.py), kept in their order.
     best = None
     failures = []
-    for effort, cand in zip(opts.effort_scales, map_forked(candidate, opts.effort_scales)):
+    for effort, cand in zip(opts.effort_scales, pool.map(candidate, opts.effort_scales)):
         if isinstance(cand, UserError):
             failures.append(f"W2 x {effort:g}: {cand}")
             continue
@@ -385,7 +385,7 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
 
 
 def sequential_design(pre: LinearModel, post: LinearModel, case, options: DesignOptions | None = None,
-                      progress=None) -> DesignResult:
+                      progress=None, pool=None) -> DesignResult:
     """Design the decentralized controllers one after the other.
 
     Parameters
@@ -398,6 +398,9 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
     options : DesignOptions
     progress : callable, optional
         ``progress(message)``.
+    pool : InProcessPool or DaskPool, optional
+        Where the W2 scales of a stage run side by side (:func:`interarea.core.parallel.design_pool`);
+        default: one after the other in this process. The result is the same.
 
     Returns
     -------
@@ -406,6 +409,7 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
 
     opts = options or DesignOptions()
     say = progress or (lambda msg: None)
+    pool = pool or InProcessPool()
     t0 = time.perf_counter()
     inter = modes_of(pre, case).inter_area_modes()
     inter_post = modes_of(post, case).inter_area_modes()
@@ -426,7 +430,7 @@ def sequential_design(pre: LinearModel, post: LinearModel, case, options: Design
         for plant_order in range(opts.plant_order, max(opts.plant_order, opts.plant_order_max) + 1, 2):
             try:
                 c = _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken,
-                                   pre.mechanical_states(), opts, say)
+                                   pre.mechanical_states(), opts, say, pool)
                 break
             except UserError as exc:
                 if plant_order + 2 > opts.plant_order_max:

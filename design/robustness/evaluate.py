@@ -17,6 +17,15 @@ damping, governors or frequency-dependent loads) is tracked too and left out
 of the stability test; the closed loop is stable when every other eigenvalue
 has a negative real part.
 
+**Every other mode of a band** (the robustness sweep: does a controller take
+damping from a mode the tables do not name?). With ``band_hz``,
+:func:`closed_loop_modes` follows, in the same continuation, every other
+open-loop mode whose frequency lies in the band (:data:`BAND_HZ`, 0.1-2 Hz:
+local and exciter modes as well as swings), so that each has its open- and
+closed-loop damping. The paper's tables are evaluated without it: tracking
+more eigenvalues makes the continuation take smaller steps, and what
+``interarea evaluate`` prints stays what it was.
+
 The checks of issue 7 per row: modes 1-3 reach a damping ratio of at least
 :data:`MIN_DAMPING`, mode 4 does not lose damping (closed >= open - 1e-4, the
 tables' precision), the closed loop is stable.
@@ -68,6 +77,8 @@ METHOD = ("continuation: all controllers scaled by k from 0 (open loop) to 1, ea
 SAMPLED_STEP = 0.01
 #: Outputs linearized besides the controllers' inputs (the tie 8-9 power of the figures).
 EXTRA_OUTPUTS = ("line_8_9.P",)
+#: Band of the other modes :func:`closed_loop_modes` follows on request (open-loop frequency, Hz).
+BAND_HZ = (0.1, 2.0)
 
 
 @dataclass
@@ -169,6 +180,9 @@ class LoopModes:
         Continuation steps decided by eigenvector matching.
     n_states : int
         Closed-loop states.
+    band_modes : list of TrackedMode
+        With ``band_hz``: every other open-loop mode of the band, by open-loop
+        frequency (``number`` 0: not one of the paper's numbered modes).
     """
 
     modes: list
@@ -179,9 +193,11 @@ class LoopModes:
     steps: int
     forced: list
     n_states: int
+    band_modes: list = field(default_factory=list)
 
 
-def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
+def closed_loop_modes(lin, case, controllers: dict, band_hz: tuple[float, float] | None = None,
+                      ma=None) -> LoopModes:
     """Track the open-loop inter-area modes of ``lin`` into the loop closed with ``controllers``.
 
     Parameters
@@ -192,32 +208,45 @@ def closed_loop_modes(lin, case, controllers: dict) -> LoopModes:
         For the area names of the inter-area classification.
     controllers : dict
         ``device -> (signal, LoopController)``, e.g. from :func:`loop_controllers`.
+    band_hz : (float, float), optional
+        Also follow every other open-loop mode (Im > 0) whose frequency lies in
+        this band (:data:`BAND_HZ`), into ``band_modes``; a plant without an
+        inter-area mode is then no error (its band modes are followed).
+    ma : ModalAnalysis, optional
+        :func:`~interarea.design.linear.plant.modes_of` of ``lin``, when the caller has it.
 
     Raises
     ------
     UserError
-        No inter-area mode found, or a signal the model does not output.
+        No inter-area mode found (without ``band_hz``), or a signal the model does not output.
     """
 
-    ma = modes_of(lin, case)
+    ma = ma if ma is not None else modes_of(lin, case)
     inter = ma.inter_area_modes()
-    if not inter:
+    if not inter and band_hz is None:
         raise UserError("no inter-area mode found in the open loop")
+    band = []
+    if band_hz is not None:
+        named = {m.index for m in inter}
+        band = [m for m in ma.modes if m.index not in named and m.eigenvalue.imag > 0
+                and band_hz[0] <= m.freq_hz <= band_hz[1]]
     ev = ma.eigenvalues
     common = complex(ev[np.argmin(np.abs(ev))])
 
     def a_of_k(k: float) -> np.ndarray:
         return close_loops(lin, {d: (sig, c.scaled(k)) for d, (sig, c) in controllers.items()}).a
 
-    start = np.array([m.eigenvalue for m in inter] + [common])
+    start = np.array([m.eigenvalue for m in inter + band] + [common])
     tr = track_eigenvalues(a_of_k, start)
     modes = [TrackedMode(i + 1, m.description, complex(m.eigenvalue), complex(tr.end[i]))
              for i, m in enumerate(inter)]
+    band_modes = [TrackedMode(0, m.description, complex(m.eigenvalue), complex(tr.end[len(inter) + i]))
+                  for i, m in enumerate(band)]
     others = np.delete(tr.eigenvalues, tr.end_index[-1])
     max_real = float(others.real.max()) if others.size else -np.inf
     return LoopModes(modes=modes, stable=bool(max_real < 0.0), max_real=max_real,
                      common_mode=complex(tr.end[-1]), eigenvalues=tr.eigenvalues, steps=tr.steps,
-                     forced=tr.forced, n_states=len(tr.eigenvalues))
+                     forced=tr.forced, n_states=len(tr.eigenvalues), band_modes=band_modes)
 
 
 def zoh_plant(lin, h: float) -> tuple[np.ndarray, np.ndarray]:
