@@ -25,6 +25,26 @@ def default_worker_count() -> int:
 
 
 @contextmanager
+def _environment_kept():
+    """This process's environment as it was before the block.
+
+    Dask's nanny writes its ``distributed.nanny.pre-spawn-environ`` (``OMP_NUM_THREADS=1``,
+    ``OPENBLAS_NUM_THREADS=1``, ...) into ``os.environ`` to hand it to the worker processes it
+    spawns, and leaves it there: every process this one starts afterwards (the ROS 2 nodes of a
+    sweep's sample, a later cluster) would inherit it. The workers are spawned inside the block.
+    """
+    before = dict(os.environ)
+    try:
+        yield
+    finally:
+        for key in set(os.environ) - set(before):
+            del os.environ[key]
+        for key, value in before.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
+
+
+@contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: on a new local cluster of ``workers`` processes, or on ``scheduler``.
 
@@ -59,8 +79,9 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             raise UserError(f"--workers {workers}: at least one worker is needed")
         # Loopback only: nothing listens beyond this machine. The scheduler's HTTP server (dashboard,
         # health) always starts; on a free port, not 8787, so two clusters side by side do not collide.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        with _environment_kept():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         yield client

@@ -138,18 +138,32 @@ def test_state_space_results_and_arguments_come_back_whole(pools):
                 assert np.array_equal(getattr(got, m), getattr(want, m))
 
 
-def test_the_blas_setting_holds_in_the_workers(pools):
+def test_the_blas_setting_holds_in_the_workers():
     """One OpenBLAS thread in every task and every actor's term, though the workers start
-    with OpenBLAS's own default (a thread per CPU)."""
-    pool = pools[2]
-    outside = pool.client.run(_blas_threads)
-    if (os.cpu_count() or 1) > 1:
-        assert all(max(v) > 1 for v in outside.values())      # the cluster did not set it
-    inside = pool.map(lambda i: _blas_threads(), range(3))
-    assert all(v and set(v) == {1} for v in inside)
-    with pool.split_terms([lambda x: time.sleep(0.05) or 0.0, lambda x: float(max(_blas_threads()))]) as split:
-        split.values(0.0)
-        assert split.values(0.0) == [0.0, 1.0]
+    with OpenBLAS's own default (a thread per CPU).
+
+    A cluster of its own, as the ``pools`` fixture starts one: an actor of an earlier test
+    keeps one BLAS thread on its worker until the worker drops it, which it does in its own
+    time after the cancel (harmless in a design, where every piece wants one thread, but it
+    would decide the "outside" measurement here).
+    """
+    import dask
+    import distributed  # noqa: F401  (its defaults first: the setting below overrides them)
+
+    with ExitStack() as stack, pytest.MonkeyPatch.context() as mp:
+        mp.delenv("OPENBLAS_NUM_THREADS", raising=False)
+        mp.setenv("INTERAREA_DESIGN_WORKERS", "2")
+        stack.enter_context(dask.config.set({"distributed.nanny.pre-spawn-environ": {}}))
+        pool = stack.enter_context(design_pool(widest=3))
+        outside = pool.client.run(_blas_threads)
+        if (os.cpu_count() or 1) > 1:
+            assert all(max(v) > 1 for v in outside.values())      # the cluster did not set it
+        inside = pool.map(lambda i: _blas_threads(), range(3))
+        assert all(v and set(v) == {1} for v in inside)
+        with pool.split_terms([lambda x: time.sleep(0.05) or 0.0,
+                               lambda x: float(max(_blas_threads()))]) as split:
+            split.values(0.0)
+            assert split.values(0.0) == [0.0, 1.0]
 
 
 def test_pieces_run_at_once_one_process_each(pools, tmp_path):
@@ -178,3 +192,20 @@ def test_worker_count_from_the_environment(monkeypatch):
     monkeypatch.setenv("INTERAREA_DESIGN_WORKERS", "two")
     with pytest.raises(UserError, match="whole number"):
         default_workers()
+
+
+def test_a_local_cluster_leaves_this_processs_environment_as_it_was():
+    """Dask's nanny writes OMP_NUM_THREADS=1 and the like into os.environ to spawn its workers;
+    the processes this one starts later (a sweep's ROS 2 nodes) must not inherit that."""
+    import dask
+
+    from interarea.core.cluster import dask_client
+
+    before = dict(os.environ)
+    # Dask's default nanny setting (the module's ``pools`` fixture clears it for its clusters)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1}}):
+        with dask_client(workers=1) as client:
+            assert dict(os.environ) == before
+            in_worker = client.run(lambda: os.environ.get("OMP_NUM_THREADS"))
+    assert dict(os.environ) == before
+    assert list(in_worker.values()) == ["1"]        # the workers still get the nanny's setting
