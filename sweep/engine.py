@@ -50,6 +50,7 @@ from interarea.plant_fmu.builder import binary_hash, compile_model
 from interarea.plant_fmu.fmucache import cache_root
 from interarea.sweep import faults as fault_sweep
 from interarea.sweep import points as point_sweep
+from interarea.sweep.split import Split
 
 #: Format and version of the sweep document.
 FORMAT = "interarea-robustness"
@@ -289,8 +290,10 @@ def run_sweep(config: SweepConfig) -> dict:
     -------
     dict
         The sweep document: ``format``, ``version``, ``controllers`` (``path``, ``sha256``,
-        ``placeholder``), ``options`` (``config.options`` with the step, the run length and the
-        ROS sample), ``points`` and ``faults`` (the results, in the order of the config),
+        ``placeholder``), ``options`` (``config.options`` with the step, the run length, the
+        ROS sample and the split's seed and fraction), ``points`` (the results, in the order of
+        the config, each with its ``set``: ``design`` or ``validation``, :mod:`.split`) and
+        ``faults`` (the results, in order),
         ``ros_sample`` (per fault run through ROS 2: ``name``, ``max_abs_difference`` -- None
         when the two results differ in class or shape --, ``agrees``), ``workers``, ``cached``
         (tasks taken from the cache) and ``seconds``.
@@ -308,13 +311,17 @@ def run_sweep(config: SweepConfig) -> dict:
     try:
         results, cached, workers = _compute(config, items, cache, bar)
         fault_results = results[:len(config.faults)]
-        point_results = results[len(config.faults):]
+        split = Split()
+        # the set is a property of the point's definition, not of its result: added here, outside
+        # the task and its cache key
+        point_results = [dict(r, set=split.set_of(r)) for r in results[len(config.faults):]]
         ros = _ros_sample(config, fault_results, cache, bar) if config.ros_sample else []
     finally:
         bar.close()
     cf = config.controllers
     options = dict(config.options, step=float(config.step), run_s=float(config.run_s),
-                   ros_sample=int(config.ros_sample))
+                   ros_sample=int(config.ros_sample), split_seed=split.seed,
+                   validation_fraction=split.validation_fraction)
     return {"format": FORMAT, "version": VERSION,
             "controllers": {"path": _shown_path(cf.path), "sha256": cf.sha256,
                             "placeholder": bool(cf.is_placeholder)},

@@ -37,6 +37,8 @@ WORST_N = 10
 FIGURE_MAX_ROWS = 60
 
 POINT_CLASSES = ("no_power_flow", "open_loop_unstable", "evaluated")
+#: The sets of the design/validation split (sweep/split.py), when the points carry one.
+POINT_SETS = ("design", "validation")
 FAULT_CLASSES = ("no_power_flow", "open_loop_loses_synchronism", "control_loses_synchronism", "evaluated")
 #: Faults the open loop survives in synchronism: the ones the F criteria judge.
 FAULTS_JUDGED = ("control_loses_synchronism", "evaluated")
@@ -248,19 +250,24 @@ def _breaking(items: list[dict], broken: dict[str, dict[str, str]], fields: tupl
     return out
 
 
+def _kind(p: dict) -> str | None:
+    """The point's kind, and its set of the split when it has one (``outage, validation``)."""
+    return f"{p.get('kind')}, {p['set']}" if p.get("set") else p.get("kind")
+
+
 def _worst_points(evaluated: list[dict]) -> tuple[list[dict], list[dict]]:
     by_margin = []
     for p in evaluated:
         worst = _least_damped_1_3(p)
         if worst is not None:
-            by_margin.append({"name": p["name"], "kind": p.get("kind"), "mode": worst[0],
+            by_margin.append({"name": p["name"], "kind": _kind(p), "mode": worst[0],
                               "damping_ratio": worst[1], "margin": worst[1] - ZETA_MIN})
     by_margin.sort(key=lambda r: r["margin"])          # stable: ties keep the document's order
     by_loss = []
     for p in evaluated:
         if p.get("max_damping_loss") is not None:
             m = _largest_loss_mode(p)
-            by_loss.append({"name": p["name"], "kind": p.get("kind"), "max_damping_loss": p["max_damping_loss"],
+            by_loss.append({"name": p["name"], "kind": _kind(p), "max_damping_loss": p["max_damping_loss"],
                             "freq_hz": None if m is None else m.get("freq_hz")})
     by_loss.sort(key=lambda r: -r["max_damping_loss"])
     return by_margin[:WORST_N], by_loss[:WORST_N]
@@ -318,8 +325,16 @@ def summarize(doc: dict) -> dict:
     _check_doc(doc)
     points, faults = list(doc.get("points") or []), list(doc.get("faults") or [])
     criteria, broken = [], {"points": {}, "faults": {}}
+    sets = [name for name in POINT_SETS if any(p.get("set") == name for p in points)]
     for c in CRITERIA:
         row, breaks = _count_criterion(c, points if c.scope == "points" else faults)
+        if c.scope == "points" and sets:
+            # per set of the design/validation split (sweep/split.py); the goal is judged on the
+            # validation set, the points no optimizer saw
+            row["by_set"] = {name: _count_criterion(c, [p for p in points if p.get("set") == name])[0]
+                             for name in sets}
+            if "validation" in row["by_set"]:
+                row["goal_met"] = row["by_set"]["validation"]["goal_met"]
         criteria.append(row)
         broken[c.scope][c.id] = breaks
     evaluated = [p for p in points if _evaluated(p)]
@@ -551,16 +566,30 @@ def _classes_section(s: dict) -> list[str]:
          ["**all**", p["total"], "**all**", f["total"]]])
 
 
+def _set_cell(c: dict, name: str) -> str:
+    """A criterion's count over one set of the split: blank for the fault criteria (no split)."""
+    if "by_set" not in c:
+        return ""
+    b = c["by_set"].get(name)
+    return f"{b['meets']} of {b['applies']} ({_share(b)})" if b and b["applies"] else "—"
+
+
 def _criteria_section(s: dict) -> list[str]:
+    split = any("by_set" in x for x in s["criteria"])
     rows = []
     for c in s["criteria"]:
         scope = ("evaluated points" if c["id"] in ("L1", "L2", "L3") else "points with an unstable open loop"
                  if c["id"] == "L4" else "faults the open loop survives")
         judged = f" ({c['not_judged']} not judged: a value missing)" if c["not_judged"] else ""
+        per_set = [_set_cell(c, name) for name in POINT_SETS] if split else []
         rows.append([c["id"], c["text"], f"{c['applies']} {scope}", f"{c['meets']}{judged}", c["breaks"],
-                     _share(c), _goal(c)])
-    return (["## Criteria", "", "Issue 14's criteria, each counted over the items it applies to:", ""]
-            + _table(["", "criterion", "applies to", "meet it", "break it", "share", "goal"], rows))
+                     _share(c), *per_set, _goal(c)])
+    intro = ("Issue 14's criteria, each counted over the items it applies to; the linear ones also per "
+             "set of the design/validation split (docs/robustness.md), the goal judged on the validation "
+             "set:" if split else "Issue 14's criteria, each counted over the items it applies to:")
+    head = ["", "criterion", "applies to", "meet it", "break it", "share"]
+    head += ["design set", "validation set"] if split else []
+    return ["## Criteria", "", intro, ""] + _table(head + ["goal"], rows)
 
 
 def _damping_section(s: dict, figure: Path | None) -> list[str]:

@@ -107,6 +107,7 @@ def test_a_points_file_gives_exactly_those_points_with_the_keys_of_the_issue(one
         assert [m["open_loop_freq_hz"] for m in p["modes"]] == sorted(m["open_loop_freq_hz"] for m in p["modes"])
     base, unstable, cut, double = doc["points"]
     assert base["class"] == "evaluated" and len(base["modes"]) == 4 and base["stable"] is True
+    assert base["set"] == "design" and all(p["set"] in ("design", "validation") for p in doc["points"])
     assert unstable["class"] == "open_loop_unstable" and unstable["unstable"]["eigenvalue"][0] > 0
     assert cut["class"] == "no_power_flow" and "islands the network: bus(es) 68" in cut["reason"]
     assert cut["modes"] == [] and cut["stable"] is None
