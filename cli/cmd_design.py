@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "controller's gain, lead-lag, washout and pole damping over the operating points of "
                         "Tables V-VII (beyond the paper; about 60 s; see design/procedure/retune.py)")
     p.add_argument("--force", action="store_true", help="design again even if a matching design exists")
+    p.add_argument("--no-validation", action="store_true",
+                   help="do not evaluate the new controllers over the design and validation sets of the "
+                        "robustness sweep's linear space (by default the report ends with both, side by side)")
     p.set_defaults(func=run)
 
 
@@ -73,6 +76,34 @@ def run(args: argparse.Namespace) -> int:
                          settling_time=args.settling_time, min_damping=args.min_damping,
                          step_size=args.step_size, retune=not args.no_retune)
     cfile, reused = run_design(op, opts, args.out_dir, signals=args.signals, force=args.force, progress=say)
+    if not reused and not args.no_validation:
+        _validate(cfile, args.out_dir, say)
     print(f"controller file: {cfile}" + (" (reused)" if reused else ""))
     print(f"report: {args.out_dir / 'report.md'}")
     return 0
+
+
+def _validate(cfile_path: Path, out_dir: Path, say) -> None:
+    """The new controllers over the linear space of the robustness sweep, the design set and the
+    validation set side by side at the end of the report (issue 14), the points in validation.json.
+
+    The sweep runs on a local Dask cluster with its per-point cache (docs/robustness.md); no fault
+    runs (``interarea robustness`` makes them).
+    """
+    from interarea.controllers.spec import load_controller_file
+    from interarea.core.fileio import write_atomic, write_json
+    from interarea.sweep.engine import SweepConfig, default_cache_dir, run_sweep
+    from interarea.sweep.points import DEFAULT_SAMPLE, DEFAULT_SEED, default_points
+    from interarea.sweep.report import split_markdown
+
+    points = default_points()
+    say(f"validation: the controllers over {len(points)} points of the robustness sweep's linear space "
+        f"(design and validation sets)")
+    doc = run_sweep(SweepConfig(controllers=load_controller_file(cfile_path), points=points, ros_sample=0,
+                                options={"points_file": None, "faults_file": None, "sample": DEFAULT_SAMPLE,
+                                         "seed": DEFAULT_SEED}, cache_dir=default_cache_dir(),
+                                progress=False))
+    write_json(out_dir / "validation.json", doc)
+    report = out_dir / "report.md"
+    write_atomic(report, report.read_text(encoding="utf-8").rstrip("\n") + "\n\n" + split_markdown(doc))
+    say(f"validation: {doc['seconds']:.0f} s; the two sets side by side at the end of {report}")

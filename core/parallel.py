@@ -312,8 +312,12 @@ def design_pool(widest: int = 1):
         yield InProcessPool()
         return
     import dask
+    import distributed  # noqa: F401  (see below)
 
     _register_state_space()
+    # distributed's defaults must be in dask's config before the setting below: leaving the block
+    # restores the config as it found it, and a "distributed" section that did not exist then would
+    # go whole, every later cluster of this process failing on a missing default.
     # An actor's calls go straight to its worker; by default they pass through the scheduler.
     with dask.config.set({"distributed.client.direct-to-workers": True}):
         with dask_client(workers=max(n, min(widest, 4))) as client:

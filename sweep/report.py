@@ -762,3 +762,33 @@ def write_report(doc: dict, out_dir: str | Path) -> list[Path]:
             (out / name).unlink(missing_ok=True)      # not a figure of this sweep: a stale one would mislead
     report = write_atomic(out / "report.md", report_markdown(doc, summary, figures))
     return [report, *(p for p in figures.values() if p is not None)]
+
+
+def split_markdown(doc: dict, heading: str = "##") -> str:
+    """The linear criteria on the design set and on the validation set, side by side (issue 14: the
+    design report shows both): a Markdown section, from a sweep document whose points carry their set.
+
+    Parameters
+    ----------
+    doc : dict
+        A sweep document (:func:`summarize` takes it) over the default linear space.
+    heading : str
+        The heading level of the section.
+    """
+    s = summarize(doc)
+    rows = []
+    for c in s["criteria"]:
+        if c["scope"] != "points":
+            continue
+        by_set = c.get("by_set") or {}
+        rows.append([c["id"], c["text"], *(_set_cell(c, name) if name in by_set else "—" for name in POINT_SETS),
+                     _goal(c)])
+    counts = {name: sum(p.get("set") == name for p in doc.get("points") or []) for name in POINT_SETS}
+    lines = [f"{heading} The design set and the validation set", "",
+             f"The controllers over the linear space of `interarea robustness` (docs/robustness.md), "
+             f"{counts['design']} points in the design set (the retuning's own points among them) and "
+             f"{counts['validation']} in the validation set, which no optimizer sees "
+             f"(split seed {(doc.get('options') or {}).get('split_seed')}); each criterion counted over "
+             f"the points it applies to, the goal judged on the validation set:", ""]
+    lines += _table(["", "criterion", "design set", "validation set", "goal"], rows)
+    return "\n".join(lines).rstrip("\n") + "\n"

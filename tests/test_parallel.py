@@ -209,3 +209,19 @@ def test_a_local_cluster_leaves_this_processs_environment_as_it_was():
             in_worker = client.run(lambda: os.environ.get("OMP_NUM_THREADS"))
     assert dict(os.environ) == before
     assert list(in_worker.values()) == ["1"]        # the workers still get the nanny's setting
+
+
+def test_a_cluster_after_a_design_pool_in_the_same_process(monkeypatch):
+    """A design pool's temporary Dask setting must not take distributed's defaults with it: the
+    validation sweep after a design starts its own cluster in the same process (interarea design)."""
+    import subprocess
+    import sys
+
+    code = ("import os; os.environ['INTERAREA_DESIGN_WORKERS'] = '2'\n"
+            "from interarea.core.parallel import design_pool\n"
+            "from interarea.core.cluster import dask_client\n"
+            "with design_pool(widest=2) as pool: assert pool.map(abs, [-1, -2]) == [1, 2]\n"
+            "with dask_client(workers=1) as c: assert c.submit(abs, -3).result() == 3\n"
+            "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]

@@ -208,6 +208,8 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
     full_gain = damping_ratio(_follow(G, K, lam0)) - damping_ratio(lam0)
     n = K.nstates
     n_kept = len(kept_modes(np.asarray(K.A)))
+    # the best share of the damping gain among the stable candidates turned down (the margin of the choice)
+    turned_down = []
     for o in range(max(order, n_kept), n + 1):
         for method, bound in [(m, b) for m in (("matchdc", "truncate") if o < n else ("none",))
                               for b in RESIDUALIZE_PH]:
@@ -219,7 +221,11 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
             if not all(_stable(P, Kr) and _sampled_stable(P, Kr, device, signal, step) for P in plants):
                 continue
             gain = damping_ratio(_follow(G, Kr, lam0)) - damping_ratio(lam0)
+            if full_gain > 0 and gain < REDUCTION_KEEP * full_gain:
+                turned_down.append(gain / full_gain)
             if full_gain <= 0 or gain >= REDUCTION_KEEP * full_gain:
+                if full_gain > 0:
+                    notes.append(_reduction_choice_note(o, method, n_res, gain / full_gain, turned_down))
                 if o > order:
                     notes.append(f"controller reduced to order {o}, not {order}: the lower orders "
                                  f"destabilized the full plant or kept less than {REDUCTION_KEEP:.0%} "
@@ -231,6 +237,19 @@ def _reduce(K: ct.StateSpace, plants: list, modes: list, target: int, order: int
                 return Kr, method, n_res
     raise UserError(f"no reduction of the order-{n} controller keeps the full plant stable once its "
                     f"fast modes are residualized for a {step * 1e3:.0f} ms step")
+
+
+def _reduction_choice_note(order: int, method: str, n_res: int, share: float, turned_down: list[float]) -> str:
+    """The reduction's choice against its threshold (issue 14: the report says by what margin each
+    discrete choice won): the share kept by the chosen controller, and the best share of the stable
+    candidates of lower order or earlier method that were turned down."""
+    text = (f"reduction: order {order} ({method}, then {n_res} fast mode(s) residualized: "
+            f"{order - n_res} states) keeps {share:.1%} of the full controller's damping gain "
+            f"on the target mode (at least {REDUCTION_KEEP:.0%} needed: margin {share - REDUCTION_KEEP:+.1%})")
+    if turned_down:
+        text += (f"; the best stable candidate turned down kept {max(turned_down):.1%} "
+                 f"({max(turned_down) - REDUCTION_KEEP:+.1%})")
+    return text
 
 
 def _residualize(K: ct.StateSpace, step: float, bound: float) -> tuple[ct.StateSpace, int]:
@@ -275,6 +294,23 @@ def damping_shortfall(modes: np.ndarray, settling_time: float) -> float:
     return float(sum(max(0.0, min(0.5, 4.0 / (settling_time * abs(m))) - damping_ratio(m)) for m in modes))
 
 
+def _gain_choice_margin(scores: np.ndarray, near: np.ndarray, best: float) -> str:
+    """How far the gain choice is from flipping, in words (issue 14: the report says by what margin
+    each discrete choice won).
+
+    The gains whose shortfall lies within 1e-3 of the best are the candidates and the one nearest
+    1 wins; the choice holds while no candidate's shortfall leaves that band and no other gain's
+    enters it: the margin is the smallest such distance.
+    """
+    edge = best + 1e-3
+    finite = np.flatnonzero(np.isfinite(scores))
+    inside = [edge - scores[i] for i in near]
+    outside = [scores[i] - edge for i in finite if i not in set(near.tolist())]
+    margin = min(inside + outside)
+    return (f"{len(near)} gain(s) within 1e-3 of the best shortfall; the choice holds while no shortfall "
+            f"moves by {margin:.2g}")
+
+
 def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: list[int],
                 settling_time: float, gain_range, notes, device: str, signal: str,
                 step: float) -> tuple[float, float, float]:
@@ -312,7 +348,8 @@ def _scale_gain(G: ct.StateSpace, Gpost: ct.StateSpace, K: ct.StateSpace, mech: 
     k = float(grid[near[np.argmin(np.abs(np.log(grid[near])))]])
     i1 = int(np.argmin(np.abs(grid - 1.0)))
     notes.append(f"gain {k:.3g}: damping shortfall of the inter-area modes (pre + post fault) "
-                 f"{scores[i1]:.4f} at gain 1, {best:.4f} at the chosen gain")
+                 f"{scores[i1]:.4f} at gain 1, {best:.4f} at the chosen gain; "
+                 f"{_gain_choice_margin(scores, near, best)}")
     pre_modes = electromechanical_band_modes(np.asarray(ct.feedback(G, k * K, sign=+1).A), mech)
     zmin = float(min(damping_ratio(m) for m in pre_modes)) if pre_modes.size else 1.0
     return k, zmin, float(scores[int(np.flatnonzero(grid == k)[0])])
@@ -371,17 +408,31 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     # The W2 scales are independent: side by side (core/parallel.py), kept in their order.
     best = None
     failures = []
+    scores = {}
     for effort, cand in zip(opts.effort_scales, pool.map(candidate, opts.effort_scales)):
         if isinstance(cand, UserError):
             failures.append(f"W2 x {effort:g}: {cand}")
             continue
+        scores[effort] = cand["score"]
         if best is None or cand["score"] < best["score"] - 1e-9:
             best = cand
     if best is None:
         raise UserError("no usable controller: " + "; ".join(failures))
-    best["notes"] = ([f"W2 scale {best['effort']:g} chosen among {list(opts.effort_scales)} "
-                      f"(smallest damping shortfall)"] + failures + best["notes"])
+    best["notes"] = ([_w2_choice_note(best["effort"], scores, opts.effort_scales)] + failures + best["notes"])
     return best
+
+
+def _w2_choice_note(chosen: float, scores: dict, scales) -> str:
+    """The W2 choice with every candidate's shortfall and the margin to the runner-up (issue 14:
+    the report says by what margin each discrete choice won)."""
+    text = (f"W2 scale {chosen:g} chosen among {list(scales)} by the smallest damping shortfall ("
+            + ", ".join(f"x {e:g}: {v:.4f}" for e, v in scores.items()) + ")")
+    others = sorted(v for e, v in scores.items() if e != chosen)
+    if others:
+        margin = others[0] - scores[chosen]
+        text += (f"; margin {margin:.4f} to the runner-up "
+                 f"({100 * margin / max(scores[chosen], 1e-12):.0f} % of the chosen shortfall)")
+    return text
 
 
 def sequential_design(pre: LinearModel, post: LinearModel, case, options: DesignOptions | None = None,
