@@ -245,3 +245,23 @@ def test_a_sweep_where_everything_holds(doc, tmp_path):
     files = write_report({**doc, "points": good, "faults": [], "ros_sample": []}, tmp_path)
     assert [f.name for f in files] == ["report.md", FIGURE_DAMPING]
     assert "Every point and fault meets every criterion" in files[0].read_text()
+
+
+def test_the_criteria_per_set_of_the_split(doc):
+    """The 12 evaluated points alternate design/validation (even index design): L1's breakers are
+    "low2 a/b/c" (indices 5-7) and "low lossy" (11), so design 6 - 1 = 5 of 6 meet it (index 6
+    breaks) and validation 6 - 3 = 3 of 6 (5, 7, 11); the goal is judged on the validation set."""
+    from interarea.sweep.report import split_markdown
+
+    evaluated = [p for p in doc["points"] if p["class"] == "evaluated"]
+    for i, p in enumerate(evaluated):
+        p["set"] = "design" if i % 2 == 0 else "validation"
+    for p in doc["points"]:
+        p.setdefault("set", "design")
+    l1 = by_id(summarize(doc))["L1"]
+    assert (l1["by_set"]["design"]["meets"], l1["by_set"]["design"]["applies"]) == (5, 6)
+    assert (l1["by_set"]["validation"]["meets"], l1["by_set"]["validation"]["applies"]) == (3, 6)
+    assert l1["goal_met"] is False and l1["meets"] == 8
+    text = split_markdown(dict(doc, options={**doc["options"], "split_seed": 14}))
+    assert "| L1 | modes 1–3 ζ ≥ 0.10 | 5 of 6 (83.3 %) | 3 of 6 (50.0 %) | 95 % **not met** |" in text
+    assert "F1" not in text and "split seed 14" in text
