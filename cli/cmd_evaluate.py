@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from interarea.ctlarg import add_controllers_option
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -21,10 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="Exit status: 0; 1 when a row failed (power flow, linearization) or, with --check, when a "
                "row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its damping, stable, also "
                "sampled at --step); 2 for bad input.")
-    p.add_argument("--controllers", default=None, metavar="FILE",
-                   help="controller file, or 'committed' (the default: the committed design, "
-                        "docs/design/controllers.yaml) or 'placeholder'; a design of your own is in "
-                        "out/design/controllers.yaml after interarea design")
+    add_controllers_option(p, "; a design of your own is in out/design/controllers.yaml after interarea design")
     p.add_argument("--json", type=Path, default=None, metavar="PATH",
                    help="write every row as {table, scenario, modes: [{freq_hz, damping_ratio}], ...}")
     p.add_argument("--tables", default=None, metavar="LIST", help="only these tables, e.g. V or V,VII")

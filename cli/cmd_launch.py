@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from interarea.ctlarg import add_controllers_option
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -15,9 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "status is 10 + mask of the dead devices (csc = 1, svc = 2, cps = 4). A node that refuses "
                     "to start (e.g. a malformed controller file) gives exit status 2 with its error line.")
     p.add_argument("--devices", default="csc,svc,cps", metavar="LIST", help="devices, e.g. csc,svc (default: all)")
-    p.add_argument("--controllers", default=None, metavar="FILE",
-                   help="controller file, or 'committed' (the default: the committed design) or "
-                        "'placeholder' (the shipped PLACEHOLDER washout + lead-lag, not a design)")
+    add_controllers_option(p, " (the shipped PLACEHOLDER washout + lead-lag, not a design)")
     p.add_argument("--step-size", type=float, default=None, metavar="S",
                    help="step the nodes discretize for, s (default: the file's sample_time)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from interarea.ctlarg import add_controllers_option
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -24,9 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog="A cluster of your own: 'dask scheduler --host HOST' on one machine, 'dask worker "
                "tcp://HOST:8786 --nthreads 1' on each (the interarea package installed), then --scheduler "
                "tcp://HOST:8786 (docs/robustness.md). Exit status: 0; 2 for bad input.")
-    p.add_argument("--controllers", default=None, metavar="FILE",
-                   help="controller file, or 'committed' (the default: docs/design/controllers.yaml) or "
-                        "'placeholder'")
+    add_controllers_option(p)
     p.add_argument("--out-dir", type=Path, default=Path("out/robustness"), metavar="DIR",
                    help="folder of the report and figures (default: out/robustness)")
     p.add_argument("--json", type=Path, default=None, metavar="PATH",
