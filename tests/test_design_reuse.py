@@ -84,6 +84,49 @@ print(h.hexdigest())
 """
 
 
+#: A module with a plain and a nested f-string, and its fingerprint written out by hand: each
+#: f-string is one STRING token, the text of the source.
+_FSTRING_SOURCE = 'x = f"a{b}c"\ny = f"{f\'{z}\'}"\n'
+_FSTRING_TOKENS = "NAME x\nOP =\nSTRING f\"a{b}c\"\nNEWLINE \n\nNAME y\nOP =\nSTRING f\"{f\'{z}\'}\"\nNEWLINE \n"
+
+
+def test_f_strings_are_one_token_on_this_interpreter():
+    """Whatever this interpreter's tokenizer does with f-strings (one STRING token up to 3.11, parts from
+    3.12), the fingerprint holds the hand-written text."""
+    from interarea.design.procedure.codehash import code_tokens
+
+    assert code_tokens(_FSTRING_SOURCE) == _FSTRING_TOKENS
+
+
+def test_f_string_parts_as_python_3_12_tokenizes_them_are_joined(monkeypatch):
+    """The same module as Python 3.12's tokenizer gives it (FSTRING_START, parts, FSTRING_END, nested),
+    fed to the fingerprint on any interpreter: the hand-written text again. This runs where no 3.12 is
+    installed; the next test compares real interpreters when there are some."""
+    import tokenize as tk
+
+    from interarea.design.procedure import codehash
+
+    START, MIDDLE, END = 1000, 1001, 1002          # 3.12's token kinds, faked where they do not exist
+    line1, line2 = 'x = f"a{b}c"\n', 'y = f"{f\'{z}\'}"\n'
+
+    def t(kind, text, row, c0, c1, line):
+        return tk.TokenInfo(kind, text, (row, c0), (row, c1), line)
+
+    stream = [t(tk.NAME, "x", 1, 0, 1, line1), t(tk.OP, "=", 1, 2, 3, line1), t(START, 'f"', 1, 4, 6, line1),
+              t(MIDDLE, "a", 1, 6, 7, line1), t(tk.OP, "{", 1, 7, 8, line1), t(tk.NAME, "b", 1, 8, 9, line1),
+              t(tk.OP, "}", 1, 9, 10, line1), t(MIDDLE, "c", 1, 10, 11, line1), t(END, '"', 1, 11, 12, line1),
+              t(tk.NEWLINE, "\n", 1, 12, 13, line1),
+              t(tk.NAME, "y", 2, 0, 1, line2), t(tk.OP, "=", 2, 2, 3, line2), t(START, 'f"', 2, 4, 6, line2),
+              t(tk.OP, "{", 2, 6, 7, line2), t(START, "f'", 2, 7, 9, line2), t(tk.OP, "{", 2, 9, 10, line2),
+              t(tk.NAME, "z", 2, 10, 11, line2), t(tk.OP, "}", 2, 11, 12, line2), t(END, "'", 2, 12, 13, line2),
+              t(tk.OP, "}", 2, 13, 14, line2), t(END, '"', 2, 14, 15, line2), t(tk.NEWLINE, "\n", 2, 15, 16, line2),
+              t(tk.ENDMARKER, "", 3, 0, 0, "")]
+    monkeypatch.setattr(codehash, "_FSTRING_START", START)
+    monkeypatch.setattr(codehash, "_FSTRING_END", END)
+    monkeypatch.setattr(codehash.tokenize, "generate_tokens", lambda readline: iter(stream))
+    assert codehash.code_tokens(_FSTRING_SOURCE) == _FSTRING_TOKENS
+
+
 def test_the_code_fingerprint_is_the_same_on_other_python_versions():
     """3.12 tokenizes f-strings in parts; the fingerprint joins them, so 3.11-3.13 agree on every source."""
     import shutil
@@ -102,7 +145,8 @@ def test_the_code_fingerprint_is_the_same_on_other_python_versions():
     others = [exe for exe in (shutil.which("python3.12"), shutil.which("python3.13"), *map(str, pyenv))
               if runs(exe)]
     if not others:
-        pytest.skip("no python3.12 or python3.13 on PATH to compare with")
+        pytest.skip("no python3.12 or python3.13 on PATH to compare with (the joining of 3.12's f-string parts "
+                    "is checked without one: test_f_string_parts_as_python_3_12_tokenizes_them_are_joined)")
     files = [str(p) for _name, p in design_source_files()]
     args = ["-c", _FINGERPRINT, codehash.__file__, *files]
     mine = subprocess.run([sys.executable, *args], capture_output=True, text=True, check=True).stdout
