@@ -142,6 +142,7 @@ from interarea.design.grid.network import check_connected
 from interarea.design.grid.opspec import OperatingPointSpec
 from interarea.plant_fmu.fmucache import operating_point_fmu
 from interarea.plant_fmu.opfile import reference_machine
+from interarea.sweep.points import BASE_TIE_FLOW_MW, DEFAULT_LOADINGS, keeps_connected
 from interarea.sweep.userfile import read_yaml_list
 from interarea.wire.topics import DEVICES, signal_topic
 
@@ -152,10 +153,9 @@ DEFAULT_DURATION_S = 0.08
 #: Default run length and co-simulation step, s (the paper's nonlinear run: 30 s; the bridge's step).
 DEFAULT_RUN_S = 30.0
 DEFAULT_STEP_S = 0.01
-#: The dispatch every bus is faulted at, NETS->NYPS MW (the paper's base case).
-BASE_TIE_FLOW_MW = 700.0
-#: The other loadings a sampled fault is drawn from, MW (the linear space's loadings without 700).
-SAMPLE_LOADINGS_MW = tuple(float(x) for x in range(100, 1001, 100) if x != 700)
+#: The other loadings a sampled fault is drawn from, MW: the linear space's without the base
+#: dispatch (:data:`~.points.BASE_TIE_FLOW_MW`, where every bus is faulted).
+SAMPLE_LOADINGS_MW = tuple(mw for mw in DEFAULT_LOADINGS if mw != BASE_TIE_FLOW_MW)
 #: The tie powers and the relative angles whose oscillation must settle (issue 13).
 TIE_SIGNALS = ("line_1_2_2.P", "line_1_27.P", "line_8_9.P")
 ANGLE_SIGNALS = ("G1.delta", "G14.delta", "G15.delta", "G16.delta")
@@ -188,18 +188,9 @@ def fault_name(bus: int, tie_flow_mw: float) -> str:
     return f"bus{bus}@{tie_flow_mw:g}MW"
 
 
-def keeps_connected(case: Case, branch: int) -> bool:
-    """True when opening branch ``branch`` (an index of ``case.branches``) leaves one island."""
-    try:
-        check_connected(case.with_outages([case.branches[branch].label]))
-    except UserError:
-        return False
-    return True
-
-
 def clearing_candidates(case: Case) -> dict[int, list[int]]:
     """Per bus, the in-service branches at it (case order) whose opening keeps the network connected."""
-    ok = {i: keeps_connected(case, i) for i, br in enumerate(case.branches) if br.in_service}
+    ok = {i: keeps_connected(case, br.label) for i, br in enumerate(case.branches) if br.in_service}
     return {b.number: [i for i, br in enumerate(case.branches)
                        if br.in_service and b.number in (br.from_bus, br.to_bus) and ok[i]]
             for b in case.buses}

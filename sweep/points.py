@@ -111,7 +111,8 @@ def single_outages(case: Case) -> list[str]:
     return [br.label for br in case.branches if br.in_service]
 
 
-def _keeps_connected(case: Case, outage: str) -> bool:
+def keeps_connected(case: Case, outage: str) -> bool:
+    """True when the network without ``outage`` (``"8-9"``, ``"1-2:1"``) is still one island."""
     try:
         check_connected(case.with_outages([outage]))
     except UserError:
@@ -178,7 +179,7 @@ def default_points(case: Case | None = None, *, loadings=DEFAULT_LOADINGS, load_
 
 
 def _sample_points(case: Case, outages, loadings, load_models, sample: int, seed: int) -> list[dict]:
-    connected = [o for o in outages if _keeps_connected(case, o)]
+    connected = [o for o in outages if keeps_connected(case, o)]
     # A combination at the base dispatch with the case's own loads is just an outage point.
     combos = [(o, float(mw), m) for o in connected for mw in loadings for m in load_models
               if not (float(mw) == BASE_TIE_FLOW_MW and _same_loads(case, m))]
