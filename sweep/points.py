@@ -122,8 +122,7 @@ def keeps_connected(case: Case, outage: str) -> bool:
 
 def _same_loads(case: Case, load_model: str) -> bool:
     """True when every load of ``case`` already is ``load_model`` (the point would repeat the base)."""
-    p_mix, q_mix = LOAD_MODELS[load_model]
-    return all(tuple(b.load_p_mix) == p_mix and tuple(b.load_q_mix) == q_mix for b in case.buses)
+    return case.load_mix(load_model) == case.load_mix()
 
 
 def default_points(case: Case | None = None, *, loadings=DEFAULT_LOADINGS, load_models=DEFAULT_LOAD_MODELS,

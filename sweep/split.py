@@ -32,12 +32,6 @@ VALIDATION_FRACTION = 0.5
 SETS = ("design", "validation")
 
 
-def _mix_key(case: Case, load_model: str | None) -> tuple:
-    """The load mix of every bus as the point applies it: None and the case's own mix are the same."""
-    c = case.with_load_model(load_model) if load_model else case
-    return tuple((tuple(b.load_p_mix), tuple(b.load_q_mix)) for b in c.buses)
-
-
 def _definition(tie_flow_mw: float, mix: tuple, motor: bool, outages) -> tuple:
     return (round(float(tie_flow_mw), 6), mix, bool(motor), tuple(sorted(str(o) for o in outages)))
 
@@ -61,7 +55,7 @@ class Split:
         self.case = case if case is not None else load_case()
         self.seed = int(seed)
         self.validation_fraction = float(validation_fraction)
-        self._mixes = {m: _mix_key(self.case, m) for m in (None, *LOAD_MODELS)}
+        self._mixes = {m: self.case.load_mix(m) for m in (None, *LOAD_MODELS)}
         self.model_set = {_definition(r.tie_flow_mw, self._mixes[r.load_model], r.motor,
                                       [r.outage] if r.outage else [])
                           for r in model_set_rows(case=self.case)}

@@ -256,6 +256,13 @@ class Case:
                     math.radians(self.cps.phi_max_deg - settings.phi_deg))
         return -SVC_SUPPLEMENTARY_LIMIT_PU, SVC_SUPPLEMENTARY_LIMIT_PU
 
+    def load_mix(self, model: str | None = None) -> tuple:
+        """The (Z, I, P) mix of every bus's active and reactive load, with ``model`` applied (None:
+        the case's own): two operating points with the same mix have the same loads, whatever
+        the model is called (the case's all-constant-impedance loads and ``ci``)."""
+        buses = self.with_load_model(model).buses if model else self.buses
+        return tuple((tuple(b.load_p_mix), tuple(b.load_q_mix)) for b in buses)
+
     def with_load_model(self, model: str) -> "Case":
         """Copy with every load of one model of :data:`LOAD_MODELS`: ``ci``, ``cc``, ``cp`` or ``pst``."""
         if model not in LOAD_MODELS:

@@ -207,13 +207,9 @@ def model_set_rows(rows=ALL_ROWS, case=None) -> list[TableRow]:
     """
     base = case if case is not None else load_case()
 
-    def mixes(r):
-        c = base.with_load_model(r.load_model) if r.load_model else base
-        return tuple((tuple(b.load_p_mix), tuple(b.load_q_mix)) for b in c.buses)
-
     seen, out = set(), []
     for r in rows:
-        key = (r.tie_flow_mw, mixes(r), r.motor, r.outage)
+        key = (r.tie_flow_mw, base.load_mix(r.load_model), r.motor, r.outage)
         if key not in seen:
             seen.add(key)
             out.append(r)
