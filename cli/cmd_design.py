@@ -49,6 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-validation", action="store_true",
                    help="do not evaluate the new controllers over the design and validation sets of the "
                         "robustness sweep's linear space (by default the report ends with both, side by side)")
+    p.add_argument("--check-reproducible", action="store_true",
+                   help="then design again under five perturbations of the numerics (two BLAS threads; every "
+                        "generation and load x (1 +- 1e-9); the conic solver's tolerances x10 and /10), each "
+                        "in its own process, judge every design on the validation set and the paper's tables, "
+                        "and say whether the outcome changed (reproducibility.json and a report section; "
+                        "about 4 min per perturbation)")
     p.set_defaults(func=run)
 
 
@@ -76,34 +82,80 @@ def run(args: argparse.Namespace) -> int:
                          settling_time=args.settling_time, min_damping=args.min_damping,
                          step_size=args.step_size, retune=not args.no_retune)
     cfile, reused = run_design(op, opts, args.out_dir, signals=args.signals, force=args.force, progress=say)
+    sweep_doc = None
     if not reused and not args.no_validation:
-        _validate(cfile, args.out_dir, say)
+        sweep_doc = _validate(cfile, args.out_dir, say)
+    if args.check_reproducible:
+        _check_reproducible(args, sweep_doc, say)
     print(f"controller file: {cfile}" + (" (reused)" if reused else ""))
     print(f"report: {args.out_dir / 'report.md'}")
     return 0
 
 
-def _validate(cfile_path: Path, out_dir: Path, say) -> None:
+def _validate(cfile_path: Path, out_dir: Path, say) -> dict:
     """The new controllers over the linear space of the robustness sweep, the design set and the
     validation set side by side at the end of the report (issue 14), the points in validation.json.
 
     The sweep runs on a local Dask cluster with its per-point cache (docs/robustness.md); no fault
-    runs (``interarea robustness`` makes them).
+    runs (``interarea robustness`` makes them). Returns the sweep document.
     """
-    from interarea.controllers.spec import load_controller_file
-    from interarea.core.fileio import write_atomic, write_json
-    from interarea.sweep.engine import SweepConfig, default_cache_dir, run_sweep
-    from interarea.sweep.points import DEFAULT_SAMPLE, DEFAULT_SEED, default_points
+    from interarea.core.fileio import write_json
+    from interarea.sweep.points import default_points
     from interarea.sweep.report import split_markdown
+    from interarea.sweep.reproducibility import linear_validation
 
-    points = default_points()
-    say(f"validation: the controllers over {len(points)} points of the robustness sweep's linear space "
-        f"(design and validation sets)")
-    doc = run_sweep(SweepConfig(controllers=load_controller_file(cfile_path), points=points, ros_sample=0,
-                                options={"points_file": None, "faults_file": None, "sample": DEFAULT_SAMPLE,
-                                         "seed": DEFAULT_SEED}, cache_dir=default_cache_dir(),
-                                progress=False))
+    say(f"validation: the controllers over {len(default_points())} points of the robustness sweep's linear "
+        f"space (design and validation sets)")
+    doc = linear_validation(cfile_path)
     write_json(out_dir / "validation.json", doc)
     report = out_dir / "report.md"
-    write_atomic(report, report.read_text(encoding="utf-8").rstrip("\n") + "\n\n" + split_markdown(doc))
+    _put_section(report, split_markdown(doc))
     say(f"validation: {doc['seconds']:.0f} s; the two sets side by side at the end of {report}")
+    return doc
+
+
+def _put_section(report: Path, section: str) -> None:
+    """``section`` (a Markdown text starting with its ``## `` heading) at the end of ``report``,
+    in place of a section with the same heading (a second run does not add a second copy)."""
+    from interarea.core.fileio import write_atomic
+
+    heading = section.lstrip().splitlines()[0]
+    text = report.read_text(encoding="utf-8")
+    if "\n" + heading + "\n" in text:
+        start = text.index("\n" + heading + "\n")
+        nxt = text.find("\n## ", start + 1)
+        text = text[:start] + (text[nxt:] if nxt >= 0 else "")
+    write_atomic(report, text.rstrip("\n") + "\n\n" + section)
+
+
+def _design_args(args: argparse.Namespace) -> list[str]:
+    """The options of this design (not where it goes), for a child ``interarea design``."""
+    out = []
+    for flag, value in (("--case", args.case), ("--tie-flow", args.tie_flow), ("--load-model", args.load_model),
+                        ("--csc-flow", args.csc_flow), ("--cps-flow", args.cps_flow),
+                        ("--min-damping", args.min_damping)):
+        if value is not None:
+            out += [flag, repr(value) if isinstance(value, float) else str(value)]
+    for br in args.outage:
+        out += ["--outage", br]
+    if args.motor is not None:
+        out += ["--motor"] + ([] if args.motor == -1 else [str(args.motor)])
+    out += ["--signals", args.signals, "--input-disturbance", repr(args.input_disturbance),
+            "--plant-order", str(args.plant_order), "--controller-order", str(args.controller_order),
+            "--settling-time", repr(args.settling_time), "--step-size", repr(args.step_size)]
+    if args.no_retune:
+        out.append("--no-retune")
+    return out
+
+
+def _check_reproducible(args: argparse.Namespace, sweep_doc: dict | None, say) -> None:
+    from interarea.core.fileio import write_json
+    from interarea.sweep.reproducibility import PERTURBATIONS, check_reproducible, markdown
+
+    say(f"reproducibility: the design again under {len(PERTURBATIONS)} perturbations, each in its own process")
+    doc = check_reproducible(args.out_dir, _design_args(args), args.out_dir / "reproducibility", say,
+                             base_sweep=sweep_doc)
+    write_json(args.out_dir / "reproducibility.json", doc)
+    _put_section(args.out_dir / "report.md", markdown(doc))
+    say(f"reproducibility: reproduced under every perturbation: {'yes' if doc['all_reproduced'] else 'NO'}; "
+        f"every design meets every criterion: {'yes' if doc['all_required_met'] else 'NO'}")

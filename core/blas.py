@@ -18,6 +18,8 @@ from __future__ import annotations
 import ctypes
 from contextlib import contextmanager
 
+from interarea.core.perturbation import blas_threads
+
 _SET = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
         "openblas_set_num_threads")
 _GET = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads", "openblas_get_num_threads64_",
@@ -54,11 +56,16 @@ def _openblas_libs() -> list:
 
 @contextmanager
 def single_blas_thread():
-    """Run the block with one OpenBLAS thread; the previous counts are restored."""
+    """Run the block with one OpenBLAS thread; the previous counts are restored.
+
+    One, unless the design's reproducibility check perturbs the count
+    (:func:`interarea.core.perturbation.blas_threads`).
+    """
+    threads = blas_threads()
     libs = _openblas_libs()
     before = [g() for _, g in libs]
     for s, _ in libs:
-        s(1)
+        s(threads)
     try:
         yield
     finally:

@@ -50,7 +50,14 @@ Classification
 --------------
 ``no_power_flow``
     The operating point has no power flow (``reason``: the power flow's own
-    diagnosis), or the clearing islands the network.
+    diagnosis), or the clearing islands the network, or the network after the
+    clearing has no power flow at the pre-fault schedule (the swing machine
+    taking up the difference, as for the linear space's outage points:
+    :func:`~interarea.design.grid.opspec.post_fault_point`). Then there is no
+    post-fault operating point to settle to or to stay synchronous about:
+    the run drifts (a voltage collapse, say) with or without control, and no
+    criterion counts it, as no criterion counts the same outage among the
+    linear points.
 ``open_loop_loses_synchronism``
     The open-loop run loses synchronism: not a damping case (no criterion
     counts it). The controlled run is made all the same
@@ -139,7 +146,7 @@ from interarea.core.errors import UserError
 from interarea.core.metrics import OSCILLATION_BAND_HZ, settling_after
 from interarea.design.grid.case import DEVICE_OUTPUTS, Case, load_case
 from interarea.design.grid.network import check_connected
-from interarea.design.grid.opspec import OperatingPointSpec
+from interarea.design.grid.opspec import OperatingPointSpec, post_fault_point
 from interarea.plant_fmu.fmucache import operating_point_fmu
 from interarea.plant_fmu.opfile import reference_machine
 from interarea.sweep.points import BASE_TIE_FLOW_MW, DEFAULT_LOADINGS, keeps_connected
@@ -698,10 +705,16 @@ def evaluate_fault(task: dict) -> dict:
         return done("no_power_flow", str(exc))
     case = op.case
     by_name = {br.name: br for br in case.branches}
+    opened = [by_name[x].label for x in fault["open"] if x in by_name]
     try:
-        check_connected(case.with_outages([by_name[x].label for x in fault["open"] if x in by_name]))
+        check_connected(case.with_outages(opened))
     except UserError as exc:
         return done("no_power_flow", f"the clearing islands the network: {exc}")
+    if opened:
+        try:
+            post_fault_point(op, opened)
+        except UserError as exc:  # ConvergenceError included: the power flow's diagnosis says why
+            return done("no_power_flow", f"no operating point after the clearing ({', '.join(opened)} out): {exc}")
     fmu = operating_point_fmu(block)
     ref = case.machines[reference_machine(case)]["machine"]
     machines = [f"G{m['machine']}" for m in case.machines if m["machine"] != ref]

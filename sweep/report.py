@@ -71,7 +71,7 @@ def _mode(point: dict, number: int) -> dict | None:
 
 
 def _l1(point: dict) -> tuple[bool | None, str]:
-    worst = _least_damped_1_3(point)
+    worst = least_damped_1_3(point)
     if worst is None:
         missing = [n for n in (1, 2, 3) if (_mode(point, n) or {}).get("damping_ratio") is None]
         return None, f"mode {missing[0]} not tracked"
@@ -187,7 +187,7 @@ def _check_doc(doc: dict) -> None:
                 raise ValueError(f"{scope[:-1]} {item.get('name')!r}: unknown class {item.get('class')!r}")
 
 
-def _least_damped_1_3(point: dict) -> tuple[int, float] | None:
+def least_damped_1_3(point: dict) -> tuple[int, float] | None:
     """(mode number, ζ) of the least damped of modes 1-3; None when one of them is not in the document."""
     zetas = [(n, (_mode(point, n) or {}).get("damping_ratio")) for n in (1, 2, 3)]
     if any(z is None for _, z in zetas):
@@ -258,7 +258,7 @@ def _kind(p: dict) -> str | None:
 def _worst_points(evaluated: list[dict]) -> tuple[list[dict], list[dict]]:
     by_margin = []
     for p in evaluated:
-        worst = _least_damped_1_3(p)
+        worst = least_damped_1_3(p)
         if worst is not None:
             by_margin.append({"name": p["name"], "kind": _kind(p), "mode": worst[0],
                               "damping_ratio": worst[1], "margin": worst[1] - ZETA_MIN})

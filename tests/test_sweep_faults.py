@@ -332,10 +332,13 @@ def test_a_fault_the_open_loop_survives(controllers_yaml):
     assert json.loads(json.dumps(res)) == res      # JSON-ready as it is
 
 
-def test_no_power_flow_a_transfer_beyond_reach_and_a_clearing_that_islands(controllers_yaml):
+def test_no_power_flow_a_transfer_beyond_reach_a_clearing_that_islands_or_collapses(controllers_yaml):
     radial = next(br for br in load_case().branches if 53 in (br.from_bus, br.to_bus))
     for fault, words in ((dict(KEPT, name="far", tie_flow_mw=5000.0), "voltage collapse"),
-                         (dict(KEPT, name="island", bus=53, open=[radial.name]), "the clearing islands the network")):
+                         (dict(KEPT, name="island", bus=53, open=[radial.name]), "the clearing islands the network"),
+                         # the linear space's outage 45-51 at 700 MW: a voltage collapse (docs/robustness)
+                         (dict(KEPT, name="collapse", bus=45, open=["line_45_51"]),
+                          "no operating point after the clearing (45-51 out): voltage collapse")):
         res = F.evaluate_fault({"fault": fault, "controllers_yaml": controllers_yaml, "run_s": 3.0, "step": 0.01})
         assert res["class"] == "no_power_flow" and words in res["reason"], res["reason"]
         assert res["settling_s"] == {"with": None, "without": None} and res["device_seconds_at_limit"] is None

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from interarea.core.errors import UserError
+from interarea.core.perturbation import dispatch_factor
 from interarea.design.grid.casegen import DEFAULT_CASE
 
 BUS_TYPES = ("slack", "PV", "PQ")
@@ -364,6 +365,14 @@ def load_case(path: str | Path | None = None) -> Case:
     case = _case_from_doc(doc, path.name)
     case.source = str(path)
     case.sha256 = hashlib.sha256(raw_bytes).hexdigest()
+    factor = dispatch_factor()  # 1, unless the design's reproducibility check perturbs it
+    if factor != 1.0:
+        for b in case.buses:
+            b.p_gen_pu *= factor
+            b.p_load_pu *= factor
+            b.q_load_pu *= factor
+        case.notes.append(f"dispatch perturbed: every scheduled generation and load x (1 {factor - 1.0:+.3g}) "
+                          "(reproducibility check)")
     return case
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 import interarea.core
+from interarea.core import perturbation
 from interarea.core.blas import single_blas_thread
 from interarea.core.errors import UserError
 from interarea.core.lti import damping_ratio, frequency_hz
@@ -128,11 +129,15 @@ def design_input_hash(op: PowerFlowResult, options: DesignOptions) -> str:
     src = hashlib.sha256()
     for name, path in design_source_files():
         src.update(name.encode() + b"\0" + code_fingerprint(path) + b"\0")
-    return input_hash({
+    inputs = {
         "case_sha256": op.case.sha256, "case_notes": op.case.notes, "targets": canonical_targets(op.targets),
         "options": json.dumps(options.to_json(), sort_keys=True),
         "plant_sources": source_hash(), "design_sources": src.hexdigest(),
-    })
+    }
+    if perturbation.current():
+        # a perturbed design (the reproducibility check's) is never taken for the real one
+        inputs["perturbation"] = json.dumps(perturbation.current(), sort_keys=True)
+    return input_hash(inputs)
 
 
 def _reusable(folder: Path, digest: str) -> bool:
@@ -215,6 +220,8 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
             "model_set": [p.name for p in rt.points if p.in_model_set]},
         "project_version": __version__,
     }
+    if perturbation.current():
+        provenance["perturbation"] = perturbation.current()
     # Plain Python types only (numpy scalars do not serialize to YAML).
     provenance = json.loads(json.dumps(provenance, default=float))
     data = controller_file_dict(result, op, provenance, rt)
@@ -301,7 +308,8 @@ def design_json(result, rt=None) -> dict:
                     "gamma": s.gamma_opt, "hinf_norm": s.hinf_norm, "unit_norm_scale": s.unit_norm_scale,
                     "plant_order": s.plant_order, "plant_band_error": s.plant_band_error,
                     "controller_order_lmi": s.controller_order_lmi, "controller_order": s.controller_order,
-                    "gain": s.gain, "target_damping": s.target_damping, "damping_reached": s.damping_reached,
+                    "gain": s.gain, "effort_scale": s.effort_scale, "target_damping": s.target_damping,
+                    "damping_reached": s.damping_reached,
                     "pre_fault": modes(s.modes_pre), "post_fault": modes(s.modes_post), "notes": s.notes}
                    for s in result.stages],
         "retune": retune,

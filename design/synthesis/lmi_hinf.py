@@ -59,9 +59,11 @@ Two solves
 2. **The controller** is computed from the full LMI (15)-(19) at
    ``gamma_req = (1 + backoff) gamma_opt`` (or the user's ``gamma``), a
    strictly feasible point, as a pure feasibility problem: the solver then
-   returns a point near the analytic centre of the feasible set, which on
-   the test plants gave better conditioned controllers (slower poles,
-   smaller coefficients) than minimizing a norm bound on the variables did.
+   returns a point inside the feasible set, which on the test plants gave
+   better conditioned controllers (slower poles, smaller coefficients) than
+   minimizing a norm bound on the variables did. That point is wherever the
+   interior-point path stops, not one the problem defines: perturbations of
+   the last bits move it (docs/design.md, decision D23).
    The back-off is what keeps the controller well conditioned: for a
    strictly proper ``W2`` (the paper's, ``D12 = 0``) the optimum is an
    infimum approached by ever faster controllers (the paper's own have
@@ -129,6 +131,7 @@ import scipy.linalg as sla
 
 from interarea.core.errors import ConvergenceError, UserError
 from interarea.core.lti import damping_ratio
+from interarea.core.perturbation import solver_tol_scale
 from interarea.design.synthesis.mixsens import GeneralizedPlant
 
 #: Clarabel tolerances (gap abs/rel, feasibility) used unless overridden.
@@ -926,9 +929,13 @@ def _solver_options(solver: str, user: dict | None, kind: str) -> dict:
         # controller verified independently), so its duality-gap tolerance
         # is relaxed: the sector-LMI problems otherwise stall on the gap with their primal residuals
         # already below the tolerance (docs/design.md, decision D18).
-        gap = SOLVER_TOL if kind != "feas" else FEAS_GAP_TOL
-        opts = {"tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": SOLVER_TOL,
-                "tol_infeas_abs": SOLVER_TOL, "tol_infeas_rel": SOLVER_TOL,
+        # solver_tol_scale(): 1, unless the design's reproducibility check perturbs the
+        # tolerances (core/perturbation.py)
+        scale = solver_tol_scale()
+        gap = (SOLVER_TOL if kind != "feas" else FEAS_GAP_TOL) * scale
+        tol = SOLVER_TOL * scale
+        opts = {"tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": tol,
+                "tol_infeas_abs": tol, "tol_infeas_rel": tol,
                 "max_iter": SOLVER_MAX_ITER}
     else:
         opts = {}
@@ -1112,8 +1119,8 @@ class _Lmi:
             cons.append(g2 >= 0)
             obj = cp.Minimize(g2)
         else:
-            # Pure feasibility: the interior-point solver ends near the
-            # analytic centre of the feasible set (module docstring).
+            # Pure feasibility: the interior-point solver ends at some strictly
+            # feasible point, not one the problem defines (module docstring, D23).
             obj = cp.Minimize(0)
         v = dict(X=X, Y=Y, Ah=Ah, Bh=Bh, Ch=Ch, Dh=Dh, g2=g2)
         return cp.Problem(obj, cons), v, lmis

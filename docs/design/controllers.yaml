@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-17T18:52:57Z'
+created: '2026-12-17T19:18:49Z'
 provenance:
   method: interarea sequential decentralized LMI mixed-sensitivity H-infinity design (Chaudhuri et al. 2003, with an input-disturbance
     channel)
-  input_hash: 53d306964e8eb61586fa7fdf19c15ded25be9a33342d83c3b00df17f4f8b05c3
+  input_hash: 0be2de2ba5880c856f8932c026a0c707184bd8e54bf9a62455ac6f9c2dca4c09
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: d9bbd89eb6cc377e2ce2f8ce6172102fa7b644f7cc9316fc8fd7aeb321ae69f7
   operating_point:
