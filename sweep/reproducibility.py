@@ -259,9 +259,14 @@ def check_reproducible(base_dir: Path, design_args: list[str], out_dir: Path, sa
 
 
 def _record(folder: Path) -> dict:
-    """What a design folder says of its stages: the discrete choices and each stage's gamma."""
+    """What a design folder says of its stages: the discrete choices and each stage's gamma, and the
+    SHA-256 of its controller file (what was judged)."""
+    import hashlib
+
     doc = json.loads((Path(folder) / "design.json").read_text(encoding="utf-8"))
-    return {"choices": discrete_choices(folder), "gammas": {s["device"]: s["gamma"] for s in doc["stages"]}}
+    sha = hashlib.sha256((Path(folder) / "controllers.yaml").read_bytes()).hexdigest()
+    return {"controllers_sha256": sha, "choices": discrete_choices(folder),
+            "gammas": {s["device"]: s["gamma"] for s in doc["stages"]}}
 
 
 def assemble(base_dir: Path, out_dir: Path, say, *, base_sweep: dict | None = None,
@@ -271,8 +276,9 @@ def assemble(base_dir: Path, out_dir: Path, say, *, base_sweep: dict | None = No
     Returns
     -------
     dict
-        JSON-ready: ``base`` and ``runs`` (each: ``name``, ``settings``, ``text``, ``choices``,
-        ``gammas`` (each stage's smallest feasible gamma of the bisection), ``judgement``,
+        JSON-ready: ``base`` and ``runs`` (each: ``name``, ``settings``, ``text``,
+        ``controllers_sha256``, ``choices``, ``gammas`` (each stage's smallest feasible gamma of
+        the bisection), ``judgement``,
         ``response_difference``, ``comparison``), ``response_rtol``, ``all_reproduced`` and
         ``all_required_met`` (every design, the base included, meets every required criterion).
     """

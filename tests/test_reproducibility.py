@@ -230,3 +230,20 @@ def test_the_markdown_names_every_run():
     assert all(f"| {p.name} |" in text for p in rep.PERTURBATIONS)
     assert "| unperturbed | — | 1.2188 |" in text and "| 1.2344, 3.3125 |" in text
     assert "L1 30/38" in text and "L4 5/7 (d), L4 6/8 (v)" in text and "1.0e-03, —" in text
+
+
+def test_the_committed_check_is_of_the_committed_design_and_its_report_says_what_it_found():
+    """docs/design/reproducibility.json judges docs/design/controllers.yaml, and report.md shows it as rendered."""
+    import hashlib
+
+    from interarea.core.resources import committed_design_dir
+
+    folder = committed_design_dir()
+    doc = json.loads((folder / "reproducibility.json").read_text(encoding="utf-8"))
+    assert doc["base"]["controllers_sha256"] == hashlib.sha256((folder / "controllers.yaml").read_bytes()).hexdigest()
+    assert [r["name"] for r in doc["runs"]] == [p.name for p in rep.PERTURBATIONS]
+    assert rep.markdown(doc).strip() in (folder / "report.md").read_text(encoding="utf-8")
+    # the verdicts follow from the records (not written by hand)
+    for r in doc["runs"]:
+        assert r["comparison"] == rep.compare_designs(doc["base"], r)
+    assert doc["all_reproduced"] == all(r["comparison"]["reproduced"] for r in doc["runs"])

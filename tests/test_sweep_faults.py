@@ -30,12 +30,15 @@ from interarea.wire.topics import signal_topic
 
 from ros_helpers import cache_dir, domain_id
 
-#: Bus 52 cleared by opening 50-52 (the default clearing there: its most loaded branch) at 700 MW:
-#: G16 (area 5, fed over 50-52) is pushed past 180 degrees within the first second.
-LOST = {"name": "bus52-50", "tie_flow_mw": 700.0, "bus": 52, "duration_s": 0.08, "open": ["line_50_52"],
+#: Bus 29 cleared by opening 28-29 (the default clearing there: its most loaded branch) at 700 MW:
+#: G9 (at bus 61, behind 29) is pushed past 180 degrees within half a second of the clearing. The
+#: network without 28-29 has a power flow (it is one of the linear space's evaluated outages).
+LOST = {"name": "bus29-28", "tie_flow_mw": 700.0, "bus": 29, "duration_s": 0.08, "open": ["line_28_29"],
         "load_model": None, "outages": []}
-#: The same fault cleared by opening 49-52 instead (issue 13's example): the open loop survives.
-KEPT = dict(LOST, name="bus52-49", open=["line_49_52"])
+#: Bus 52 cleared by opening 49-52 (issue 13's example): the open loop survives. (Opening 50-52, its
+#: most loaded branch, leaves no post-fault power flow: ``no_power_flow``.)
+KEPT = {"name": "bus52-49", "tie_flow_mw": 700.0, "bus": 52, "duration_s": 0.08, "open": ["line_49_52"],
+        "load_model": None, "outages": []}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -295,14 +298,14 @@ def test_time_at_a_limit_and_the_longest_stretch_after_5_s():
 
 def test_a_fault_the_open_loop_does_not_survive(controllers_yaml):
     t, angles = scheduled_fault_angles(LOST, stop_time=4.0)
-    g16 = angles["G16.delta"]
-    assert np.max(np.abs(g16)) > math.pi          # past 180 degrees from G13 ...
-    assert g16[-1] > 2 * math.pi                   # ... and still running away: a pole slipped
-    first = t[np.argmax(np.abs(g16) > math.pi)]
+    g9 = angles["G9.delta"]
+    assert np.max(np.abs(g9)) > math.pi           # past 180 degrees from G13 ...
+    assert g9[-1] > 2 * math.pi                    # ... and still running away: a pole slipped
+    first = t[np.argmax(np.abs(g9) > math.pi)]
     res = F.evaluate_fault({"fault": LOST, "controllers_yaml": controllers_yaml, "run_s": 4.0, "step": 0.01,
                             "link": "local"})
     assert res["class"] == "open_loop_loses_synchronism", res["reason"]
-    assert res["reason"].startswith("open loop: G16 is")
+    assert res["reason"].startswith("open loop: G9 is")
     t_said = float(res["reason"].split("at t = ")[1].split(" s")[0])
     assert abs(t_said - first) <= 0.02, (t_said, first)
     assert res["settling_s"]["without"] is None and res["worse_than_open_loop"] is None
