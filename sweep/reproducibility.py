@@ -266,7 +266,8 @@ def _record(folder: Path) -> dict:
     doc = json.loads((Path(folder) / "design.json").read_text(encoding="utf-8"))
     sha = hashlib.sha256((Path(folder) / "controllers.yaml").read_bytes()).hexdigest()
     return {"controllers_sha256": sha, "choices": discrete_choices(folder),
-            "gammas": {s["device"]: s["gamma"] for s in doc["stages"]}}
+            "gammas": {s["device"]: s["gamma"] for s in doc["stages"]},
+            "retune_objective": (doc.get("retune") or {}).get("objective_end")}
 
 
 def assemble(base_dir: Path, out_dir: Path, say, *, base_sweep: dict | None = None,
@@ -278,7 +279,7 @@ def assemble(base_dir: Path, out_dir: Path, say, *, base_sweep: dict | None = No
     dict
         JSON-ready: ``base`` and ``runs`` (each: ``name``, ``settings``, ``text``,
         ``controllers_sha256``, ``choices``, ``gammas`` (each stage's smallest feasible gamma of
-        the bisection), ``judgement``,
+        the bisection), ``retune_objective`` (J at the end of the retuning; None without one), ``judgement``,
         ``response_difference``, ``comparison``), ``response_rtol``, ``all_reproduced`` and
         ``all_required_met`` (every design, the base included, meets every required criterion).
     """
@@ -304,6 +305,11 @@ def _criteria_cell(j: dict) -> str:
                      for cid, r in j["criteria"].items() for s in r)
 
 
+def _j(rec: dict) -> str:
+    j = rec.get("retune_objective")
+    return "—" if j is None else f"{j:.3g}"
+
+
 def _gammas(rec: dict) -> str:
     return ", ".join(f"{g:.5g}" for g in (rec.get("gammas") or {}).values()) or "—"
 
@@ -315,13 +321,15 @@ def markdown(doc: dict) -> str:
              "below, each in its own process, and judged every design on the validation set of the robustness "
              "sweep's linear space (L1–L3; L4 on the design set (d) and validation set (v) alike) and the paper's "
              "Tables V–VII. *Same choices*: the signals, W2 scales and orders equal to the unperturbed design's; "
+             "*J retuned*: the retuning's objective at its end (0 when every target is met); "
              f"*response*: the largest relative difference of each controller's frequency response from the "
              f"unperturbed one over 0.1–2 Hz (the same controller within {doc['response_rtol']:g}).", "",
-             "| design | perturbation | γ of the bisection (CSC, SVC, CPS) | same choices | response difference "
-             "(CSC, SVC, CPS) | criteria (validation set) | Tables V–VII | every criterion met | reproduced |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| design | perturbation | γ of the bisection (CSC, SVC, CPS) | same choices | J retuned | response "
+             "difference (CSC, SVC, CPS) | criteria (validation set) | Tables V–VII | every criterion met | "
+             "reproduced |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     b = doc["base"]["judgement"]
-    lines.append(f"| unperturbed | — | {_gammas(doc['base'])} | — | — | {_criteria_cell(b)} | "
+    lines.append(f"| unperturbed | — | {_gammas(doc['base'])} | — | {_j(doc['base'])} | — | {_criteria_cell(b)} | "
                  f"{b['paper_rows']['meets']} of {b['paper_rows']['rows']} | {'yes' if b['required_met'] else 'no'} "
                  "| — |")
     for r in doc["runs"]:
@@ -329,7 +337,7 @@ def markdown(doc: dict) -> str:
         same = "yes" if c["choices_equal"] else "no: " + "; ".join(
             f"{dev} {k} {v[0]} → {v[1]}" for dev, d in c["choices_differing"].items() for k, v in d.items())
         resp = ", ".join("—" if v is None else f"{v:.1e}" for v in r["response_difference"].values())
-        lines.append(f"| {r['name']} | {r['text']} | {_gammas(r)} | {same} | {resp} | {_criteria_cell(j)} | "
+        lines.append(f"| {r['name']} | {r['text']} | {_gammas(r)} | {same} | {_j(r)} | {resp} | {_criteria_cell(j)} | "
                      f"{j['paper_rows']['meets']} of {j['paper_rows']['rows']} | "
                      f"{'yes' if j['required_met'] else 'no'} | {'yes' if c['reproduced'] else 'no'} |")
     lines += ["", f"Reproduced under every perturbation: **{'yes' if doc['all_reproduced'] else 'no'}**. "

@@ -222,13 +222,14 @@ def test_the_markdown_names_every_run():
     j = {**_judgement(), "required_met": False}
     j["criteria"]["L1"]["validation"].update(share=30 / 38)
     runs = [{"name": p.name, "text": p.text, "judgement": j, "gammas": {"csc": 1.234375, "svc": 3.3125},
+             "retune_objective": 1.7999,
              "response_difference": {"csc": 1e-3, "cps": None},
              "comparison": {"choices_equal": True, "choices_differing": {}, "reproduced": True}}
             for p in rep.PERTURBATIONS]
     text = rep.markdown({"base": {"judgement": j, "gammas": {"csc": 1.21875}}, "runs": runs,
                          "response_rtol": rep.RESPONSE_RTOL, "all_reproduced": True, "all_required_met": False})
     assert all(f"| {p.name} |" in text for p in rep.PERTURBATIONS)
-    assert "| unperturbed | — | 1.2188 |" in text and "| 1.2344, 3.3125 |" in text
+    assert "| unperturbed | — | 1.2188 | — | — |" in text and "| 1.2344, 3.3125 | yes | 1.8 |" in text
     assert "L1 30/38" in text and "L4 5/7 (d), L4 6/8 (v)" in text and "1.0e-03, —" in text
 
 
