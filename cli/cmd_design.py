@@ -12,11 +12,11 @@ from interarea.oparg import add_operating_point_args, operating_point_from_args
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "design", help="sequential LMI H-infinity design of the CSC, SVC and CPS damping controllers",
+        "design", help="sequential H-infinity design of the CSC, SVC and CPS damping controllers",
         description="The paper's procedure on the plant FMU: linearize at the operating point "
                     "(default: the 700 MW base case), then for the CSC, the SVC and the CPS in turn: "
-                    "reduce the device's plant by balanced truncation, synthesize an LMI mixed-"
-                    "sensitivity H-infinity controller with the paper's weights, reduce it, scale its "
+                    "reduce the device's plant by balanced truncation, synthesize a mixed-sensitivity "
+                    "H-infinity controller with the paper's weights (--synthesis), reduce it, scale its "
                     "gain for the target damping, close the loop and go on. Then (beyond the paper; "
                     "--no-retune skips it) retune each controller's gain, a lead-lag, a washout and the "
                     "damping of its own complex poles together "
@@ -33,6 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--input-disturbance", type=float, default=1.0, metavar="W",
                    help="weight of the plant-input disturbance added to the S/KS set-up (default 1; "
                         "see the report for why)")
+    p.add_argument("--synthesis", choices=("lmi", "riccati"), default="riccati",
+                   help="H-infinity synthesis of each device: riccati (the central controller of the problem "
+                        "with W2 regularized by a constant 1e-3, SLICOT SB10AD: the one controller that problem "
+                        "defines, reproducible; default) or lmi (the paper's singular problem by LMIs, gamma by "
+                        "bisection: not reproducible, docs/design.md D23-D24)")
     p.add_argument("--plant-order", type=int, default=10, help="reduced plant order (default 10)")
     p.add_argument("--controller-order", type=int, default=5, help="reduced controller order (default 5)")
     p.add_argument("--settling-time", type=float, default=12.0, metavar="S",
@@ -80,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     opts = DesignOptions(plant_order=args.plant_order, plant_order_max=max(args.plant_order, 12),
                          controller_order=args.controller_order, input_disturbance=args.input_disturbance,
                          settling_time=args.settling_time, min_damping=args.min_damping,
-                         step_size=args.step_size, retune=not args.no_retune)
+                         step_size=args.step_size, retune=not args.no_retune, synthesis=args.synthesis)
     cfile, reused = run_design(op, opts, args.out_dir, signals=args.signals, force=args.force, progress=say)
     sweep_doc = None
     if not reused and not args.no_validation:
@@ -140,7 +145,8 @@ def _design_args(args: argparse.Namespace) -> list[str]:
         out += ["--outage", br]
     if args.motor is not None:
         out += ["--motor"] + ([] if args.motor == -1 else [str(args.motor)])
-    out += ["--signals", args.signals, "--input-disturbance", repr(args.input_disturbance),
+    out += ["--signals", args.signals, "--synthesis", args.synthesis,
+            "--input-disturbance", repr(args.input_disturbance),
             "--plant-order", str(args.plant_order), "--controller-order", str(args.controller_order),
             "--settling-time", repr(args.settling_time), "--step-size", repr(args.step_size)]
     if args.no_retune:

@@ -44,6 +44,7 @@ from interarea.design.procedure.report import (
     input_hash,
     plot_stage_figures,
     report_markdown,
+    synthesis_words,
     write_controller_file,
 )
 from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
@@ -201,8 +202,8 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
 
     W1, W2 = paper_weights(options.weight_scale)
     provenance = {
-        "method": "interarea sequential decentralized LMI mixed-sensitivity H-infinity design "
-                  "(Chaudhuri et al. 2003, with an input-disturbance channel)",
+        "method": f"interarea sequential decentralized {synthesis_words(options)[0]} mixed-sensitivity "
+                  "H-infinity design (Chaudhuri et al. 2003, with an input-disturbance channel)",
         "input_hash": digest, "case_sha256": op.case.sha256, "plant_source_hash": source_hash(),
         "operating_point": {"nets_to_nyps_mw": round(op.nets_to_nyps_mw, 3),
                             "dispatch_scale": op.dispatch_scale, "notes": op.case.notes},

@@ -77,7 +77,8 @@ def controller_file_dict(result: DesignResult, op, provenance: dict, retuned=Non
             "input_bias": "first",
             "limits": {"min": float(lo), "max": float(hi)},
             "sample_time": float(result.options.step_size),
-            "made_by": (f"interarea design: LMI S/KS H-infinity (paper's weights, input disturbance "
+            "made_by": (f"interarea design: {synthesis_words(result.options)[0]} S/KS H-infinity (paper's weights, "
+                        f"input disturbance "
                         f"{result.options.input_disturbance:g}), gamma {st.hinf_norm:.4g}; plant "
                         f"{st.plant_order_full} -> {st.plant_order} states; controller "
                         f"{st.controller_order_lmi} -> {st.controller_order} ({st.reduction_method}); "
@@ -201,8 +202,8 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
          "Procedure (design/procedure/sequential.py): per device in the order "
          f"{' → '.join(d.upper() for d in o.sequence)}: SISO plant from the supplementary input to the "
          f"signal on the current closed-loop model; balanced truncation to {o.plant_order} states; "
-         f"LMI S/KS H∞ synthesis with the paper's weights (20)-(21) plus an input disturbance of weight "
-         f"{o.input_disturbance:g} (see below), γ by bisection, controller at {1 + o.backoff:.2f}·γ; "
+         f"S/KS H∞ synthesis with the paper's weights (20)-(21) plus an input disturbance of weight "
+         f"{o.input_disturbance:g} (see below), {synthesis_words(o)[1]}, controller at {1 + o.backoff:.2f}·γ; "
          f"W2 scaled by each of {list(o.effort_scales)} and the best kept; reduction to "
          f"{o.controller_order} states (raised if needed); modes too fast for the {o.step_size * 1e3:.0f} ms "
          f"step residualized; gain scaled to minimize the damping shortfall of every closed-loop pole in "
@@ -225,8 +226,9 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
             L.append(f"| {name} | " + " | ".join(f"{x:.2f}" for x in norm) + " |")
         L.append("")
     L += ["## Synthesis per device", "",
-          "| device | signal | target mode | plant order | band error (0.1-2 Hz) | W2 scale | γ (bisection) | "
-          "‖T_zd‖∞ | scale for ‖T_zd‖ = 1 | LMI controller order | final order | gain |",
+          "| device | signal | target mode | plant order | band error (0.1-2 Hz) | W2 scale | "
+          f"γ ({'bisection' if o.synthesis == 'lmi' else 'optimum'}) | "
+          "‖T_zd‖∞ | scale for ‖T_zd‖ = 1 | H∞ controller order | final order | gain |",
           "| --- " * 12 + "|"]
     for st in result.stages:
         L.append(f"| {st.device.upper()} | {st.signal} | {st.target_mode} | {st.plant_order_full} → "
@@ -340,6 +342,14 @@ def retune_section(rt) -> list[str]:
                 L.append(f"| {name} | {'not settled' if t_s is None else f'{t_s:.1f}'} | {tail:.3f} |")
             L.append("")
     return L
+
+
+def synthesis_words(options) -> tuple[str, str]:
+    """(what made the controllers, how gamma was found) in words, for the design's synthesis option."""
+    if options.synthesis == "lmi":
+        return "LMI", "by LMIs (the paper's singular problem), γ by bisection on feasibility"
+    return ("Riccati central-controller", "by the central controller of the problem with W2 + 1e-3 "
+            "(Riccati, SLICOT SB10AD; docs/design.md D24), γ its optimum")
 
 
 def input_hash(parts: dict) -> str:

@@ -72,6 +72,7 @@ from interarea.design.linear.reduction import balanced_truncation, kept_modes
 from interarea.design.robustness.evaluate import sampled_check
 from interarea.design.synthesis.lmi_hinf import lmi_hinf_bisection
 from interarea.design.synthesis.mixsens import PAPER_SCALE, mixsens_plant, paper_weights
+from interarea.design.synthesis.riccati_hinf import REGULARIZATION, central_hinf
 
 #: A reduced controller must keep this share of the full controller's damping
 #: gain on its target mode, and keep the full-plant loop stable.
@@ -102,6 +103,9 @@ class DesignOptions:
     effort_scales: tuple[float, ...] = (1.0, 10.0, 100.0)
     #: Follow the sequential design by the multi-model retuning of :mod:`.retune` (beyond the paper).
     retune: bool = True
+    #: ``"lmi"`` (:mod:`.lmi_hinf`, the paper's singular problem, gamma by bisection) or ``"riccati"``
+    #: (:mod:`.riccati_hinf`: the central controller of the problem with W2 regularized; D24).
+    synthesis: str = "riccati"
 
     def to_json(self) -> dict:
         return {"sequence": list(self.sequence), "signals": dict(self.signals),
@@ -111,7 +115,7 @@ class DesignOptions:
                 "backoff": self.backoff, "settling_time": self.settling_time,
                 "step_size": self.step_size, "gain_range": list(self.gain_range),
                 "input_disturbance": self.input_disturbance,
-                "effort_scales": list(self.effort_scales), "retune": self.retune}
+                "effort_scales": list(self.effort_scales), "retune": self.retune, "synthesis": self.synthesis}
 
 
 @dataclass
@@ -364,6 +368,14 @@ def synthesize(Gr: ct.StateSpace, opts: DesignOptions, effort: float = 1.0, prog
     """
 
     W1, W2 = paper_weights(opts.weight_scale)
+    if opts.synthesis == "riccati":
+        if opts.min_damping is not None:
+            raise UserError("a pole region (--min-damping) needs the LMI synthesis (--synthesis lmi)")
+        P = mixsens_plant(Gr, W1, effort * (W2 + REGULARIZATION), feedback="positive",
+                          input_disturbance=opts.input_disturbance)
+        return P, central_hinf(P, backoff=opts.backoff)
+    if opts.synthesis != "lmi":
+        raise UserError(f"synthesis {opts.synthesis!r}: use 'lmi' or 'riccati'")
     P = mixsens_plant(Gr, W1, effort * W2, feedback="positive", input_disturbance=opts.input_disturbance)
     region = {} if opts.min_damping is None else {"min_damping": opts.min_damping}
     return P, lmi_hinf_bisection(P, backoff=opts.backoff, progress=progress, **region)
@@ -372,7 +384,7 @@ def synthesize(Gr: ct.StateSpace, opts: DesignOptions, effort: float = 1.0, prog
 def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, opts, say, pool):
     """Steps 1-5 for one device at one plant order, the best of ``opts.effort_scales``.
 
-    Each effort scale gives an LMI controller, reduced and gain-scaled; the one whose
+    Each effort scale gives an H-infinity controller (:func:`synthesize`), reduced and gain-scaled; the one whose
     pre- and post-fault loops have the smallest damping shortfall is kept.
     UserError if none gives a usable controller.
     """
@@ -383,8 +395,10 @@ def _design_device(G, Gpost, dev, signal, plant_order, modes_pre, taken, mech, o
     berr = band_error(G, red.sys)["peak_relative"]
     def candidate(effort):
         """Synthesis, target mode, reduction and gain for one W2 scale (one task of the pool)."""
-        say(f"{dev.upper()}: LMI synthesis (S/KS with the paper's weights, W2 x {effort:g}, input "
-            f"disturbance {opts.input_disturbance:g}, gamma by bisection)")
+        how = ("LMI synthesis (gamma by bisection)" if opts.synthesis == "lmi" else
+               "central H-infinity controller (Riccati, W2 regularized)")
+        say(f"{dev.upper()}: {how}, S/KS with the paper's weights, W2 x {effort:g}, input "
+            f"disturbance {opts.input_disturbance:g}")
         ts = time.perf_counter()
         P, syn = synthesize(red.sys, opts, effort, progress=lambda m: say(f"{dev.upper()}: W2 x {effort:g}: {m}"))
         t_syn = time.perf_counter() - ts
