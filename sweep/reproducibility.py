@@ -83,6 +83,17 @@ def linear_validation(controller_path: Path, *, progress: bool = False) -> dict:
                                  cache_dir=default_cache_dir(), progress=progress))
 
 
+def require_effective(perturbation: Perturbation) -> None:
+    """UserError when ``perturbation`` could not act in this installation: a thread count for
+    OpenBLAS where no OpenBLAS is loaded would leave the child unperturbed, and the check would
+    report a reproduction it never tested."""
+    from interarea.core.blas import _openblas_libs
+
+    if "blas_threads" in perturbation.settings and not _openblas_libs():
+        raise UserError(f"perturbation {perturbation.name}: no OpenBLAS in this installation, so its thread "
+                        "count cannot be changed; the reproducibility check would not be perturbed")
+
+
 def design_in_child(perturbation: Perturbation, design_args: list[str], out_dir: Path, say) -> Path:
     """``interarea design --force --no-validation`` under ``perturbation`` in a child process.
 
@@ -94,6 +105,7 @@ def design_in_child(perturbation: Perturbation, design_args: list[str], out_dir:
     Path
         The child's controller file.
     """
+    require_effective(perturbation)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env[ENV] = json.dumps(perturbation.settings, sort_keys=True)
@@ -159,9 +171,9 @@ def judge(controller_path: Path, say, sweep_doc: dict | None = None) -> dict:
     return out
 
 
-def discrete_choices(design_dir: Path) -> dict:
-    """Per device: its signal, W2 scale and orders (plant, LMI controller, controller), from design.json."""
-    doc = json.loads((Path(design_dir) / "design.json").read_text(encoding="utf-8"))
+def discrete_choices(doc: dict) -> dict:
+    """Per device: its signal, W2 scale and orders (plant, H-infinity controller, controller), from a
+    design's ``design.json`` document."""
     return {s["device"]: {"signal": s["signal"], "w2_scale": s.get("effort_scale"), "plant_order": s["plant_order"],
                           "lmi_controller_order": s["controller_order_lmi"], "controller_order": s["controller_order"]}
             for s in doc["stages"]}
@@ -188,12 +200,11 @@ def response_difference(path_a: Path, path_b: Path, n: int = 200) -> dict:
 
 
 def _response(spec, w: np.ndarray) -> np.ndarray:
-    """SISO frequency response C (jwI - A)^-1 B + D at each w (solved, not inverted)."""
-    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (spec.A, spec.B, spec.C, spec.D))
-    if A.size == 0:
-        return np.full(w.shape, complex(D[0, 0]))
-    eye = np.eye(A.shape[0])
-    return np.array([(C @ np.linalg.solve(1j * wk * eye - A, B))[0, 0] + D[0, 0] for wk in w])
+    """SISO frequency response at each w (rad/s), by python-control."""
+    import control as ct
+
+    sys = ct.ss(*(np.atleast_2d(np.asarray(m, dtype=float)) for m in (spec.A, spec.B, spec.C, spec.D)))
+    return np.asarray(sys(1j * w)).reshape(-1)
 
 
 def compare_designs(base: dict, other: dict) -> dict:
@@ -265,7 +276,7 @@ def _record(folder: Path) -> dict:
 
     doc = json.loads((Path(folder) / "design.json").read_text(encoding="utf-8"))
     sha = hashlib.sha256((Path(folder) / "controllers.yaml").read_bytes()).hexdigest()
-    return {"controllers_sha256": sha, "choices": discrete_choices(folder),
+    return {"controllers_sha256": sha, "choices": discrete_choices(doc),
             "gammas": {s["device"]: s["gamma"] for s in doc["stages"]},
             "retune_objective": (doc.get("retune") or {}).get("objective_end")}
 

@@ -102,7 +102,13 @@ def test_the_blas_perturbation_sets_the_thread_count(monkeypatch):
     from interarea.core.blas import single_blas_thread
 
     if not _openblas_thread_counts():
-        pytest.skip("no OpenBLAS in this process")
+        # nothing to set: the check must refuse the BLAS perturbation rather than run unperturbed
+        blas = next(p for p in rep.PERTURBATIONS if "blas_threads" in p.settings)
+        with pytest.raises(UserError, match="no OpenBLAS"):
+            rep.require_effective(blas)
+        return
+    for p in rep.PERTURBATIONS:
+        rep.require_effective(p)      # every perturbation can act here
     # what each library takes when asked for 2 (a single-threaded build, scs's, stays at 1)
     can_take_2 = _openblas_thread_counts(set_to=2)
     _openblas_thread_counts(set_to=1)
@@ -248,3 +254,13 @@ def test_the_committed_check_is_of_the_committed_design_and_its_report_says_what
     for r in doc["runs"]:
         assert r["comparison"] == rep.compare_designs(doc["base"], r)
     assert doc["all_reproduced"] == all(r["comparison"]["reproduced"] for r in doc["runs"])
+
+
+def test_a_blas_perturbation_without_openblas_is_refused(monkeypatch):
+    from interarea.core import blas
+
+    monkeypatch.setattr(blas, "_openblas_libs", lambda: [])
+    by_name = {p.name: p for p in rep.PERTURBATIONS}
+    with pytest.raises(UserError, match="no OpenBLAS"):
+        rep.require_effective(by_name["blas-2"])
+    rep.require_effective(by_name["dispatch+1e-9"])   # the others do not need it

@@ -19,7 +19,7 @@ the control effort above the weight's own roll-off, where W2 is below eps
 controller's high-frequency gain finite. The controller is computed at
 ``(1 + backoff)`` times that problem's optimum, as the LMI path does.
 
-Checked without SLICOT: the closed loop ``Fl(P, K)`` (python-control's
+Checked independently of SB10AD: the closed loop ``Fl(P, K)`` (python-control's
 ``StateSpace.lft``, Skogestad's convention ``u = K y``) must be stable and its H-infinity norm
 (:func:`.lmi_hinf.hinf_norm`) within ``gamma_requested (1 + verify_tol)``.
 """
