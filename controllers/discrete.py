@@ -33,14 +33,33 @@ sampling cannot resolve.
 
 Limits and anti-windup
 ----------------------
-The output is clipped to [u_min, u_max]. Anti-windup by conditional
-integration: when the unclipped output lies beyond a limit and this step's
-state update would push it further out (C (x_k - x_{k-1}) has the sign of the
-violation), the update is withheld (x_k = x_{k-1}) and the output is the
-limit. The state therefore never
-winds up while saturated and the output leaves the limit as soon as the error
-reverses. Works for any state-space controller without a design-specific
-back-calculation gain.
+The output is clipped to [u_min, u_max]. Anti-windup by state projection:
+when the unclipped output of this step's state update lies beyond a limit,
+the proposed state is moved, along the shortest way in the metric of a
+Lyapunov matrix P of the controller (A^T P + P A = -I), onto the set where
+the output equals the limit:
+
+    x_k = x_prop - P^-1 c^T (c x_prop + d e_k - u_lim) / (c P^-1 c^T).
+
+The state is therefore always consistent with the command actually sent:
+it never winds up, and the output leaves the limit as soon as the free
+update would bring it back. Why this and not conditional integration (the
+update withheld while it pushes the output further out, the scheme used
+before): with a constant input a withheld update is proposed again, the same,
+at every step, so a controller whose output was still rising when it hit the
+limit stays frozen there for good. The fault at bus 49 cleared by 49-52 held
+the CSC's command at its limit from 8 s to the end of a 30 s run, while the
+washout of the same controller, unclipped, would have brought it back to 0.
+Projection cannot stall like that: for a constant input e whose unconstrained
+steady output u_eq = K(0) e lies within the limits, the distance
+|x - x_eq|_P to that steady state decreases at every step (the Tustin map
+contracts in the P-metric because the bilinear transform keeps the Lyapunov
+inequality, and the P-orthogonal projection onto a half-space that contains
+x_eq does not increase it), so the state converges and the output leaves the
+limit. A controller with a pole in the closed right half-plane has no such P:
+its projection uses the identity metric and the guarantee is void (such a
+controller is warned about anyway). Works for any state-space controller
+without a design-specific back-calculation gain.
 
 Non-finite measurements
 -----------------------
@@ -59,9 +78,9 @@ import numpy as np
 from interarea.controllers.spec import ControllerSpec
 from interarea.core.errors import UserError
 from interarea.design.linear.discretize import REFUSE_PH, WARN_PH, format_pole, residualize_abcd
-from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+from interarea.wire.topics import FLAG_ANTIWINDUP, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
-METHOD = "tustin (trapezoidal, original coordinates), conditional-integration anti-windup"
+METHOD = "tustin (trapezoidal, original coordinates), state-projection anti-windup"
 
 
 class StepTooLongError(UserError):
@@ -169,6 +188,28 @@ def _warp(ph: float) -> float:
     return math.tan(x) / x - 1.0
 
 
+def antiwindup_direction(A: np.ndarray, c: np.ndarray) -> np.ndarray | None:
+    """The anti-windup projection's direction ``P^-1 c^T / (c P^-1 c^T)`` (module docstring).
+
+    ``P`` solves ``A^T P + P A = -I`` (scipy) when every eigenvalue of ``A`` has a negative real part;
+    otherwise the identity stands in for it (no convergence guarantee). None when the output does
+    not depend on the state (``c = 0``): there is nothing to project.
+    """
+    from scipy.linalg import solve_continuous_lyapunov
+
+    A = np.asarray(A, dtype=float)
+    c = np.asarray(c, dtype=float)
+    if not np.any(c):
+        return None
+    n = A.shape[0]
+    metric_inv = np.eye(n)
+    if np.all(np.linalg.eigvals(A).real < 0):
+        P = solve_continuous_lyapunov(A.T, -np.eye(n))
+        metric_inv = np.linalg.inv((P + P.T) / 2)
+    w = metric_inv @ c
+    return w / float(c @ w)
+
+
 class DiscreteController:
     """One SISO controller stepped at the measurement instants.
 
@@ -198,6 +239,7 @@ class DiscreteController:
         self._b = spec.B[:, 0] if n else np.zeros(0)
         self._c = spec.C[0, :] if n else np.zeros(0)
         self._d = float(spec.D[0, 0])
+        self._projection = antiwindup_direction(spec.A, self._c) if n else None
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()
 
@@ -273,14 +315,13 @@ class DiscreteController:
             x_new = P @ self.x + q * (self._e_good + e)
         u = float(c @ x_new) + d * e if self.spec.order else d * e
         lo, hi = self.spec.u_min, self.spec.u_max
-        if (u > hi or u < lo) and self.spec.order:
-            du = float(c @ (x_new - self.x))
-            if (u > hi and du > 0) or (u < lo and du < 0):
-                # The output is this step's clipped value; only the state update is withheld.
-                x_new = self.x
-                flags |= FLAG_FROZEN
         if u > hi or u < lo:
-            u = hi if u > hi else lo
+            u_lim = hi if u > hi else lo
+            if self._projection is not None:
+                # the state moved onto the set where the output is the limit (module docstring)
+                x_new = x_new - self._projection * (u - u_lim)
+                flags |= FLAG_ANTIWINDUP
+            u = u_lim
             flags |= FLAG_SATURATED
             self.n_saturated += 1
         self.x = x_new

@@ -10,7 +10,7 @@ from scipy import signal
 
 from interarea.controllers.discrete import DiscreteController, StepTooLongError, check_step
 from interarea.controllers.spec import ControllerSpec, load_controller_file
-from interarea.wire.topics import FLAG_FROZEN, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
+from interarea.wire.topics import FLAG_ANTIWINDUP, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
 
 def spec(A, B, C, D, lim=(-1e9, 1e9), bias=0.0):
@@ -60,7 +60,7 @@ def test_pole_checks():
         DiscreteController(osc, 0.01)
 
 
-def test_saturation_with_conditional_integration():
+def test_saturation_does_not_wind_up():
     """Integrator 1/s, limits +-1: while saturated the state does not wind up."""
     h = 0.01
     c = DiscreteController(spec([[0.0]], [1.0], [1.0], [[0.0]], lim=(-1.0, 1.0)), h)
@@ -71,12 +71,55 @@ def test_saturation_with_conditional_integration():
         us.append(u)
         flags.append(f)
     assert max(us) == pytest.approx(1.0, abs=1e-12) and all(abs(u) <= 1.0 for u in us)
-    assert flags[50] & FLAG_SATURATED and flags[50] & FLAG_FROZEN
+    assert flags[50] & FLAG_SATURATED and flags[50] & FLAG_ANTIWINDUP
     assert c.n_saturated > 0
     # The state stayed at the limit (about 1): one step of reversed error leaves saturation at once.
     assert us[101] < 1.0
     # without anti-windup the state would be 10 * 1 s = 10 and the output would stay pinned at 1
     assert us[102] < us[101]
+
+
+def test_a_band_pass_controller_leaves_the_limit_under_a_constant_input():
+    """10 s / (s^2 + 0.5 s + 1), limits +-1, a unit step: the unclipped output peaks near 10 and
+    decays to K(0) = 0. Withheld updates (conditional integration) froze this controller at the
+    limit for good, since the same outward update was proposed at every step; the projected
+    state must leave the limit and settle at 0, as the unclipped controller does."""
+    h = 0.01
+    s = spec([[0.0, 1.0], [-1.0, -0.5]], [0.0, 1.0], [0.0, 10.0], [[0.0]], lim=(-1.0, 1.0))
+    u = run(DiscreteController(s, h), [1.0] * 6000, h)
+    assert u.max() == pytest.approx(1.0, abs=1e-12)
+    saturated = np.flatnonzero(np.abs(u) >= 1.0 - 1e-12)
+    assert saturated.size and saturated[-1] * h < 20.0       # off the limit well before 60 s
+    assert abs(u[-1]) < 1e-3                                   # at the unclipped steady state, 0
+
+
+def test_projection_contracts_towards_the_steady_state():
+    """Random stable controllers, random limits, a constant input whose unclipped steady output lies
+    within the limits: the distance |x - x_eq|_P to the steady state never grows (module docstring of
+    controllers/discrete.py), whether the step saturates or not."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    rng = np.random.default_rng(3)
+    h = 0.01
+    for _ in range(40):
+        n = int(rng.integers(1, 6))
+        A = rng.normal(size=(n, n))
+        A -= (np.max(np.linalg.eigvals(A).real) + rng.uniform(0.1, 2.0)) * np.eye(n)
+        b, cvec, d = rng.normal(size=n), rng.normal(size=n) * 5, float(rng.normal())
+        e = float(rng.normal())
+        u_eq = float(cvec @ np.linalg.solve(A, -b * e)) + d * e
+        lim = (u_eq - rng.uniform(0.05, 1.0), u_eq + rng.uniform(0.05, 1.0))
+        c = DiscreteController(spec(A.tolist(), b.tolist(), cvec.tolist(), [[d]], lim=lim), h)
+        P = solve_continuous_lyapunov(A.T, -np.eye(n))
+        x_eq = np.linalg.solve(A, -b * e)
+        c.step(0, 0.0, h, 0.0)
+        c.x = rng.normal(size=n) * 3 + x_eq            # start far from the steady state
+        dist = [float((c.x - x_eq) @ P @ (c.x - x_eq))]
+        for k in range(1, 400):
+            c.step(k, k * h, h, e)
+            dist.append(float((c.x - x_eq) @ P @ (c.x - x_eq)))
+        assert all(b2 <= a2 * (1 + 1e-9) + 1e-12 for a2, b2 in zip(dist[1:], dist[2:]))
+        assert dist[-1] < dist[1]
 
 
 def test_nonfinite_sample_holds_and_integrates_the_gap():
