@@ -8,13 +8,16 @@ uniqueness, by perturbing the data in the last bits.
 
 from __future__ import annotations
 
+from pathlib import Path
+from types import SimpleNamespace
+
 import control as ct
 import numpy as np
 import pytest
 from test_lmi_hinf import PLANTS, _sweep_peak
 
 from interarea.core.errors import UserError
-from interarea.design.synthesis.lmi_hinf import SynthesisError, lmi_hinf
+from interarea.design.synthesis.lmi_hinf import SynthesisError, hamiltonian_norm_below, lmi_hinf
 from interarea.design.synthesis.mixsens import mixsens_plant, modal_plant, paper_weights
 from interarea.design.synthesis.riccati_hinf import central_hinf
 
@@ -55,7 +58,8 @@ def test_the_controller_moves_with_the_data_not_with_rounding():
     base = central_hinf(_power_system_like(), backoff=0.1)
     for f in (1 + 1e-9, 1 - 1e-9):
         other = central_hinf(_power_system_like(f), backoff=0.1)
-        assert other.gamma_opt == pytest.approx(base.gamma_opt, rel=1e-6)
+        # bisected to GAMMA_RTOL (1e-6); the last verdicts sit where the edge controller is ill-conditioned
+        assert other.gamma_opt == pytest.approx(base.gamma_opt, rel=1e-5)
         ka, kb = _response(base.K), _response(other.K)
         # the slow weight poles make this problem ill-conditioned: 1e-9 in the data moves K by about
         # 1e-5 (measured), where the LMI feasibility point moved by 0.2-0.3 on the CPS stage (D24)
@@ -91,3 +95,56 @@ def test_the_design_step_regularizes_w2_and_names_it():
     assert abs(complex(np.squeeze(P.W2(1e7j)))) == pytest.approx(10 * REGULARIZATION, rel=1e-3)
     assert syn.hinf_norm <= syn.gamma_requested * (1 + 1e-3)
     assert any("SB10AD" in n and "regularized" in n for n in syn.notes)
+
+
+#: The SVC stage's regularized S/KS problem of the design (14 states; W2 x 1 + 1e-3), where SB10AD's
+#: own gamma iteration stops in a band of gammas whose controllers break the bound (riccati_hinf docstring).
+_SVC_STAGE = Path(__file__).parent / "data" / "svc_stage_regularized_plant.npz"
+
+
+def _svc_stage(b_factor=1.0):
+    d = np.load(_SVC_STAGE)
+    return SimpleNamespace(P=ct.ss(d["A"], d["B"] * b_factor, d["C"], d["D"]), nmeas=int(d["nmeas"]),
+                           ncon=int(d["ncon"]))
+
+
+def _closed_loop(gp, K):
+    return gp.P.lft(K, nu=gp.ncon, ny=gp.nmeas)
+
+
+def test_gamma_opt_is_where_the_central_controller_meets_the_bound_not_where_sb10ad_stops():
+    from slycot import sb10ad
+
+    gp = _svc_stage()
+    r = central_hinf(gp, backoff=0.1)
+    A, B, C, D = (np.asarray(m) for m in (gp.P.A, gp.P.B, gp.P.C, gp.P.D))
+    args = (A.shape[0], B.shape[1], C.shape[0], gp.ncon, gp.nmeas)
+
+    def controller(gamma):
+        out = sb10ad(*args, gamma, A, B, C, D, job=4)
+        return ct.ss(out[1], out[2], out[3], out[4])
+
+    # SB10AD stops well below; its controller there breaks the bound: a frequency sweep, a lower
+    # bound of the closed-loop norm and not SLICOT's AB13DD, is already above gamma
+    assert r.gamma_sb10ad < 0.99 * r.gamma_opt
+    assert _sweep_peak(_closed_loop(gp, controller(r.gamma_sb10ad))) > 1.05 * r.gamma_sb10ad
+    # 1 % below gamma_opt the controller breaks it too; just above gamma_opt it meets it (the Hamiltonian
+    # test, independent of SLICOT), and so does the design's controller at 1.1 gamma_opt
+    below = 0.99 * r.gamma_opt
+    assert _sweep_peak(_closed_loop(gp, controller(below))) > below * (1 + 1e-3)
+    above = r.gamma_opt * (1 + 1e-5)
+    cl = _closed_loop(gp, controller(above))
+    assert np.all(np.linalg.eigvals(np.asarray(cl.A)).real < 0)
+    assert hamiltonian_norm_below(cl, above * (1 + 1e-3))
+    assert hamiltonian_norm_below(_closed_loop(gp, r.K), r.gamma_requested * (1 + 1e-3))
+
+
+def test_gamma_opt_does_not_flip_with_the_last_bits():
+    """Data x (1 +- 1e-9) on the SVC stage's problem: gamma_opt and the controller stay put (SB10AD's own
+    iteration moved by 6 % under the design's dispatch perturbation of the same size)."""
+    base = central_hinf(_svc_stage(), backoff=0.1)
+    for f in (1 + 1e-9, 1 - 1e-9):
+        other = central_hinf(_svc_stage(f), backoff=0.1)
+        assert other.gamma_opt == pytest.approx(base.gamma_opt, rel=1e-5)
+        ka, kb = _response(base.K), _response(other.K)
+        assert np.max(np.abs(kb - ka) / np.abs(ka)) < 1e-3

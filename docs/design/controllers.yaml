@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-17T21:14:54Z'
+created: '2026-12-17T22:26:52Z'
 provenance:
   method: interarea sequential decentralized Riccati central-controller mixed-sensitivity H-infinity design (Chaudhuri et
     al. 2003, with an input-disturbance channel)
-  input_hash: f8be0a064e918179e6831f257d697896319b0c8bf0033dfceaec11a50317ecec
+  input_hash: 52a6d7b9a05f81c8791a51f530433c84166e1f238f5fef5587206bc109a427de
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: d9bbd89eb6cc377e2ce2f8ce6172102fa7b644f7cc9316fc8fd7aeb321ae69f7
   operating_point:
@@ -37,7 +37,7 @@ provenance:
     W2:
       num: [0.08941125, 0.031357499999999996, 0.007966500000000001]
       den: [1.0, 0.004, 4.0e-06, 0.0]
-  gamma: {csc: 3.010274473209151, svc: 4.676556180426177, cps: 10.50195275714097}
+  gamma: {csc: 3.0102847770472687, svc: 4.756631127997955, cps: 10.488062172858893}
   orders:
     csc: {plant: 10, lmi_controller: 14, controller: 3}
     svc: {plant: 10, lmi_controller: 14, controller: 2}
@@ -73,15 +73,15 @@ provenance:
       transient_horizon: 8.0
       settle_by: 13.0
     parameters:
-      csc: {gain: 1.371989892494247, t_lead: 1.7286474085439034, t_lag: 11.362838942808652, pole_damping: 1.1619867798089358,
+      csc: {gain: 1.3858286585593798, t_lead: 1.7473359265429422, t_lag: 11.773335218940652, pole_damping: 1.1685016622252176,
         washout: 10.0}
-      svc: {gain: 43.37154589118382, t_lead: 0.020000899146308312, t_lag: 7.75642929772607, pole_damping: 2.4386869690917066,
+      svc: {gain: 44.54490729859382, t_lead: 0.020000898694249935, t_lag: 7.757945713202992, pole_damping: 2.4943060347695853,
         washout: 10.0}
-      cps: {gain: 162.8926999383979, t_lead: 0.06150372422639036, t_lag: 8.383670981005242, pole_damping: 1.5815446619330764,
+      cps: {gain: 153.53633443632611, t_lead: 0.046591344579253076, t_lag: 8.189472854756435, pole_damping: 2.06256755618803,
         washout: 10.0}
-    objective: [470.08227334778275, 1.158142394431273]
-    objective_full_models: 1.1582014529645022
-    evaluations: 2722
+    objective: [467.1194845257072, 1.191219137784159]
+    objective_full_models: 1.191278783314518
+    evaluations: 2285
     converged: true
     model_set: [100 MW, 500 MW, 700 MW, 900 MW, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
@@ -90,72 +90,72 @@ controllers:
     input: line_50_51.P
     output: csc.u_ss
     A:
-    - [-1.0746504125676384, -8.625730753312057, -1.9395910761259019, 0.0, 0.0]
+    - [-1.0793928366150547, -8.626709314399275, -1.9394251589166922, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0, 0.0]
     - [0.0, 1.0, 0.0, 0.0, 0.0]
-    - [-0.6291820439849181, -0.43037319514873973, 1.4359447451144456, -0.1880061756602546, -0.008800617566025461]
+    - [-0.6281911265313177, -0.4300749281448659, 1.4358062013717279, -0.18493769874072935, -0.008493769874072936]
     - [0.0, 0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
     - [0.0]
-    - [-0.21783767470765247]
+    - [-0.21782892727669956]
     - [0.0]
     C:
-    - [-0.13132481579126912, -0.08982881999690849, 0.2997148137671833, 0.08150235493511107, -0.0018368920279222157]
+    - [-0.12920467630821492, -0.08845666475116301, 0.2953127920063246, 0.07967160422655917, -0.0017469759454829706]
     D:
-    - [-0.0454677509901516]
+    - [-0.044802473086108685]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
       3.01; plant 128 -> 10 states; controller 14 -> 3 (truncate); gain x2.812; target mode 1; then retuned over the model
-      set: gain x1.372, lead-lag (1 + 1.73 s)/(1 + 11.4 s), washout 10 s, damping of its complex poles x1.16'
+      set: gain x1.386, lead-lag (1 + 1.75 s)/(1 + 11.8 s), washout 10 s, damping of its complex poles x1.17'
   svc:
     input: line_52_68.P
     output: svc.u_ss
     A:
-    - [-1.305367516329802, -6.830162065397014, 0.0, 0.0]
+    - [-1.3264486463238243, -6.819364791197674, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0]
-    - [0.030881256170752252, -0.10414894077305925, -0.22892530333425035, -0.012892530333425033]
+    - [0.029706965511374594, -0.10316482890608789, -0.22890010280661455, -0.012890010280661451]
     - [0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
-    - [0.015248446938946114]
+    - [0.015128278832530762]
     - [0.0]
     C:
-    - [0.003453723310444835, -0.011647894843303943, 5.566086973856994, -0.0014418854044330961]
+    - [0.003411608009607718, -0.011847657630028114, 5.715555779481878, -0.001480314854123773]
     D:
-    - [0.0017053683422048604]
+    - [0.001737362142117109]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
-      4.677; plant 131 -> 10 states; controller 14 -> 2 (matchdc); gain x0.3155; target mode 2; then retuned over the model
-      set: gain x43.37, lead-lag (1 + 0.02 s)/(1 + 7.76 s), washout 10 s, damping of its complex poles x2.44'
+      4.757; plant 131 -> 10 states; controller 14 -> 2 (matchdc); gain x0.3155; target mode 2; then retuned over the model
+      set: gain x44.54, lead-lag (1 + 0.02 s)/(1 + 7.76 s), washout 10 s, damping of its complex poles x2.49'
   cps:
     input: line_37_65.P
     output: cps.u_ss
     A:
-    - [-2.6998595961454064, -0.9463789542476658, -0.27967180726252006, 0.0, 0.0]
+    - [-2.80750179449155, -1.1994400871572173, -0.280137174603143, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0, 0.0]
     - [0.0, 1.0, 0.0, 0.0, 0.0]
-    - [0.028561735742123465, -0.0032619492070473438, -0.0003288811366591106, -0.2192794901261852, -0.01192794901261852]
+    - [0.028510299229536105, -0.0035625344288530442, -0.00032960927143282264, -0.2221079815191281, -0.01221079815191281]
     - [0.0, 0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
     - [0.0]
-    - [0.0011759876684407367]
+    - [0.0011766334022329517]
     - [0.0]
     C:
-    - [0.0341313453232736, -0.0038980374238429963, -0.0003930137771377717, 19.167718657278993, -0.01425392876762942]
+    - [0.024903606164587755, -0.003111856303213706, -0.0002879120775925045, 18.554001658326023, -0.010666072133521434]
     D:
-    - [0.0014053081916959869]
+    - [0.001027783490218569]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
-      10.5; plant 133 -> 10 states; controller 14 -> 3 (matchdc); gain x0.07063; target mode 3; then retuned over the model
-      set: gain x162.9, lead-lag (1 + 0.0615 s)/(1 + 8.38 s), washout 10 s, damping of its complex poles x1.58'
+      10.49; plant 133 -> 10 states; controller 14 -> 3 (matchdc); gain x0.07063; target mode 3; then retuned over the model
+      set: gain x153.5, lead-lag (1 + 0.0466 s)/(1 + 8.19 s), washout 10 s, damping of its complex poles x2.06'
