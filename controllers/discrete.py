@@ -33,33 +33,43 @@ sampling cannot resolve.
 
 Limits and anti-windup
 ----------------------
-The output is clipped to [u_min, u_max]. Anti-windup by state projection:
-when the unclipped output of this step's state update lies beyond a limit,
-the proposed state is moved, along the shortest way in the metric of a
-Lyapunov matrix P of the controller (A^T P + P A = -I), onto the set where
-the output equals the limit:
+The output is clipped to [u_min, u_max]. Anti-windup by conditional
+integration: when the unclipped output lies beyond a limit and this step's
+state update Δ would push it further out (c Δ has the sign of the
+violation), the update is withheld (x_k = x_{k-1}) and the output is the
+limit. An inward update is taken whole. The state therefore never winds up,
+and the output leaves the limit as soon as the update would bring it back.
 
-    x_k = x_prop - P^-1 c^T (c x_prop + d e_k - u_lim) / (c P^-1 c^T).
+A freeze that lasts :data:`STALL_S` (5 s: longer than the freezes of a
+clipped swing, which the robustness sweep's faults keep below it) is a
+stall: with a constant input the withheld update is proposed again, the
+same, at every step, so a controller whose output was still rising when it
+hit the limit stays frozen there for good (the fault at bus 49 cleared by 49-52 held the CSC's command
+at its limit from 8 s to the end of a 30 s run that way). From then on only
+the part of Δ that moves the output is withheld,
 
-The state is therefore always consistent with the command actually sent:
-it never winds up, and the output leaves the limit as soon as the free
-update would bring it back. Why this and not conditional integration (the
-update withheld while it pushes the output further out, the scheme used
-before): with a constant input a withheld update is proposed again, the same,
-at every step, so a controller whose output was still rising when it hit the
-limit stays frozen there for good. The fault at bus 49 cleared by 49-52 held
-the CSC's command at its limit from 8 s to the end of a 30 s run, while the
-washout of the same controller, unclipped, would have brought it back to 0.
-Projection cannot stall like that: for a constant input e whose unconstrained
-steady output u_eq = K(0) e lies within the limits, the distance
-|x - x_eq|_P to that steady state decreases at every step (the Tustin map
-contracts in the P-metric because the bilinear transform keeps the Lyapunov
-inequality, and the P-orthogonal projection onto a half-space that contains
-x_eq does not increase it), so the state converges and the output leaves the
-limit. A controller with a pole in the closed right half-plane has no such P:
-its projection uses the identity metric and the guarantee is void (such a
-controller is warned about anyway). Works for any state-space controller
-without a design-specific back-calculation gain.
+    x_k = x_{k-1} + Δ - P^-1 c^T (c Δ) / (c P^-1 c^T),
+
+taken out along the shortest way in the metric of a Lyapunov matrix P of the
+controller (A^T P + P A = -I, scipy), and the rest of the state goes on.
+That cannot stall: under a constant input e whose unconstrained steady
+output u_eq = K(0) e lies inside the limits, while the held output is beyond
+the limit the distance |x - x_eq|_P to that steady state decreases at every
+step (the Tustin map contracts in the P-metric, because the bilinear
+transform keeps the Lyapunov inequality, and the P-orthogonal projection onto
+the half-space {c z <= c x_{k-1}}, which holds x_eq, does not increase it),
+so the state converges until the update turns inward and the output leaves
+the limit. Why not that from the first clipped step, or the state projected onto the
+limit itself: both were tried on the robustness sweep's 48 faults that the
+open loop survives, and both let 4 more of them fail to settle within 15 s
+(the state keeps moving while clipped in a swing, and the SVC's command then
+spends about a second more at its limit in most faults); breaking stalls
+after 2 s instead of 5 s still cost one (the freezes of the largest swings
+last longer than 2 s). A controller
+with a pole in the closed right half-plane has no such P: the identity
+stands in and the guarantee is void (such a controller is warned about
+anyway). Works for any state-space controller without a design-specific
+back-calculation gain.
 
 Non-finite measurements
 -----------------------
@@ -80,7 +90,9 @@ from interarea.core.errors import UserError
 from interarea.design.linear.discretize import REFUSE_PH, WARN_PH, format_pole, residualize_abcd
 from interarea.wire.topics import FLAG_ANTIWINDUP, FLAG_NONFINITE, FLAG_REPEAT, FLAG_SATURATED
 
-METHOD = "tustin (trapezoidal, original coordinates), state-projection anti-windup"
+#: A freeze of the anti-windup this long is a stall (module docstring), s.
+STALL_S = 5.0
+METHOD = "tustin (trapezoidal, original coordinates), conditional-integration anti-windup, stalls broken by projection"
 
 
 class StepTooLongError(UserError):
@@ -189,7 +201,8 @@ def _warp(ph: float) -> float:
 
 
 def antiwindup_direction(A: np.ndarray, c: np.ndarray) -> np.ndarray | None:
-    """The anti-windup projection's direction ``P^-1 c^T / (c P^-1 c^T)`` (module docstring).
+    """The direction ``P^-1 c^T / (c P^-1 c^T)`` along which anti-windup takes out an update's outward part
+    (module docstring).
 
     ``P`` solves ``A^T P + P A = -I`` (scipy) when every eigenvalue of ``A`` has a negative real part;
     otherwise the identity stands in for it (no convergence guarantee). None when the output does
@@ -257,6 +270,7 @@ class DiscreteController:
         self.n_nonfinite = 0
         self.n_saturated = 0
         self.n_steps = 0
+        self._frozen_s = 0.0     # how long the update has been withheld without a break, s
 
     def _matrices(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(P, q) with x_k = P x_{k-1} + q (e_{k-1} + e_k) for a step h."""
@@ -306,6 +320,7 @@ class DiscreteController:
             self.bias = float(y)
         e = float(y) - self.bias
         c, d = self._c, self._d
+        h = 0.0
         if self._k_good is None or self.spec.order == 0:
             x_new = self.x
         else:
@@ -315,13 +330,20 @@ class DiscreteController:
             x_new = P @ self.x + q * (self._e_good + e)
         u = float(c @ x_new) + d * e if self.spec.order else d * e
         lo, hi = self.spec.u_min, self.spec.u_max
-        if u > hi or u < lo:
-            u_lim = hi if u > hi else lo
-            if self._projection is not None:
-                # the state moved onto the set where the output is the limit (module docstring)
-                x_new = x_new - self._projection * (u - u_lim)
+        frozen = False
+        if (u > hi or u < lo) and self._projection is not None:
+            du = float(c @ (x_new - self.x))
+            if (u > hi and du > 0) or (u < lo and du < 0):
+                if self._frozen_s < STALL_S:
+                    x_new = self.x              # conditional integration: the update withheld
+                else:
+                    # a stall: only the outward part withheld (module docstring)
+                    x_new = x_new - self._projection * du
+                frozen = True
                 flags |= FLAG_ANTIWINDUP
-            u = u_lim
+        self._frozen_s = self._frozen_s + h if frozen else 0.0
+        if u > hi or u < lo:
+            u = hi if u > hi else lo
             flags |= FLAG_SATURATED
             self.n_saturated += 1
         self.x = x_new

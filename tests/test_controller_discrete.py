@@ -93,10 +93,11 @@ def test_a_band_pass_controller_leaves_the_limit_under_a_constant_input():
     assert abs(u[-1]) < 1e-3                                   # at the unclipped steady state, 0
 
 
-def test_projection_contracts_towards_the_steady_state():
+def test_anti_windup_converges_to_the_steady_state_under_a_constant_input():
     """Random stable controllers, random limits, a constant input whose unclipped steady output lies
-    within the limits: the distance |x - x_eq|_P to the steady state never grows (module docstring of
-    controllers/discrete.py), whether the step saturates or not."""
+    within the limits, started far from it: the output ends at that steady output, inside the limits,
+    and while the held output is beyond a limit the distance |x - x_eq|_P never grows (the argument
+    of controllers/discrete.py's docstring)."""
     from scipy.linalg import solve_continuous_lyapunov
 
     rng = np.random.default_rng(3)
@@ -104,22 +105,27 @@ def test_projection_contracts_towards_the_steady_state():
     for _ in range(40):
         n = int(rng.integers(1, 6))
         A = rng.normal(size=(n, n))
-        A -= (np.max(np.linalg.eigvals(A).real) + rng.uniform(0.1, 2.0)) * np.eye(n)
+        A -= (np.max(np.linalg.eigvals(A).real) + rng.uniform(0.3, 2.0)) * np.eye(n)
         b, cvec, d = rng.normal(size=n), rng.normal(size=n) * 5, float(rng.normal())
         e = float(rng.normal())
-        u_eq = float(cvec @ np.linalg.solve(A, -b * e)) + d * e
+        x_eq = np.linalg.solve(A, -b * e)
+        u_eq = float(cvec @ x_eq) + d * e
         lim = (u_eq - rng.uniform(0.05, 1.0), u_eq + rng.uniform(0.05, 1.0))
         c = DiscreteController(spec(A.tolist(), b.tolist(), cvec.tolist(), [[d]], lim=lim), h)
         P = solve_continuous_lyapunov(A.T, -np.eye(n))
-        x_eq = np.linalg.solve(A, -b * e)
-        c.step(0, 0.0, h, 0.0)
+        c.step(0, 0.0, h, e)
         c.x = rng.normal(size=n) * 3 + x_eq            # start far from the steady state
-        dist = [float((c.x - x_eq) @ P @ (c.x - x_eq))]
-        for k in range(1, 400):
-            c.step(k, k * h, h, e)
-            dist.append(float((c.x - x_eq) @ P @ (c.x - x_eq)))
-        assert all(b2 <= a2 * (1 + 1e-9) + 1e-12 for a2, b2 in zip(dist[1:], dist[2:]))
-        assert dist[-1] < dist[1]
+        u = None
+        for k in range(1, 8000):
+            x_old = c.x.copy()
+            held_beyond = not (lim[0] <= float(cvec @ x_old) + d * e <= lim[1])
+            u, _ = c.step(k, k * h, h, e)
+            if held_beyond and k > 1:
+                before = float((x_old - x_eq) @ P @ (x_old - x_eq))
+                after = float((c.x - x_eq) @ P @ (c.x - x_eq))
+                assert after <= before * (1 + 1e-9) + 1e-12
+        # 80 s (5 s of them frozen, STALL_S) at a slowest decay of at least 0.3 1/s: within 1e-3 of the range
+        assert u == pytest.approx(u_eq, abs=1e-3 * (lim[1] - lim[0]))
 
 
 def test_nonfinite_sample_holds_and_integrates_the_gap():

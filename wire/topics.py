@@ -60,7 +60,7 @@ TIMING_LABEL = "k,t,lateness,busy,roundtrip"  # followed by one age per device i
 #: Command flags (bit values; a float in the message, exact for small ints).
 FLAG_NONFINITE = 1   # measurement was NaN/inf: command held, state untouched
 FLAG_SATURATED = 2   # output clipped to the controller's limits
-FLAG_ANTIWINDUP = 4  # anti-windup: the state projected onto the limit this step
+FLAG_ANTIWINDUP = 4  # anti-windup: the state update (or, in a stall, its outward part) withheld this step
 FLAG_PING = 8        # answer to the readiness ping (k = -1)
 FLAG_REPEAT = 16     # measurement for an already answered step: previous answer re-sent
 FLAG_BUSY = 32       # ping answer: this node serves another run (the ping's run id is echoed)
