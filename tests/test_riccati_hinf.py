@@ -53,19 +53,6 @@ def _power_system_like(b_factor=1.0):
     return mixsens_plant(G, W1, W2 + 1e-3, input_disturbance=1.0)
 
 
-def test_the_controller_moves_with_the_data_not_with_rounding():
-    """Data x (1 + 1e-9): the central controller moves by rounding-level amounts, as a unique solution does."""
-    base = central_hinf(_power_system_like(), backoff=0.1)
-    for f in (1 + 1e-9, 1 - 1e-9):
-        other = central_hinf(_power_system_like(f), backoff=0.1)
-        # bisected to GAMMA_RTOL (1e-6); the last verdicts sit where the edge controller is ill-conditioned
-        assert other.gamma_opt == pytest.approx(base.gamma_opt, rel=1e-5)
-        ka, kb = _response(base.K), _response(other.K)
-        # the slow weight poles make this problem ill-conditioned: 1e-9 in the data moves K by about
-        # 1e-5 (measured), where the LMI feasibility point moved by 0.2-0.3 on the CPS stage (D24)
-        assert np.max(np.abs(kb - ka) / np.abs(ka)) < 1e-4
-
-
 def test_the_singular_problem_is_refused_with_a_reason():
     gp = mixsens_plant(PLANTS["two-mode"]().G, *paper_weights())   # strictly proper W2: D12 = 0
     with pytest.raises(SynthesisError, match="singular .D12 is rank deficient"):
@@ -139,12 +126,21 @@ def test_gamma_opt_is_where_the_central_controller_meets_the_bound_not_where_sb1
     assert hamiltonian_norm_below(_closed_loop(gp, r.K), r.gamma_requested * (1 + 1e-3))
 
 
-def test_gamma_opt_does_not_flip_with_the_last_bits():
-    """Data x (1 +- 1e-9) on the SVC stage's problem: gamma_opt and the controller stay put (SB10AD's own
-    iteration moved by 6 % under the design's dispatch perturbation of the same size)."""
-    base = central_hinf(_svc_stage(), backoff=0.1)
+@pytest.mark.parametrize("problem, k_tol", [
+    # the slow weight poles make this problem ill-conditioned: 1e-9 in the data moves K by about 1e-5
+    # (measured), where the LMI feasibility point moved by 0.2-0.3 on the CPS stage (D24)
+    ("power_system_like", 1e-4),
+    # SB10AD's own iteration moved by 6 % here under the design's dispatch perturbation of this size (D25)
+    ("svc_stage", 1e-3),
+])
+def test_the_controller_moves_with_the_data_not_with_rounding(problem, k_tol):
+    """Data x (1 +- 1e-9): gamma_opt and the central controller move by rounding-level amounts, as a
+    unique solution does."""
+    make = {"power_system_like": _power_system_like, "svc_stage": _svc_stage}[problem]
+    base = central_hinf(make(), backoff=0.1)
     for f in (1 + 1e-9, 1 - 1e-9):
-        other = central_hinf(_svc_stage(f), backoff=0.1)
+        other = central_hinf(make(f), backoff=0.1)
+        # bisected to GAMMA_RTOL (1e-6); the last verdicts sit where the edge controller is ill-conditioned
         assert other.gamma_opt == pytest.approx(base.gamma_opt, rel=1e-5)
         ka, kb = _response(base.K), _response(other.K)
-        assert np.max(np.abs(kb - ka) / np.abs(ka)) < 1e-3
+        assert np.max(np.abs(kb - ka) / np.abs(ka)) < k_tol
