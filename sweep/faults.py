@@ -25,8 +25,13 @@ end, at that fault's own loading): that is the opening that moves the most
 power onto the rest of the network, the severe case of the N-1 clearings a
 protection engineer checks. Ties (the two circuits of a double line carry the
 same power) go to the first branch in the case's order, so the choice is
-deterministic. A bus whose every branch is a bridge (a generator's step-up
-transformer, a radial load) is cleared without an opening, and its note says so.
+deterministic. An opening after which the network has no power flow at the
+pre-fault schedule (no post-fault operating point to settle to, the same test
+:func:`evaluate_fault` makes) is passed over for the next most loaded one, and
+the note names what was passed over; only when every candidate fails is the
+most loaded taken (the fault is then ``no_power_flow``). A bus whose every
+branch is a bridge (a generator's step-up transformer, a radial load) is
+cleared without an opening, and its note says so.
 
 A run
 -----
@@ -203,7 +208,8 @@ def clearing_candidates(case: Case) -> dict[int, list[int]]:
             for b in case.buses}
 
 
-def choose_clearing(case: Case, bus: int, candidates: list[int], flows_mw: dict | None) -> tuple[list[str], str]:
+def choose_clearing(case: Case, bus: int, candidates: list[int], flows_mw: dict | None,
+                    settles=None) -> tuple[list[str], str]:
     """The circuit opened to clear a fault at ``bus``, and why (see the module docstring).
 
     Parameters
@@ -215,6 +221,9 @@ def choose_clearing(case: Case, bus: int, candidates: list[int], flows_mw: dict 
     flows_mw : dict or None
         Branch index -> |P| (MW) before the fault; None when the operating point has no power flow
         (the first candidate is taken; the fault is then classified ``no_power_flow`` anyway).
+    settles : callable, optional
+        ``settles(branch index)``: whether the network after that opening has a power flow (a post-fault
+        operating point). The most loaded candidate that has one is taken; default: every one has.
 
     Returns
     -------
@@ -229,10 +238,19 @@ def choose_clearing(case: Case, bus: int, candidates: list[int], flows_mw: dict 
         return [case.branches[i].name], (f"{case.branches[i].label} opened: the first branch at bus {bus} "
                                          f"that keeps the network connected (no power flow to rank them)")
     # rounded to a milliwatt: the two circuits of a double line carry the same power up to rounding
-    i = min(candidates, key=lambda k: (-round(flows_mw[k], 3), k))
+    ranked = sorted(candidates, key=lambda k: (-round(flows_mw[k], 3), k))
+    chosen = next((k for k in ranked if settles is None or settles(k)), None)
+    if chosen is None:
+        i, passed, extra = ranked[0], [], "; no opening at this bus leaves a post-fault power flow"
+    else:
+        i, passed = chosen, ranked[:ranked.index(chosen)]
+        extra = ("; passed over, no power flow after their opening: "
+                 + ", ".join(f"{case.branches[k].label} ({flows_mw[k]:.1f} MW)" for k in passed)) if passed else ""
     return [case.branches[i].name], (f"{case.branches[i].label} opened: of the {len(candidates)} branch(es) at "
                                      f"bus {bus} whose opening keeps the network connected, the one that "
-                                     f"carried the most power before the fault ({flows_mw[i]:.1f} MW)")
+                                     f"carried the most power before the fault ({flows_mw[i]:.1f} MW)"
+                                     + (" among those that leave a post-fault power flow" if passed else "")
+                                     + extra)
 
 
 def branch_flows_mw(op) -> dict[int, float]:
@@ -277,14 +295,28 @@ def default_faults(case: Case | None = None, *, duration_s: float = DEFAULT_DURA
     pairs += [(SAMPLE_LOADINGS_MW[k // len(buses)], buses[k % len(buses)]) for k in drawn]
     candidates = clearing_candidates(case)
     flows: dict[float, dict | None] = {}
+    ops: dict = {}
+    settles_cache: dict[tuple[float, int], bool] = {}
+
+    def settles(tie: float, i: int) -> bool:
+        if (tie, i) not in settles_cache:
+            try:
+                post_fault_point(ops[tie], [case.branches[i].label])
+                settles_cache[tie, i] = True
+            except UserError:   # ConvergenceError included: no post-fault operating point
+                settles_cache[tie, i] = False
+        return settles_cache[tie, i]
+
     faults = []
     for tie, bus in pairs:
         if tie not in flows:
             try:
-                flows[tie] = branch_flows_mw(OperatingPointSpec(tie_flow_mw=tie).solve(case))
+                ops[tie] = OperatingPointSpec(tie_flow_mw=tie).solve(case)
+                flows[tie] = branch_flows_mw(ops[tie])
             except UserError:
                 flows[tie] = None
-        opened, note = choose_clearing(case, bus, candidates[bus], flows[tie])
+        opened, note = choose_clearing(case, bus, candidates[bus], flows[tie],
+                                       settles=None if flows[tie] is None else (lambda i, t=tie: settles(t, i)))
         faults.append({"name": fault_name(bus, tie), "tie_flow_mw": tie, "bus": bus, "duration_s": float(duration_s),
                        "open": opened, "load_model": None, "outages": [], "note": note})
     return faults

@@ -23,7 +23,7 @@ from interarea.controllers.spec import load_controller_file
 from interarea.core.errors import UserError
 from interarea.core.metrics import OSCILLATION_BAND_HZ, settling_after
 from interarea.design.grid.case import load_case
-from interarea.design.grid.opspec import OperatingPointSpec
+from interarea.design.grid.opspec import OperatingPointSpec, post_fault_point
 from interarea.plant_fmu.fmucache import operating_point_fmu
 from interarea.sweep import faults as F
 from interarea.wire.topics import signal_topic
@@ -130,7 +130,15 @@ def test_default_faults_every_bus_at_700_mw_and_a_seeded_sample_cleared_without_
             flows[tie] = OperatingPointSpec(tie_flow_mw=tie).solve(case)
         op = flows[tie]
         p = {id(br): abs(op.branch_flow(br.from_bus, br.to_bus, br.circuit).real) * case.base_mva for br in kept}
-        assert p[id(opened)] >= max(p.values()) - 1e-3, f
+        # the most loaded of them after whose opening the network has a power flow: every more loaded
+        # one has none (the same test the fault's run makes); when none has one, the most loaded
+        heavier = [br for br in kept if p[id(br)] > p[id(opened)] + 1e-3]
+        for br in heavier:
+            with pytest.raises(UserError):
+                post_fault_point(op, [br.label])
+            assert br.label in f["note"] and "passed over" in f["note"], f
+        if not heavier:
+            assert "passed over" not in f["note"], f
 
 
 # -- a user's file ---------------------------------------------------------------------------------
