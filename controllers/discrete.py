@@ -44,8 +44,10 @@ A freeze that lasts :data:`STALL_S` (5 s: longer than the freezes of a
 clipped swing, which the robustness sweep's faults keep below it) is a
 stall: with a constant input the withheld update is proposed again, the
 same, at every step, so a controller whose output was still rising when it
-hit the limit stays frozen there for good (the fault at bus 49 cleared by 49-52 held the CSC's command
-at its limit from 8 s to the end of a 30 s run that way). From then on only
+hit the limit stays frozen there for good (in the robustness sweep's fault
+at bus 48, cleared by 48-40, the SVC's and the CPS's commands stayed pinned
+from the first swing to the end of the 30 s run that way; with the rule
+below they leave their limits within the run). From then on only
 the part of Δ that moves the output is withheld,
 
     x_k = x_{k-1} + Δ - P^-1 c^T (c Δ) / (c P^-1 c^T),
@@ -60,12 +62,10 @@ transform keeps the Lyapunov inequality, and the P-orthogonal projection onto
 the half-space {c z <= c x_{k-1}}, which holds x_eq, does not increase it),
 so the state converges until the update turns inward and the output leaves
 the limit. Why not that from the first clipped step, or the state projected onto the
-limit itself: both were tried on the robustness sweep's 48 faults that the
-open loop survives, and both let 4 more of them fail to settle within 15 s
-(the state keeps moving while clipped in a swing, and the SVC's command then
-spends about a second more at its limit in most faults); breaking stalls
-after 2 s instead of 5 s still cost one (the freezes of the largest swings
-last longer than 2 s). A controller
+limit itself: on the robustness sweep's faults both let more of them fail
+to settle within 15 s (the state keeps moving while clipped in a swing), and
+so did a 2 s stall limit (the freezes of the largest swings last longer);
+docs/design.md, D26, has the counts. A controller
 with a pole in the closed right half-plane has no such P: the identity
 stands in and the guarantee is void (such a controller is warned about
 anyway). Works for any state-space controller without a design-specific
