@@ -214,12 +214,10 @@ def antiwindup_direction(A: np.ndarray, c: np.ndarray) -> np.ndarray | None:
     c = np.asarray(c, dtype=float)
     if not np.any(c):
         return None
-    n = A.shape[0]
-    metric_inv = np.eye(n)
+    w = c
     if np.all(np.linalg.eigvals(A).real < 0):
-        P = solve_continuous_lyapunov(A.T, -np.eye(n))
-        metric_inv = np.linalg.inv((P + P.T) / 2)
-    w = metric_inv @ c
+        P = solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
+        w = np.linalg.solve((P + P.T) / 2, c)
     return w / float(c @ w)
 
 

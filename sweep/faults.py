@@ -253,6 +253,20 @@ def choose_clearing(case: Case, bus: int, candidates: list[int], flows_mw: dict 
                                      + extra)
 
 
+def post_fault_failure(op, opened: list[str]) -> str | None:
+    """Why the network after opening ``opened`` (outage labels) has no power flow at the schedule of ``op``
+    (:func:`~interarea.design.grid.opspec.post_fault_point`'s diagnosis); None when it has one.
+
+    The one test of "a post-fault operating point exists": the default clearing passes over an opening
+    that fails it, and :func:`evaluate_fault` classifies a fault that fails it ``no_power_flow``.
+    """
+    try:
+        post_fault_point(op, opened)
+    except UserError as exc:   # ConvergenceError included: the power flow's diagnosis says why
+        return str(exc)
+    return None
+
+
 def branch_flows_mw(op) -> dict[int, float]:
     """Branch index -> |P| at its from end (MW) of a solved operating point."""
     mva = op.case.base_mva
@@ -300,11 +314,7 @@ def default_faults(case: Case | None = None, *, duration_s: float = DEFAULT_DURA
 
     def settles(tie: float, i: int) -> bool:
         if (tie, i) not in settles_cache:
-            try:
-                post_fault_point(ops[tie], [case.branches[i].label])
-                settles_cache[tie, i] = True
-            except UserError:   # ConvergenceError included: no post-fault operating point
-                settles_cache[tie, i] = False
+            settles_cache[tie, i] = post_fault_failure(ops[tie], [case.branches[i].label]) is None
         return settles_cache[tie, i]
 
     faults = []
@@ -742,11 +752,9 @@ def evaluate_fault(task: dict) -> dict:
         check_connected(case.with_outages(opened))
     except UserError as exc:
         return done("no_power_flow", f"the clearing islands the network: {exc}")
-    if opened:
-        try:
-            post_fault_point(op, opened)
-        except UserError as exc:  # ConvergenceError included: the power flow's diagnosis says why
-            return done("no_power_flow", f"no operating point after the clearing ({', '.join(opened)} out): {exc}")
+    failure = post_fault_failure(op, opened) if opened else None
+    if failure is not None:
+        return done("no_power_flow", f"no operating point after the clearing ({', '.join(opened)} out): {failure}")
     fmu = operating_point_fmu(block)
     ref = case.machines[reference_machine(case)]["machine"]
     machines = [f"G{m['machine']}" for m in case.machines if m["machine"] != ref]

@@ -753,24 +753,51 @@ class _ClosedLoopCheck:
     warnings: list[str]
 
 
+@dataclass
+class ClosedLoopBound:
+    """The closed loop ``Fl(P, K)`` against a norm bound: the check every synthesis's controller must pass."""
+
+    closed_loop: ct.StateSpace
+    poles: np.ndarray
+    max_real_part: float
+    #: AB13DD's norm (inf when the loop is unstable) and its peak frequency, rad/s.
+    hinf_norm: float
+    peak_frequency: float
+    #: Why the controller fails the bound, in words; None when it passes.
+    failure: str | None
+
+
+def closed_loop_bound(P: ct.StateSpace, K: ct.StateSpace, nmeas: int, ncon: int, gamma: float,
+                      verify_tol: float) -> ClosedLoopBound:
+    """Is ``Fl(P, K)`` (python-control's ``lft``, ``u = K y``) stable with ``||.||_inf <= gamma (1 + verify_tol)``?
+
+    Independent of how ``K`` was synthesized: :func:`lmi_hinf` raises on a failure, the central
+    controller's gamma bisection (:mod:`.riccati_hinf`) decides on it.
+    """
+    CL = P.lft(K, nu=ncon, ny=nmeas)
+    clp = np.linalg.eigvals(np.asarray(CL.A, float)) if CL.nstates else np.zeros(0)
+    maxre = float(np.max(clp.real)) if clp.size else -math.inf
+    if maxre >= 0:
+        return ClosedLoopBound(CL, clp, maxre, math.inf, math.nan,
+                               f"the controller does not stabilize P (closed-loop pole with Re = {maxre:.3g})")
+    norm, wpk = hinf_norm(CL)
+    failure = None
+    if not norm <= gamma * (1 + verify_tol):
+        failure = (f"closed-loop ||T_zd||_inf = {norm:.6g} exceeds gamma {gamma:.6g} by more than "
+                   f"{verify_tol:g} (relative)")
+    return ClosedLoopBound(CL, clp, maxre, norm, wpk, failure)
+
+
 def _verify(plant: _Plant, K: ct.StateSpace, cond_mn: float, gamma_req: float, region: dict,
             verify_tol: float) -> _ClosedLoopCheck:
     """Stability and the norm bound (SynthesisError when either fails), the Hamiltonian test and the
     pole region (warnings when they fail)."""
-    CL = plant.ss.lft(K, nu=plant.ncon, ny=plant.nmeas)
-    clp = np.linalg.eigvals(np.asarray(CL.A, float)) if CL.nstates else np.zeros(0)
-    maxre = float(np.max(clp.real)) if clp.size else -math.inf
-    if maxre >= 0:
-        raise SynthesisError(
-            f"the reconstructed controller does not stabilize P (closed-loop pole with Re = "
-            f"{maxre:.3g}; cond(I - XY) = {cond_mn:.2g}): numerical trouble, increase backoff")
-    norm, wpk = hinf_norm(CL)
+    chk = closed_loop_bound(plant.ss, K, plant.nmeas, plant.ncon, gamma_req, verify_tol)
+    if chk.failure:
+        raise SynthesisError(f"the reconstructed controller fails the check: {chk.failure}; cond(I - XY) = "
+                             f"{cond_mn:.2g}: numerical trouble, increase backoff")
+    CL, clp, maxre, norm, wpk = chk.closed_loop, chk.poles, chk.max_real_part, chk.hinf_norm, chk.peak_frequency
     bound = gamma_req * (1 + verify_tol)
-    if not norm <= bound:
-        raise SynthesisError(
-            f"closed-loop ||T_zd||_inf = {norm:.6g} exceeds the requested gamma {gamma_req:.6g} "
-            f"by more than {verify_tol:g} (relative); cond(I - XY) = {cond_mn:.2g}: numerical "
-            f"trouble, increase backoff")
     warns: list[str] = []
     ham = hamiltonian_norm_below(CL, bound)
     if not ham:

@@ -44,7 +44,7 @@ import control as ct
 import numpy as np
 
 from interarea.core.errors import ConvergenceError
-from interarea.design.synthesis.lmi_hinf import SynthesisError, hinf_norm
+from interarea.design.synthesis.lmi_hinf import SynthesisError, closed_loop_bound
 from interarea.design.synthesis.mixsens import GeneralizedPlant
 
 #: The constant added to W2 (per unit of the device input, before the W2 scale).
@@ -72,7 +72,7 @@ class CentralHinfResult:
 
 @dataclass
 class _Checked:
-    """One central controller and its independent check."""
+    """One central controller and its independent check (:func:`.lmi_hinf.closed_loop_bound`)."""
 
     K: ct.StateSpace | None
     norm: float
@@ -117,14 +117,8 @@ def central_hinf(P: GeneralizedPlant, *, backoff: float = 0.1, verify_tol: float
         except SlycotError as exc:
             return _Checked(None, math.inf, False, f"SB10AD: {str(exc).strip().splitlines()[-1]}")
         K = ct.ss(out[1], out[2], out[3], out[4])
-        cl = S.lft(K, ny=P.nmeas, nu=P.ncon)
-        poles = np.linalg.eigvals(np.asarray(cl.A))
-        if poles.size and np.max(poles.real) >= 0:
-            return _Checked(K, math.inf, False, f"closed-loop pole with Re = {np.max(poles.real):.3g}")
-        norm = hinf_norm(cl)[0]
-        if norm > gamma * (1 + verify_tol):
-            return _Checked(K, norm, False, f"closed-loop norm {norm:.6g} above gamma {gamma:.6g}")
-        return _Checked(K, norm, True, "")
+        chk = closed_loop_bound(S, K, P.nmeas, P.ncon, gamma, verify_tol)
+        return _Checked(K, chk.hinf_norm, chk.failure is None, chk.failure or "")
 
     try:
         gamma_sb = float(sb10ad(*args, 1e100, A, B, C, D, job=1)[0])

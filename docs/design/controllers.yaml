@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-17T22:26:52Z'
+created: '2026-12-17T23:45:35Z'
 provenance:
   method: interarea sequential decentralized Riccati central-controller mixed-sensitivity H-infinity design (Chaudhuri et
     al. 2003, with an input-disturbance channel)
-  input_hash: 52a6d7b9a05f81c8791a51f530433c84166e1f238f5fef5587206bc109a427de
+  input_hash: d21b93ade634840be773ec8f7f03843e980ff969c94d053b631fa7b59458689a
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: d9bbd89eb6cc377e2ce2f8ce6172102fa7b644f7cc9316fc8fd7aeb321ae69f7
   operating_point:
