@@ -48,6 +48,7 @@ from interarea.wire.topics import (
     END_STEP,
     FLAG_BUSY,
     FLAG_PING,
+    FLAG_SHARED,
     MEASUREMENT_LABEL,
     PING_STEP,
     SCENARIO_EVENTS_TOPIC,
@@ -66,6 +67,12 @@ PROBE_WAIT = 0.02
 #: How long nodes may answer "busy with another run" before the bridge refuses, wall s: a node started
 #: on its own frees itself one second after its last run fell silent (controllers.node.REBIND_IDLE).
 BUSY_PATIENCE = 2.5
+#: How long a bridge listens in the domain, from the creation of its topics, before a run may start,
+#: wall s. Discovery is asynchronous: another run's bridge, or its nodes' answers, can become visible
+#: after this run's own nodes have answered the ping (a node answers within milliseconds), so the
+#: checks of :meth:`RosLink._refuse_if_shared` need a window of their own. Fast DDS announces a new
+#: participant five times at 0.1 s (its defaults), so one second covers discovery with a margin.
+DISCOVERY_GUARD = 1.0
 
 
 class RosLink:
@@ -122,6 +129,8 @@ class RosLink:
         self.ping_ok: set = set()
         self.busy: dict = {}                   # device -> when its node first answered "busy with another run"
         self.foreign: dict = {}                # (device, run id) -> commands of another run dropped
+        self.shared: set = set()               # devices whose node has just seen another run's messages
+        self._created = time.monotonic()
         self._other_bridge = False
         self._diag_in: list = []
         self._pending: dict[str, Answer] = {}
@@ -151,6 +160,8 @@ class RosLink:
                 self._foreign(dev, a.run)
                 continue
             if a.k == PING_STEP and a.flags & FLAG_PING:
+                if a.flags & FLAG_SHARED:
+                    self.shared.add(dev)
                 if a.flags & FLAG_BUSY:
                     self.busy.setdefault(dev, time.monotonic())
                 else:
@@ -185,9 +196,20 @@ class RosLink:
                 if self.node.count_publishers(measurement_topic(d)) > 1]
 
     def _refuse_if_shared(self) -> None:
-        """UserError when another run uses this domain: a busy node, or another bridge's publisher."""
+        """UserError when another run uses this domain.
+
+        Its signs: a node busy with another run; a node of this run that has just
+        seen another run's messages (FLAG_SHARED); another run's commands; another
+        bridge's publisher on a measurement topic. Any one is enough, since
+        discovery can show them in any order.
+        """
         dom = self.node.context.get_domain_id()
         now = time.monotonic()
+        seen = sorted({d for d, _run in self.foreign} | self.shared)
+        if seen:
+            names = ", ".join(node_name(d) for d in self.devices if d in seen)
+            raise UserError(f"another run's messages reach {names} in ROS domain {dom}: two runs cannot share "
+                            f"one domain; give this run another --domain-id")
         if any(now - t0 > BUSY_PATIENCE for t0 in self.busy.values()):
             names = ", ".join(node_name(d) for d in self.devices if d in self.busy)
             raise UserError(f"{names} in ROS domain {dom} serve(s) another run: two runs cannot share "
@@ -213,13 +235,15 @@ class RosLink:
         while True:
             now = time.monotonic()
             if now >= next_ping:
+                # Every device, also those that answered: until the run starts, a node's answer can
+                # still bring FLAG_SHARED.
                 for d in self.devices:
-                    if d not in self.ping_ok and self.pub_meas[d].get_subscription_count() > 0:
+                    if self.pub_meas[d].get_subscription_count() > 0:
                         self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, ping))
                 next_ping = now + 0.2
             self._take(0.05)
             self._refuse_if_shared()
-            if self.ping_ok >= set(self.devices):
+            if self.ping_ok >= set(self.devices) and now - self._created >= DISCOVERY_GUARD:
                 self._notes = [n for n in self._notes if n.kind == "crosstalk"]
                 return
             if now >= t_end:

@@ -48,6 +48,7 @@ from interarea.wire.topics import (
     FLAG_BUSY,
     FLAG_NONFINITE,
     FLAG_PING,
+    FLAG_SHARED,
     PING_STEP,
     command_stamped_topic,
     command_topic,
@@ -63,6 +64,9 @@ HOUSEKEEPING_PERIOD = 0.2
 #: A node started on its own (run_id 0) takes a new run's ping only after the run it serves has
 #: been silent this long, wall s: a bridge that pings while another run is live is told "busy".
 REBIND_IDLE = 1.0
+#: A ping answer says FLAG_SHARED when another run's message arrived within this many wall s: a run
+#: that is still going publishes every step, one that ended (or fell silent) no longer counts.
+SHARED_RECENT = 2.0
 
 
 def _parse_cli(argv: list[str], device: str | None):
@@ -161,6 +165,7 @@ class ControllerNode:
         self._last_seen = 0.0                    # monotonic time of its last accepted message
         self._last_run = self.serving            # the run answered last (for the log)
         self.foreign: dict[int, int] = {}        # other runs' messages ignored, by run id
+        self._foreign_last = -math.inf           # monotonic time of the last of them
         self.last_nonfinite: tuple[int, float] | None = None
         self._reported_nonfinite = 0
         self._next_diag = time.monotonic()
@@ -194,7 +199,9 @@ class ControllerNode:
                 self._answer(k, t, math.nan, FLAG_PING | FLAG_BUSY, run)
             return
         if k == PING_STEP:
-            self._answer(k, t, math.nan, FLAG_PING, run)
+            # Another run's messages lately: tell this bridge, which then refuses to start.
+            shared = time.monotonic() - self._foreign_last < SHARED_RECENT
+            self._answer(k, t, math.nan, FLAG_PING | (FLAG_SHARED if shared else 0), run)
             return
         if self.ctrl.k_last is not None and k < self.ctrl.k_last:
             # Step numbers went back: a new run (the node outlives runs under `interarea launch`).
@@ -227,6 +234,8 @@ class ControllerNode:
             return True
         n = self.foreign.get(run, 0)
         self.foreign[run] = n + 1
+        if k != PING_STEP:          # a live run's steps; another bridge's ping is answered "busy" instead
+            self._foreign_last = now
         if n == 0:
             self._node.get_logger().error(
                 f"messages of another run (id {run}) on {self.in_topic} ignored: this node serves run "

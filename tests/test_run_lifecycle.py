@@ -233,6 +233,82 @@ def test_a_node_answers_another_runs_ping_as_busy_and_takes_a_new_run_when_the_f
         node.kill_all()
 
 
+def test_a_node_of_a_run_that_sees_another_runs_steps_says_so_in_its_ping_answer():
+    """FLAG_SHARED (controllers/node.py): the sign that reaches a bridge however discovery is ordered."""
+    import math
+
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.controllers.node import SHARED_RECENT
+    from interarea.wire import cdr
+    from interarea.wire.topics import FLAG_PING, FLAG_SHARED, MEASUREMENT_LABEL, reliable_qos
+    from interarea.wire.waitset import SubscriptionWaiter
+
+    from ros_helpers import ros_node, start_node
+
+    dom = domain_id()
+    mine, other = 4321, 56789
+    node = start_node("csc", "--ros-args", "-p", f"run_id:={mine}", dom=dom)
+    try:
+        with ros_node(dom) as probe:
+            pub = probe.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
+            sub = probe.create_subscription(Float64MultiArray, "/csc/command_stamped", lambda m: None,
+                                            reliable_qos(), raw=True)
+            waiter = SubscriptionWaiter(probe, [sub])
+
+            def ping(timeout=30.0):
+                t_end = time.monotonic() + timeout
+                while time.monotonic() < t_end:
+                    pub.publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (-1, 0.0, 0.0, math.nan, mine)))
+                    for _s, raw in waiter.wait(0.2):
+                        v = cdr.parse_float64_array(raw)[1]
+                        if v[0] == -1 and v[4] == mine:
+                            return int(v[3])
+                raise AssertionError(f"no ping answer; node output:\n{node.text()}")
+
+            try:
+                assert ping() == FLAG_PING                        # nothing foreign seen yet
+                pub.publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (0, 0.0, 0.01, 11.0, other)))
+                t_end = time.monotonic() + 30.0
+                while "messages of another run" not in node.text() and time.monotonic() < t_end:
+                    time.sleep(0.05)
+                assert ping() == FLAG_PING | FLAG_SHARED          # another run's step, just now
+                time.sleep(SHARED_RECENT + 0.5)                   # that run has fallen silent
+                assert ping() == FLAG_PING
+            finally:
+                waiter.destroy()
+    finally:
+        node.kill_all()
+
+
+def test_a_run_is_refused_when_another_runs_commands_reach_its_bridge(tmp_path):
+    """The sign of the CI failure of 2026-12-17: the other bridge not yet discovered, its nodes' commands seen."""
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.wire import cdr
+    from interarea.wire.topics import COMMAND_LABEL, reliable_qos
+
+    from ros_helpers import ros_node
+
+    dom = domain_id()
+    sc = write_scenario(tmp_path / "s.yaml", duration=1.0)
+    with ros_node(dom) as probe:
+        pub = probe.create_publisher(Float64MultiArray, "/svc/command_stamped", reliable_qos())
+        run = start_interarea("run", sc, "-o", tmp_path / "s.mcap", "--domain-id", dom, "--no-progress", dom=dom)
+        try:
+            k, t_end = 0, time.monotonic() + 120.0
+            while run.p.poll() is None and time.monotonic() < t_end:   # a live run's node: a command per 10 ms
+                pub.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, 0.01 * k, 0.0, 0.0, 777)))
+                k += 1
+                time.sleep(0.01)
+            assert run.wait(timeout=60) == 2, run.text()
+        finally:
+            run.kill_all()
+    assert "another run's messages reach svc_controller" in run.text(), run.text()
+    assert "cannot share one domain" in run.text()
+    assert not (tmp_path / "s.mcap").exists()
+
+
 def test_the_recording_names_the_run_id_and_every_message_carries_it(tmp_path):
     sc = write_scenario(tmp_path / "ids.yaml", duration=0.5)
     dom = domain_id()

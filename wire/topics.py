@@ -28,6 +28,9 @@ Two families of topics carry the same numbers:
   answers only that run, and a node started on its own (``run_id`` 0) serves
   one run at a time and answers another run's ping with :data:`FLAG_BUSY`
   (until that run says goodbye, ``k = -2``, or has been silent for a second).
+  A node that has just seen another run's messages answers its own run's ping
+  with :data:`FLAG_SHARED`, and a bridge refuses to start on either flag or on
+  another run's commands.
   Messages without the fifth value (other tools) count as run 0.
 
 Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
@@ -64,6 +67,7 @@ FLAG_ANTIWINDUP = 4  # anti-windup: the state update (or, in a stall, its outwar
 FLAG_PING = 8        # answer to the readiness ping (k = -1)
 FLAG_REPEAT = 16     # measurement for an already answered step: previous answer re-sent
 FLAG_BUSY = 32       # ping answer: this node serves another run (the ping's run id is echoed)
+FLAG_SHARED = 64     # ping answer: this node has just seen messages of another run (two runs share the domain)
 
 PING_STEP = -1
 #: The bridge's goodbye (k = -2, its run id): a node started on its own is free for the next run at once.
