@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import os
 import signal
 import sys
 import threading
@@ -34,7 +35,8 @@ def default_output(scenario, link: str) -> Path:
     return Path("recordings") / f"{scenario.name}-{'reference' if link == 'local' else 'ros'}-{stamp}.mcap"
 
 
-def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_id: int = 0) -> dict:
+def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_id: int = 0,
+                 network=None) -> dict:
     """The MCAP metadata records of a run (written first)."""
 
     run = {"scenario": scenario.name, "scenario_file": scenario.path, "scenario_sha256": scenario.sha256,
@@ -49,6 +51,10 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
            "started_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
     if domain_id is not None:
         run["ros_domain_id"] = str(domain_id)
+    if network is not None:
+        run["network"] = json.dumps({"hosts": {h: network.address(h) for h in network.hosts},
+                                     "namespaces": {h: network.namespace(h) for h in network.hosts},
+                                     **network.ros_environment()})
     return {"run": run, "scenario": {"yaml": scenario.text},
             "controllers": {"yaml": cfile.text, "path": cfile.path},
             "operating_point": {k: json.dumps(v) for k, v in scenario.operating_point.items()}}
@@ -56,7 +62,7 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
 
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
                  launch: bool = True, progress: bool = False, log=None, on_started=None,
-                 wait_subscribers=()):
+                 wait_subscribers=(), netns: bool = False):
     """Run a scenario and record it.
 
     Parameters
@@ -81,12 +87,28 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     wait_subscribers : list of str
         Before the first step, wait until each of these topics has a
         subscriber besides the nodes (:meth:`RosLink.wait_subscribers`).
+    netns : bool
+        Put the bridge and each node on a host of its own: network namespaces
+        on a private subnet (:class:`interarea.wire.netns.PrivateNetwork`),
+        removed when the run ends. Needs root; with ``launch`` only. This
+        process's main thread stays in the bridge's namespace afterwards.
 
     Returns
     -------
     (RunResult, Path)
     """
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    if netns and link != "ros":
+        raise UserError("--netns puts the bridge and the nodes on hosts of their own: it needs ROS 2 "
+                        "(not with --no-ros)")
+    if netns and not launch:
+        raise UserError("--netns starts the nodes in their namespaces itself: it cannot use nodes already "
+                        "running (not with --no-launch)")
+    if netns:
+        from interarea.wire.netns import unavailable
+        why = unavailable()
+        if why:
+            raise UserError(f"--netns: {why}")
     cpath = controllers if controllers is not None else scenario.controllers
     cfile = load_controller_file(cpath)
     for w in cfile.warnings():
@@ -119,11 +141,12 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             lk = LocalLink(refs, run_id)
         else:
             lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
-                                                            wait_subscribers, run_id)
+                                                            wait_subscribers, run_id, netns)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
-        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id, run_id))
+        network = launcher.network if launcher is not None else None
+        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id, run_id, network))
         sim.rec = rec
         log(f"[bridge] {scenario.name}: {lk.mode}, {scenario.duration:g} s at h = {scenario.step_size:g} s, "
             f"devices {','.join(scenario.devices) or 'none'}, recording {out}")
@@ -141,11 +164,20 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             if rclpy_ctx is not None:
                 rclpy_ctx()
             codes = launcher.stop() if launcher is not None else {}
+            traffic = None
+            if launcher is not None and launcher.network is not None:
+                try:
+                    traffic = launcher.network.traffic()
+                except UserError as exc:
+                    log(f"[bridge] warning: the links' counters were not read: {exc}")
+                launcher.network.down()
             if rec is not None:
                 summary = result.summary() if result is not None else {}
                 summary["status"] = status
                 if launcher is not None:
                     summary["node_exit_status"] = json.dumps({node_name(d): c for d, c in codes.items()})
+                if traffic is not None:
+                    summary["network_traffic"] = json.dumps(traffic)
                 rec.close(summary)
 
 
@@ -198,12 +230,12 @@ def check_events(fmu_path, scenario) -> None:
         plant.close()
 
 
-def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id):
+def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
 
     Everything that starts is inside one ``try``: an error or a Ctrl-C at any
-    point (also while the nodes are starting) stops the nodes before it
-    propagates.
+    point (also while the nodes are starting) stops the nodes (and removes the
+    private network) before it propagates.
     """
     # The ROS side only here: a --no-ros run neither loads rclpy nor starts DDS.
     from interarea.controllers.launcher import Launcher
@@ -215,7 +247,7 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
     from interarea.bridge.rosio import RosLink
 
     launcher = None
-    ctx = node = lk = None
+    ctx = node = lk = network = None
 
     def close():
         if lk is not None:
@@ -226,12 +258,21 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
             rclpy.shutdown(context=ctx)
 
     try:
+        if netns:
+            from interarea.wire.netns import PREFIX_LEN, SUBNET, PrivateNetwork
+
+            network = PrivateNetwork(["bridge", *scenario.devices])
+            network.up()
+            os.environ.update(network.ros_environment())
+            network.enter("bridge")          # before rclpy.init: the DDS threads inherit the namespace
+            log(f"[bridge] private network {SUBNET}.0/{PREFIX_LEN}: "
+                + ", ".join(f"{h} {network.address(h)}" for h in network.hosts))
         ctx = rclpy.context.Context()
         rclpy.init(context=ctx, domain_id=domain_id)
         node = rclpy.create_node("interarea_bridge", context=ctx)
         if launch:
             launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path,
-                                step_size=scenario.step_size, log=log, run_id=run_id)
+                                step_size=scenario.step_size, log=log, run_id=run_id, network=network)
             launcher.start()
             launcher.wait_in_graph(node)
         sc = scenario
@@ -246,6 +287,8 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
             close()
             if launcher is not None:
                 launcher.stop()
+            if network is not None:
+                network.down()
         raise
     return lk, launcher, close, domain_id
 

@@ -36,6 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-launch", action="store_true",
                    help="do not start nodes: use nodes already running in the domain")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--netns", action="store_true",
+                   help="separate hosts: the bridge and each node in a network namespace of its own on a "
+                        "private subnet (10.213.0.0/24, DDS over UDP to those addresses only), removed when "
+                        "the run ends, also after SIGKILL; needs root (docs/ros.md)")
     p.add_argument("--wait-for-subscribers", default="", metavar="TOPICS",
                    help="comma-separated topics the bridge publishes (e.g. /clock,/plant/line_50_51/P): before "
                         "the first step, wait up to 30 s until each has a subscriber besides the controller "
@@ -95,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     result, out = run_scenario(sc, out_path=args.output, link="local" if args.no_ros else "ros",
                                controllers=args.controllers, domain_id=args.domain_id,
                                launch=not args.no_launch, progress=not args.no_progress,
-                               wait_subscribers=wait_topics)
+                               wait_subscribers=wait_topics, netns=args.netns)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):

@@ -86,10 +86,13 @@ class Launcher:
         More ``--ros-args`` per device.
     run_id : int, optional
         The run the nodes serve (``-p run_id:=N``); None: whichever run pings first.
+    network : interarea.wire.netns.PrivateNetwork, optional
+        Start each node inside its device's host of this network (``ip netns exec``), with the
+        network's DDS environment; default: every node on this machine's loopback.
     """
 
     def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None,
-                 run_id: int | None = None):
+                 run_id: int | None = None, network=None):
         self.devices = list(devices)
         self.domain_id = domain_id
         self.controllers = controllers
@@ -97,13 +100,18 @@ class Launcher:
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.extra = extra_args or {}
         self.run_id = run_id
+        self.network = network
         self.nodes: list[NodeProcess] = []
 
     def start(self) -> None:
         env = ros_env(self.domain_id)
         env[PARENT_PID_ENV] = str(os.getpid())
+        if self.network is not None:
+            env.update(self.network.ros_environment())
         for d in self.devices:
             cmd = node_command(d, self.controllers, self.step_size, self.extra.get(d), self.run_id)
+            if self.network is not None:
+                cmd = self.network.command(d, cmd)
             p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  bufsize=1, process_group=0)
             np_ = NodeProcess(d, p)
@@ -112,7 +120,8 @@ class Launcher:
                 th.start()
                 np_.threads.append(th)
             self.nodes.append(np_)
-            self.log(f"[launch] started {np_.name} (pid {p.pid}, ROS_DOMAIN_ID {self.domain_id})")
+            where = f", host {self.network.address(d)}" if self.network is not None else ""
+            self.log(f"[launch] started {np_.name} (pid {p.pid}, ROS_DOMAIN_ID {self.domain_id}{where})")
 
     def _forward(self, np_: NodeProcess, stream) -> None:
         for line in stream:
