@@ -39,11 +39,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interarea.bridge.impair import ImpairedLinks
 from interarea.wire.topics import (
     BRIDGE_FAULTS_TOPIC,
     BRIDGE_TIMING_TOPIC,
     COMMAND_LABEL,
     DEVICES,
+    LINKS_TOPIC,
     MEASUREMENT_LABEL,
     SCENARIO_EVENTS_TOPIC,
     TIMING_LABEL,
@@ -95,6 +97,9 @@ class RunResult:
     missed_deadlines : int
     crosstalk : list of str
         What was seen of another run in the same ROS domain (its messages were dropped).
+    links : dict
+        Impaired links (:meth:`ImpairedLinks.summary`): per device, messages lost and the
+        largest age of what was used; empty without impairment.
     """
 
     steps: int = 0
@@ -108,6 +113,7 @@ class RunResult:
     missed_deadlines: int = 0
     max_age_steps: dict = field(default_factory=dict)
     crosstalk: list = field(default_factory=list)
+    links: dict = field(default_factory=dict)
 
     @property
     def exit_status(self) -> int:
@@ -134,6 +140,8 @@ class RunResult:
             d["missed_deadlines"] = self.missed_deadlines
         if self.max_age_steps:
             d["max_command_age_steps"] = json.dumps(self.max_age_steps)
+        if self.links:
+            d["links"] = json.dumps(self.links)
         return d
 
 
@@ -413,6 +421,10 @@ class CoSimulation:
         self.deferred = DeferredRecords(recorder, self.devices)
         n_est = int(math.ceil(scenario.duration_ns / scenario.step_ns)) + len(scenario.events) + 2
         self.pacing = Pacing(scenario.realtime_factor, n_est)
+        # Impaired links (bridge/impair.py), only when the scenario asks: otherwise nothing changes.
+        self.links = ImpairedLinks(scenario.links, self.devices) if scenario.links.active else None
+        self.links_label = "k" + "".join(f",{d}_sample,{d}_command" for d in self.devices)
+        self._sent_cmd = {d: -1 for d in self.devices}
         self.roundtrip = np.zeros(n_est)   # per step: measurements out -> every command in, wall s
         self.busy = np.zeros(n_est)        # per step: its start -> doStep done, wall s
 
@@ -504,7 +516,12 @@ class CoSimulation:
         link, t_ns = self.link, self.t_ns
         t, h_ns = t_ns / 1e9, next_t_ns - t_ns
         h = h_ns / 1e9
-        meas = {d: (k, t, h, y[self.dev_index[d]], self.run_id) for d in self.devices}
+        links = self.links
+        if links is None:
+            meas = {d: (k, t, h, y[self.dev_index[d]], self.run_id) for d in self.devices}
+        else:
+            got = {d: links.measurement(d, k, t_ns, y[self.dev_index[d]]) for d in self.devices}
+            meas = {d: (k, t, h, got[d][0], self.run_id) for d in self.devices}
         t_pub = time.perf_counter()
         link.publish_step(k, t_ns, h_ns, y, meas)
         # Recording while the nodes compute: the bridge's own work overlaps the round trip.
@@ -514,7 +531,8 @@ class CoSimulation:
         self.roundtrip[k] = link.last_arrival(t_pub) - t_pub
         for note in notes:
             self._fault(note.device, note.kind, note.detail)
-        for device, detail in self.policy.apply(k, answers):
+        applied_from = answers if links is None else self._through_links(k, t_ns, t, answers, got)
+        for device, detail in self.policy.apply(k, applied_from):
             self._fault(device, "invalid", detail)
         self.deferred.commands(t_ns, answers)
         write(self.policy.inputs())
@@ -528,6 +546,33 @@ class CoSimulation:
         self.deferred.timing(t_ns, self.timing_label,
                               [k, t, self.pacing.lateness_of(k), self.busy[k], self.roundtrip[k]] + ages)
         return done
+
+    def _through_links(self, k: int, t_ns: int, t: float, answers: dict, got: dict) -> dict:
+        """The commands the devices receive at step k over the impaired links (held when none is new).
+
+        A node's answer enters its command link once (in real time the latest answer can be the
+        same over several steps); a non-finite one does not (the policy reports it). A device
+        without an answer and ``on_timeout: zero`` is left out, so the policy zeroes it. Each
+        step's sample and command steps are recorded on ``/bridge/links``.
+        """
+        out, row = {}, [float(k)]
+        for d in self.devices:
+            a = answers.get(d)
+            u_new = None
+            if a is not None and a.k > self._sent_cmd[d]:
+                self._sent_cmd[d] = a.k
+                if math.isfinite(a.u):
+                    u_new = a.u
+                else:
+                    out[d] = a                   # reported as invalid; the input is held
+            u, j = self.links.command(d, k, t_ns, u_new)
+            row += [float(got[d][1]), float(j)]
+            if d in out or (a is None and self.sc.on_timeout == "zero"):
+                continue
+            out[d] = Answer(k, t, u, a.flags if a is not None else 0, self.run_id)
+        if self.rec:
+            self.rec.array(LINKS_TOPIC, t_ns, self.links_label, row)
+        return out
 
     def _final_instant(self, k: int, y) -> None:
         """The end time: published and recorded, no command."""
@@ -543,7 +588,8 @@ class CoSimulation:
                          sim_s=self.t_ns / 1e9, roundtrip_s=self.roundtrip[:n], step_wall_s=self.busy[:n],
                          lateness_s=self.pacing.lateness[:n] if paced else np.zeros(0),
                          missed_deadlines=self.pacing.missed, max_age_steps=self.policy.max_age if paced else {},
-                         crosstalk=[f["detail"] for f in self.faults if f["kind"] == "crosstalk"])
+                         crosstalk=[f["detail"] for f in self.faults if f["kind"] == "crosstalk"],
+                         links=self.links.summary() if self.links is not None else {})
 
 
 def check_signals(plant, signals) -> None:

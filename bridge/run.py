@@ -51,6 +51,8 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
            "started_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
     if domain_id is not None:
         run["ros_domain_id"] = str(domain_id)
+    if scenario.links.active:
+        run["links"] = json.dumps(scenario.links.describe())
     if network is not None:
         run["network"] = json.dumps({"hosts": {h: network.address(h) for h in network.hosts},
                                      "namespaces": {h: network.namespace(h) for h in network.hosts},

@@ -29,6 +29,11 @@ defaults are the paper's run)::
       - {time: 1.08, action: fault_off}
       - {time: 1.08, action: open, line: line_1_2_1}   # open | close a circuit
     record: [G1.delta, ...]     # FMU outputs published and recorded besides the controller inputs
+    links:                      # impaired links, applied by the bridge in simulated time (bridge/impair.py)
+      seed: 1                   #   seed of the loss and jitter draws
+      measurement: {delay: 0.02, jitter: 0.005, loss: 0.05}   # bridge -> node, s, s, probability
+      command: {delay: 0.02, jitter: 0.005, loss: 0.05}       # node -> bridge
+      csc: {command: {delay: 0.05}}                            # per-device overrides
 
 Relative paths (``fmu``, ``controllers``) are relative to the scenario file.
 """
@@ -44,6 +49,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from interarea.bridge.impair import Impairments, parse_links
 from interarea.controllers.spec import COMMITTED_NAME, PLACEHOLDER_NAME
 from interarea.core.errors import UserError
 from interarea.wire.topics import DEVICES, is_fmu_variable_name
@@ -59,7 +65,7 @@ DEFAULT_RECORD = ["G1.delta", "G14.delta", "G15.delta", "G16.delta", "line_1_2_2
 _ACTIONS = {"fault_on": {"bus"}, "fault_off": set(), "open": {"line"}, "close": {"line"}}
 _KEYS = {"format", "version", "name", "description", "operating_point", "fmu", "step_size", "duration",
          "mode", "realtime_factor", "devices", "controllers", "command_timeout", "on_timeout", "events",
-         "record"}
+         "record", "links"}
 _OP_KEYS = {"tie_flow_mw", "csc_flow_mw", "cps_flow_mw", "outages", "load_model"}
 _LINE_RE = re.compile(r"^line_\d+_\d+(_\d+)?$")
 
@@ -111,6 +117,7 @@ class Scenario:
     on_timeout: str
     events: tuple
     record: tuple
+    links: Impairments = field(default_factory=Impairments)
     text: str = ""
     path: str = "<default>"
     sha256: str = ""
@@ -243,6 +250,7 @@ def parse_scenario(text: str, path: str = "<scenario>", base: Path | None = None
     if not isinstance(rec, list) or any(not isinstance(r, str) or not is_fmu_variable_name(r) for r in rec):
         problems.append(f"record: {rec!r} must be a list of FMU output names such as G1.delta")
         rec = []
+    links = parse_links(doc.get("links"), problems)
     if problems:
         raise UserError("\n".join(f"{path}: {p}" for p in problems))
     base = base or Path(".")
@@ -261,7 +269,7 @@ def parse_scenario(text: str, path: str = "<scenario>", base: Path | None = None
                     operating_point=dict(op), fmu=rel(doc.get("fmu")), step_ns=_ns(h), duration_ns=_ns(dur),
                     mode=mode, realtime_factor=rtf, devices=tuple(d for d in DEVICES if d in devs),
                     controllers=ctrl, command_timeout=timeout, on_timeout=on_to,
-                    events=tuple(events), record=tuple(rec), text=text, path=path,
+                    events=tuple(events), record=tuple(rec), links=links, text=text, path=path,
                     sha256=hashlib.sha256(text.encode()).hexdigest())
 
 

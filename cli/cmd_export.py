@@ -31,7 +31,7 @@ def expected_type(topic: str) -> str | None:
     if topic.startswith("/plant/") or topic in {tp.command_topic(d) for d in tp.DEVICES}:
         return msgdefs.FLOAT64
     stamped = {f(d) for d in tp.DEVICES for f in (tp.measurement_topic, tp.command_stamped_topic)}
-    if topic in stamped or topic == tp.BRIDGE_TIMING_TOPIC:
+    if topic in stamped or topic in (tp.BRIDGE_TIMING_TOPIC, tp.LINKS_TOPIC):
         return msgdefs.FLOAT64_ARRAY
     return {tp.CLOCK_TOPIC: msgdefs.CLOCK, tp.DIAGNOSTICS_TOPIC: msgdefs.DIAGNOSTIC_ARRAY,
             tp.SCENARIO_EVENTS_TOPIC: msgdefs.STRING, tp.BRIDGE_FAULTS_TOPIC: msgdefs.STRING}.get(topic)

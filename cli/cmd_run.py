@@ -31,6 +31,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--step-size", type=float, default=None, metavar="S", help="override the step, s")
     p.add_argument("--devices", default=None, metavar="LIST",
                    help="override the devices in the loop, e.g. csc,svc ('none' for open loop)")
+    imp = p.add_argument_group("impaired links (every measurement and command link; bridge/impair.py, "
+                               "applied by the bridge in simulated time, quantized to the step)")
+    imp.add_argument("--link-delay", type=float, default=None, metavar="MS", help="delay of each message, ms")
+    imp.add_argument("--link-jitter", type=float, default=None, metavar="MS",
+                     help="the delay varies uniformly within +-MS, ms")
+    imp.add_argument("--link-loss", type=float, default=None, metavar="P",
+                     help="probability that a message is lost, in [0, 1)")
+    imp.add_argument("--link-seed", type=int, default=None, metavar="N", help="seed of the loss and jitter draws")
     p.add_argument("--no-ros", action="store_true",
                    help="compute the controllers in this process (the reference run; no ROS 2 at all)")
     p.add_argument("--no-launch", action="store_true",
@@ -72,6 +80,15 @@ def apply_overrides(sc, args):
         kw["step_ns"] = int(round(args.step_size * 1e9))
     if args.devices is not None:
         kw["devices"] = tuple(devices_option(args.devices, allow_none=True))
+    link_opts = {"delay": args.link_delay, "jitter": args.link_jitter, "loss": args.link_loss}
+    if any(v is not None for v in link_opts.values()) or args.link_seed is not None:
+        from interarea.bridge.impair import with_overrides
+
+        ms = {k: (v / 1e3 if k != "loss" and v is not None else v) for k, v in link_opts.items()}
+        try:
+            kw["links"] = with_overrides(sc.links, seed=args.link_seed, **ms)
+        except ValueError as exc:
+            raise UserError(f"--link-*: {exc}") from None
     return sc.with_changes(**kw) if kw else sc
 
 

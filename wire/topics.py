@@ -53,6 +53,8 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 SCENARIO_EVENTS_TOPIC = "/scenario/events"
 BRIDGE_FAULTS_TOPIC = "/bridge/faults"
 BRIDGE_TIMING_TOPIC = "/bridge/timing"
+#: Impaired links (bridge/impair.py): per step, each device's measurement sample and applied command, by step.
+LINKS_TOPIC = "/bridge/links"
 
 #: Layout labels written into MultiArrayDimension.label, so a recording
 #: explains its own arrays.
