@@ -91,10 +91,13 @@ class RosLink:
     on_timeout : {"hold", "zero"}
     run_id : int
         This run's id, sent with every measurement; commands must echo it.
+    accept_unstamped : bool
+        Also apply commands without a run id (run 0: a controller of another tool that does not
+        echo it); by default they are refused and reported like any publisher not of this run.
     """
 
     def __init__(self, node, devices, signals, command_timeout: float, lockstep: bool = True,
-                 on_timeout: str = "hold", run_id: int = 0):
+                 on_timeout: str = "hold", run_id: int = 0, accept_unstamped: bool = False):
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64, Float64MultiArray, String
@@ -108,6 +111,7 @@ class RosLink:
         self.timeout = float(command_timeout)
         self.on_timeout = on_timeout
         self.run_id = int(run_id)
+        self.accept_unstamped = bool(accept_unstamped)
         qos = reliable_qos()
         self.pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos)
         self.pub_sig = [node.create_publisher(Float64, signal_topic(s), qos) for s in signals]
@@ -130,6 +134,10 @@ class RosLink:
         self.busy: dict = {}                   # device -> when its node first answered "busy with another run"
         self.foreign: dict = {}                # (device, run id) -> commands of another run dropped
         self.shared: set = set()               # devices whose node has just seen another run's messages
+        self.unstamped: dict = {}              # device -> commands without a run id refused
+        self._unstamped_since: dict = {}       # device -> when the first of them came
+        self._trusted: dict = {}               # topic -> publisher GIDs in the graph when the run started
+        self._intruders: set = set()           # (topic, GID) reported
         self._created = time.monotonic()
         self._other_bridge = False
         self._diag_in: list = []
@@ -155,10 +163,13 @@ class RosLink:
             except Exception as exc:  # noqa: BLE001 - any undecodable answer is a fault, not a crash
                 self._notes.append(LinkNote(dev, "invalid", f"undecodable command ({exc})"))
                 continue
-            # run 0: a controller of another tool that does not echo the run id -- accepted.
-            if a.run and a.run != self.run_id:
-                self._foreign(dev, a.run)
-                continue
+            if a.run != self.run_id:
+                if a.run:
+                    self._foreign(dev, a.run)
+                    continue
+                if not self.accept_unstamped:    # run 0: not echoing the run id (another tool, or an intruder)
+                    self._unstamped(dev)
+                    continue
             if a.k == PING_STEP and a.flags & FLAG_PING:
                 if a.flags & FLAG_SHARED:
                     self.shared.add(dev)
@@ -189,6 +200,51 @@ class RosLink:
             self._notes.append(LinkNote(dev, "crosstalk", f"commands of another run (id {run}) on "
                                         f"{command_stamped_topic(dev)} dropped: two runs share ROS domain "
                                         f"{self.node.context.get_domain_id()}"))
+
+    def _unstamped(self, dev: str) -> None:
+        """A command without a run id: refused (unless accept_unstamped), reported once per device."""
+        n = self.unstamped.get(dev, 0)
+        self.unstamped[dev] = n + 1
+        if n == 0:
+            self._unstamped_since[dev] = time.monotonic()
+            self._notes.append(LinkNote(dev, "intruder", f"commands without this run's id on "
+                                        f"{command_stamped_topic(dev)} refused (a publisher not of this run; "
+                                        f"--accept-unstamped admits a controller of another tool)"))
+
+    def _publishers(self, topic: str) -> dict:
+        """GID -> ``namespace/name`` of the nodes publishing on ``topic`` (the ROS graph)."""
+        return {".".join(f"{b:02x}" for b in i.endpoint_gid): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.node.get_publishers_info_by_topic(topic)}
+
+    def _guarded_topics(self) -> list[str]:
+        return [t for d in self.devices for t in (command_stamped_topic(d), measurement_topic(d))]
+
+    def trust_current_publishers(self) -> None:
+        """Take the publishers now in the graph (this bridge, the run's nodes) as the run's own."""
+        self._trusted = {t: set(self._publishers(t)) for t in self._guarded_topics()}
+        for t in self._guarded_topics():
+            if t.endswith("/command_stamped") and len(self._trusted[t]) > 1:
+                self._notes.append(LinkNote(t.split("/")[1], "intruder", f"{len(self._trusted[t])} publishers on "
+                                            f"{t} when the run started: {self._describe(t, self._trusted[t])}"))
+
+    def _describe(self, topic: str, gids) -> str:
+        names = self._publishers(topic)
+        return ", ".join(f"{names.get(g, '?')} (gid {g})" for g in sorted(gids))
+
+    def _check_publishers(self) -> None:
+        """Report (once each) publishers on the run's topics that were not there when it started.
+
+        rclpy does not give a message's publisher GID here (its message info has no such field), so
+        a message cannot be refused by its sender: an intruder's commands are refused only when they
+        lack this run's id, and the graph check says who published (docs/ros.md, *Who may talk*).
+        """
+        for t in self._guarded_topics():
+            new = set(self._publishers(t)) - self._trusted.get(t, set())
+            for g in sorted(new):
+                if (t, g) not in self._intruders:
+                    self._intruders.add((t, g))
+                    self._notes.append(LinkNote(t.split("/")[1], "intruder",
+                                                f"{self._describe(t, [g])} publishes on {t}: not of this run"))
 
     def other_bridges(self) -> list[str]:
         """Measurement topics of this run on which someone else publishes too (another bridge)."""
@@ -243,14 +299,24 @@ class RosLink:
                 next_ping = now + 0.2
             self._take(0.05)
             self._refuse_if_shared()
+            lone = [d for d in self.devices if d not in self.ping_ok
+                    and now - self._unstamped_since.get(d, now) > BUSY_PATIENCE]
+            if lone:
+                raise UserError(f"{', '.join(node_name(d) for d in lone)} answer(s) the ping without this run's "
+                                f"id (a controller of another tool?): refused; --accept-unstamped admits it")
             if self.ping_ok >= set(self.devices) and now - self._created >= DISCOVERY_GUARD:
-                self._notes = [n for n in self._notes if n.kind == "crosstalk"]
+                self._notes = [n for n in self._notes if n.kind in ("crosstalk", "intruder")]
+                self.trust_current_publishers()
                 return
             if now >= t_end:
                 missing = [node_name(d) for d in self.devices if d not in self.ping_ok]
+                hint = ""
+                if any(d in self.unstamped for d in self.devices if d not in self.ping_ok):
+                    hint = ("; answers without this run's id were refused: a controller of another tool? "
+                            "--accept-unstamped admits it")
                 raise UserError(f"no answer from {', '.join(missing)} on its measurement topic within "
                                 f"{timeout:g} s (is the node running, in ROS_DOMAIN_ID "
-                                f"{self.node.context.get_domain_id()}?)")
+                                f"{self.node.context.get_domain_id()}?){hint}")
 
     def wait_subscribers(self, topics, timeout: float = 30.0, log=None) -> None:
         """Block until each of ``topics`` has a matched subscriber besides the controller nodes.
@@ -404,6 +470,7 @@ class RosLink:
         from interarea.wire.messages import ERROR, OK, WARN, diagnostics
 
         self._check_listeners()
+        self._check_publishers()
         others = self.other_bridges()
         if others and not self._other_bridge:
             self._other_bridge = True

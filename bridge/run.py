@@ -64,7 +64,7 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
 
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
                  launch: bool = True, progress: bool = False, log=None, on_started=None,
-                 wait_subscribers=(), netns: bool = False):
+                 wait_subscribers=(), netns: bool = False, accept_unstamped: bool = False):
     """Run a scenario and record it.
 
     Parameters
@@ -94,6 +94,9 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         on a private subnet (:class:`interarea.wire.netns.PrivateNetwork`),
         removed when the run ends. Needs root; with ``launch`` only. This
         process's main thread stays in the bridge's namespace afterwards.
+    accept_unstamped : bool
+        Apply commands without a run id (a controller of another tool); by
+        default refused and reported (:class:`RosLink`).
 
     Returns
     -------
@@ -143,7 +146,7 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
             lk = LocalLink(refs, run_id)
         else:
             lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
-                                                            wait_subscribers, run_id, netns)
+                                                            wait_subscribers, run_id, netns, accept_unstamped)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
@@ -232,7 +235,8 @@ def check_events(fmu_path, scenario) -> None:
         plant.close()
 
 
-def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False):
+def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False,
+               accept_unstamped=False):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
 
     Everything that starts is inside one ``try``: an error or a Ctrl-C at any
@@ -280,7 +284,7 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         sc = scenario
         signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
         lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
-                     on_timeout=sc.on_timeout, run_id=run_id)
+                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped)
         lk.wait_ready()
         log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")
         lk.wait_subscribers(list(wait_subscribers), log=log)

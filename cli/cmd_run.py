@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-launch", action="store_true",
                    help="do not start nodes: use nodes already running in the domain")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--accept-unstamped", action="store_true",
+                   help="also apply commands without this run's id (a controller of another tool that does not "
+                        "echo it); by default they are refused and listed in the run's faults")
     p.add_argument("--netns", action="store_true",
                    help="separate hosts: the bridge and each node in a network namespace of its own on a "
                         "private subnet (10.213.0.0/24, DDS over UDP to those addresses only), removed when "
@@ -116,11 +119,12 @@ def run(args: argparse.Namespace) -> int:
     result, out = run_scenario(sc, out_path=args.output, link="local" if args.no_ros else "ros",
                                controllers=args.controllers, domain_id=args.domain_id,
                                launch=not args.no_launch, progress=not args.no_progress,
-                               wait_subscribers=wait_topics, netns=args.netns)
+                               wait_subscribers=wait_topics, netns=args.netns,
+                               accept_unstamped=args.accept_unstamped)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):
             print(f"[bridge] fault at t = {f['t']:.3f} s: {f['device']}: {f['detail']}", file=sys.stderr)
-        elif f["kind"] == "crosstalk":
+        elif f["kind"] in ("crosstalk", "intruder"):
             print(f"[bridge] warning at t = {f['t']:.3f} s: {f['detail']}", file=sys.stderr)
     return result.exit_status

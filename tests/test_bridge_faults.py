@@ -164,7 +164,9 @@ def test_a_late_command_is_stale_and_never_applied(tmp_path):
         sub = node.create_subscription(Float64MultiArray, "/csc/measurement", lambda m: None, reliable_qos(),
                                        raw=True)
         waiter = SubscriptionWaiter(node, [sub])
-        run = start_interarea("run", sc, "--no-launch", "-o", out, "--domain-id", dom, "--no-progress", dom=dom)
+        # a controller of another tool, which does not echo the run id: admitted by --accept-unstamped
+        run = start_interarea("run", sc, "--no-launch", "-o", out, "--domain-id", dom, "--no-progress",
+                              "--accept-unstamped", dom=dom)
         try:
             while run.p.poll() is None:
                 for _s, raw in waiter.wait(0.1):

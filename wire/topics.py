@@ -31,7 +31,8 @@ Two families of topics carry the same numbers:
   A node that has just seen another run's messages answers its own run's ping
   with :data:`FLAG_SHARED`, and a bridge refuses to start on either flag or on
   another run's commands.
-  Messages without the fifth value (other tools) count as run 0.
+  Messages without the fifth value (other tools) count as run 0: a bridge
+  refuses such commands unless told to accept them (``--accept-unstamped``).
 
 Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
 used, so nothing has to be built.
