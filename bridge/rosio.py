@@ -67,6 +67,8 @@ PROBE_WAIT = 0.02
 #: How long nodes may answer "busy with another run" before the bridge refuses, wall s: a node started
 #: on its own frees itself one second after its last run fell silent (controllers.node.REBIND_IDLE).
 BUSY_PATIENCE = 2.5
+#: Graph checks (one a second) a new publisher may stay without its node's name before it is reported.
+UNNAMED_CHECKS = 3
 #: How long a bridge listens in the domain, from the creation of its topics, before a run may start,
 #: wall s. Discovery is asynchronous: another run's bridge, or its nodes' answers, can become visible
 #: after this run's own nodes have answered the ping (a node answers within milliseconds), so the
@@ -138,6 +140,11 @@ class RosLink:
         self._unstamped_since: dict = {}       # device -> when the first of them came
         self._trusted: dict = {}               # topic -> publisher GIDs in the graph when the run started
         self._intruders: set = set()           # (topic, GID) reported
+        self._unnamed: dict = {}               # (topic, GID) -> checks its node's name was still unknown
+        #: device -> how many times the run's launcher has started its node again (set by the run):
+        #: that many new publishers named like the device's node are the respawned node, not intruders.
+        self.respawned = lambda: {}
+        self._respawns_seen = {d: 0 for d in self.devices}
         self._created = time.monotonic()
         self._other_bridge = False
         self._diag_in: list = []
@@ -238,13 +245,27 @@ class RosLink:
         a message cannot be refused by its sender: an intruder's commands are refused only when they
         lack this run's id, and the graph check says who published (docs/ros.md, *Who may talk*).
         """
+        respawned = self.respawned()
         for t in self._guarded_topics():
-            new = set(self._publishers(t)) - self._trusted.get(t, set())
-            for g in sorted(new):
-                if (t, g) not in self._intruders:
-                    self._intruders.add((t, g))
-                    self._notes.append(LinkNote(t.split("/")[1], "intruder",
-                                                f"{self._describe(t, [g])} publishes on {t}: not of this run"))
+            pubs = self._publishers(t)
+            dev = t.split("/")[1]
+            for g in sorted(set(pubs) - self._trusted.get(t, set())):
+                if (t, g) in self._intruders:
+                    continue
+                name = pubs[g]
+                # Discovery can show an endpoint before its node's name: wait a few checks for it.
+                if "_NODE_NAME_UNKNOWN_" in name and self._unnamed.get((t, g), 0) < UNNAMED_CHECKS:
+                    self._unnamed[(t, g)] = self._unnamed.get((t, g), 0) + 1
+                    continue
+                if (t.endswith("/command_stamped") and name == f"/{node_name(dev)}"
+                        and respawned.get(dev, 0) > self._respawns_seen[dev]):
+                    self._respawns_seen[dev] += 1
+                    self._trusted[t].add(g)
+                    self._notes.append(LinkNote(dev, "respawned", f"{name} (gid {g}) publishes on {t}: the node "
+                                                f"this run started again ({self._respawns_seen[dev]})"))
+                    continue
+                self._intruders.add((t, g))
+                self._notes.append(LinkNote(dev, "intruder", f"{name} (gid {g}) publishes on {t}: not of this run"))
 
     def other_bridges(self) -> list[str]:
         """Measurement topics of this run on which someone else publishes too (another bridge)."""

@@ -64,7 +64,8 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
 
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
                  launch: bool = True, progress: bool = False, log=None, on_started=None,
-                 wait_subscribers=(), netns: bool = False, accept_unstamped: bool = False):
+                 wait_subscribers=(), netns: bool = False, accept_unstamped: bool = False,
+                 respawn: bool = False):
     """Run a scenario and record it.
 
     Parameters
@@ -97,6 +98,12 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     accept_unstamped : bool
         Apply commands without a run id (a controller of another tool); by
         default refused and reported (:class:`RosLink`).
+    respawn : bool
+        Start a node again when it dies during the run
+        (:class:`~interarea.controllers.launcher.Launcher`); it comes back with
+        zero state and the run's steady-state input bias (the measurement at
+        t = 0), and the run records the gap and the return (faults
+        ``timeout`` and ``recovered``).
 
     Returns
     -------
@@ -106,6 +113,9 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     if netns and link != "ros":
         raise UserError("--netns puts the bridge and the nodes on hosts of their own: it needs ROS 2 "
                         "(not with --no-ros)")
+    if respawn and (link != "ros" or not launch):
+        raise UserError("--respawn restarts the nodes this run starts: not with --no-ros or --no-launch "
+                        "(interarea launch --respawn does it for nodes started on their own)")
     if netns and not launch:
         raise UserError("--netns starts the nodes in their namespaces itself: it cannot use nodes already "
                         "running (not with --no-launch)")
@@ -145,8 +155,14 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         if link == "local":
             lk = LocalLink(refs, run_id)
         else:
+            bias = None
+            if respawn:
+                # The steady state the run starts in: a respawned node's bias (not its first, disturbed sample).
+                y0 = plant.output_reader([specs[d].input for d in scenario.devices])()
+                bias = {d: float(v) for d, v in zip(scenario.devices, y0) if specs[d].input_bias is None}
             lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
-                                                            wait_subscribers, run_id, netns, accept_unstamped)
+                                                            wait_subscribers, run_id, netns, accept_unstamped,
+                                                            bias)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
@@ -181,6 +197,8 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
                 summary["status"] = status
                 if launcher is not None:
                     summary["node_exit_status"] = json.dumps({node_name(d): c for d, c in codes.items()})
+                    if launcher.respawn:
+                        summary["node_respawns"] = json.dumps({node_name(d): k for d, k in launcher.respawns.items()})
                 if traffic is not None:
                     summary["network_traffic"] = json.dumps(traffic)
                 rec.close(summary)
@@ -236,7 +254,7 @@ def check_events(fmu_path, scenario) -> None:
 
 
 def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False,
-               accept_unstamped=False):
+               accept_unstamped=False, respawn_bias=None):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
 
     Everything that starts is inside one ``try``: an error or a Ctrl-C at any
@@ -278,13 +296,18 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         node = rclpy.create_node("interarea_bridge", context=ctx)
         if launch:
             launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path,
-                                step_size=scenario.step_size, log=log, run_id=run_id, network=network)
+                                step_size=scenario.step_size, log=log, run_id=run_id, network=network,
+                                respawn=respawn_bias is not None)
+            for d, b in (respawn_bias or {}).items():
+                launcher.respawn_args[d] = ["-p", f"input_bias:={b!r}"]
             launcher.start()
             launcher.wait_in_graph(node)
         sc = scenario
         signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
         lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
                      on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped)
+        if launcher is not None:
+            lk.respawned = lambda: dict(launcher.respawns)
         lk.wait_ready()
         log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")
         lk.wait_subscribers(list(wait_subscribers), log=log)

@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="step the nodes discretize for, s (default: the file's sample_time)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",
                    help="ROS_DOMAIN_ID (default $ROS_DOMAIN_ID, else one derived from the process id)")
+    p.add_argument("--respawn", action="store_true",
+                   help="start a node again when it dies (up to 5 times each; zero state, the controller "
+                        "file's input bias) instead of stopping the others")
     p.set_defaults(func=run)
 
 
@@ -38,4 +41,4 @@ def run(args: argparse.Namespace) -> int:
     for w in cfile.warnings():
         print(f"[launch] warning: {w}", file=sys.stderr)
     return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=cfile.path,
-                           step_size=args.step_size)
+                           step_size=args.step_size, respawn=args.respawn)

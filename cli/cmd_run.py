@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-launch", action="store_true",
                    help="do not start nodes: use nodes already running in the domain")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--respawn", action="store_true",
+                   help="start a node again when it dies during the run (zero state, the run's steady-state "
+                        "input bias); the recording shows the gap and the return")
     p.add_argument("--accept-unstamped", action="store_true",
                    help="also apply commands without this run's id (a controller of another tool that does not "
                         "echo it); by default they are refused and listed in the run's faults")
@@ -120,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
                                controllers=args.controllers, domain_id=args.domain_id,
                                launch=not args.no_launch, progress=not args.no_progress,
                                wait_subscribers=wait_topics, netns=args.netns,
-                               accept_unstamped=args.accept_unstamped)
+                               accept_unstamped=args.accept_unstamped, respawn=args.respawn)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):

@@ -69,6 +69,11 @@ def node_command(device: str, controllers=None, step_size: float | None = None, 
     return cmd
 
 
+#: How often the respawn loop looks at the nodes, s; how many times a node is started again at most.
+RESPAWN_POLL_S = 0.1
+RESPAWN_LIMIT = 5
+
+
 class Launcher:
     """The node processes of one run.
 
@@ -89,10 +94,14 @@ class Launcher:
     network : interarea.wire.netns.PrivateNetwork, optional
         Start each node inside its device's host of this network (``ip netns exec``), with the
         network's DDS environment; default: every node on this machine's loopback.
+    respawn : bool
+        Start a node again when it exits without being asked (up to :data:`RESPAWN_LIMIT` times
+        each); the new node starts from its controller file with zero state, and with
+        :attr:`respawn_args` (a run puts its steady-state input bias there).
     """
 
     def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None,
-                 run_id: int | None = None, network=None):
+                 run_id: int | None = None, network=None, respawn: bool = False):
         self.devices = list(devices)
         self.domain_id = domain_id
         self.controllers = controllers
@@ -101,27 +110,56 @@ class Launcher:
         self.extra = extra_args or {}
         self.run_id = run_id
         self.network = network
+        self.respawn = respawn
+        self.respawn_args: dict[str, list] = {}   # device -> more --ros-args for a respawned node
+        self.respawns: dict[str, int] = {d: 0 for d in self.devices}
+        self.exits: list[tuple[str, int]] = []     # (device, status) of every node that exited unasked
         self.nodes: list[NodeProcess] = []
+        self._env: dict = {}
+        self._stopping = threading.Event()
+        self._supervisor: threading.Thread | None = None
 
     def start(self) -> None:
         env = ros_env(self.domain_id)
         env[PARENT_PID_ENV] = str(os.getpid())
         if self.network is not None:
             env.update(self.network.ros_environment())
+        self._env = env
         for d in self.devices:
-            cmd = node_command(d, self.controllers, self.step_size, self.extra.get(d), self.run_id)
-            if self.network is not None:
-                cmd = self.network.command(d, cmd)
-            p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                 bufsize=1, process_group=0)
-            np_ = NodeProcess(d, p)
-            for stream in (p.stdout, p.stderr):
-                th = threading.Thread(target=self._forward, args=(np_, stream), daemon=True)
-                th.start()
-                np_.threads.append(th)
-            self.nodes.append(np_)
-            where = f", host {self.network.address(d)}" if self.network is not None else ""
-            self.log(f"[launch] started {np_.name} (pid {p.pid}, ROS_DOMAIN_ID {self.domain_id}{where})")
+            self.nodes.append(self._spawn(d, self.extra.get(d)))
+        if self.respawn:
+            self._supervisor = threading.Thread(target=self._supervise, name="respawn", daemon=True)
+            self._supervisor.start()
+
+    def _spawn(self, d: str, extra, note: str = "") -> NodeProcess:
+        cmd = node_command(d, self.controllers, self.step_size, extra, self.run_id)
+        if self.network is not None:
+            cmd = self.network.command(d, cmd)
+        p = subprocess.Popen(cmd, env=self._env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             bufsize=1, process_group=0)
+        np_ = NodeProcess(d, p)
+        for stream in (p.stdout, p.stderr):
+            th = threading.Thread(target=self._forward, args=(np_, stream), daemon=True)
+            th.start()
+            np_.threads.append(th)
+        where = f", host {self.network.address(d)}" if self.network is not None else ""
+        self.log(f"[launch] started {np_.name} (pid {p.pid}, ROS_DOMAIN_ID {self.domain_id}{where}{note})")
+        return np_
+
+    def _supervise(self) -> None:
+        """The respawn loop: a node that exited unasked is started again, until the limit."""
+        while not self._stopping.wait(RESPAWN_POLL_S):
+            for i, n in enumerate(self.nodes):
+                rc = n.proc.poll()
+                if rc is None or self._stopping.is_set() or self.respawns[n.device] >= RESPAWN_LIMIT:
+                    continue
+                self.respawns[n.device] += 1
+                self.exits.append((n.device, rc))
+                k = self.respawns[n.device]
+                self.log(f"[launch] {n.name} exited with status {rc}: starting it again "
+                         f"({k} of at most {RESPAWN_LIMIT}), zero state")
+                extra = list(self.extra.get(n.device) or []) + list(self.respawn_args.get(n.device, []))
+                self.nodes[i] = self._spawn(n.device, extra, note=f", respawn {k}")
 
     def _forward(self, np_: NodeProcess, stream) -> None:
         for line in stream:
@@ -133,8 +171,9 @@ class Launcher:
         return {n.device: n.proc.pid for n in self.nodes}
 
     def dead(self) -> list[NodeProcess]:
-        """Nodes whose process has exited."""
-        return [n for n in self.nodes if n.proc.poll() is not None]
+        """Nodes whose process has exited (and that will not be respawned)."""
+        return [n for n in self.nodes if n.proc.poll() is not None
+                and not (self.respawn and self.respawns[n.device] < RESPAWN_LIMIT)]
 
     def _startup_error(self, n: NodeProcess) -> UserError:
         for th in n.threads:
@@ -166,6 +205,9 @@ class Launcher:
 
     def stop(self, grace: float = 5.0) -> dict:
         """SIGINT every live node, then SIGTERM / SIGKILL after ``grace`` s; returns device -> status."""
+        self._stopping.set()
+        if self._supervisor is not None:
+            self._supervisor.join(timeout=5)
         for n in self.nodes:
             if n.proc.poll() is None:
                 try:
@@ -218,7 +260,8 @@ def graph_watcher(domain_id: int):
     return node, close
 
 
-def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, log=None, ready=None) -> int:
+def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, log=None, ready=None,
+                    respawn: bool = False) -> int:
     """``interarea launch``: start the nodes, wait for them in the graph, supervise until Ctrl-C or a death.
 
     Returns
@@ -234,7 +277,8 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
         A node refused to start (its error line) or never appeared in the graph.
     """
 
-    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log)
+    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log,
+                        respawn=respawn)
     log = launcher.log
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:

@@ -33,6 +33,7 @@ slow imports.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import struct
 import sys
@@ -138,8 +139,12 @@ class ControllerNode:
         if self.input_mode not in ("stamped", "plain"):
             raise UserError(f"input_mode {self.input_mode!r} must be 'stamped' or 'plain'")
 
+        bias = declare("input_bias", math.nan, "steady-state value subtracted from the input, pu; NaN = the "
+                                               "controller file's (a node respawned during a run gets the run's)")
         self.file = load_controller_file(cfile or None)
         self.spec = self.file.spec(dev0)
+        if math.isfinite(bias):
+            self.spec = dataclasses.replace(self.spec, input_bias=float(bias))
         for w in self.spec.pole_warnings():
             node.get_logger().warning(f"{self.file.path}: {w}")
         self.h = float(h) if h and h > 0 else self.spec.sample_time
