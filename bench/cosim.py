@@ -12,8 +12,14 @@ line_1_2_1 opened) with the three controller nodes:
    its wall-clock deadline; goal < 2 ms) and missed deadlines (a step that
    finished after the next step's deadline; goal 0).
 
-Usage: ``python bench/cosim.py [--lockstep-s 30] [--realtime-s 60]``. Prints
-a table; the numbers depend on the machine's load (2 shared cores here).
+With ``--rt-priority N`` the real-time run is repeated with real-time
+scheduling (``interarea run --rt-priority``: SCHED_FIFO, locked memory, the
+garbage collector frozen); with ``--netns`` the ROS runs are repeated with the
+bridge and each node in a network namespace of its own (``--netns``; needs
+root), beside the loopback figures.
+
+Usage: ``python bench/cosim.py [--lockstep-s 30] [--realtime-s 60] [--rt-priority 50] [--netns]``.
+Prints a table; the numbers depend on the machine's load (2 shared cores here).
 """
 
 from __future__ import annotations
@@ -33,6 +39,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lockstep-s", type=float, default=30.0)
     ap.add_argument("--realtime-s", type=float, default=60.0)
     ap.add_argument("--step", type=float, default=0.01)
+    ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                    help="also the real-time run with SCHED_FIFO priority N, locked memory, no GC")
+    ap.add_argument("--netns", action="store_true", help="also the ROS runs with every process on a host of its own")
     args = ap.parse_args(argv)
 
     from interarea.bridge.plant import FmuPlant, ensure_fmu
@@ -68,6 +77,21 @@ def main(argv=None) -> int:
         ros, _ = run_scenario(lock, out_path=tmp / "ros.mcap", link="ros", domain_id=domain, log=quiet)
         size = (tmp / "ros.mcap").stat().st_size
         real, _ = run_scenario(rt, out_path=tmp / "rt.mcap", link="ros", domain_id=domain, log=quiet)
+        variants = []       # (label, lockstep result or None, real-time result)
+        if args.rt_priority is not None:
+            r, _ = run_scenario(rt, out_path=tmp / "rt_fifo.mcap", link="ros", domain_id=domain, log=quiet,
+                                rt_priority=args.rt_priority)
+            variants.append((f"loopback, SCHED_FIFO {args.rt_priority}", None, r))
+        if args.netns:
+            # last: the namespace runs leave this process's main thread in a removed namespace
+            lk, _ = run_scenario(lock, out_path=tmp / "ns.mcap", link="ros", domain_id=domain, log=quiet, netns=True)
+            r, _ = run_scenario(rt, out_path=tmp / "ns_rt.mcap", link="ros", domain_id=domain, log=quiet,
+                                netns=True)
+            variants.append(("4 namespaces", lk, r))
+            if args.rt_priority is not None:
+                r, _ = run_scenario(rt, out_path=tmp / "ns_rt_fifo.mcap", link="ros", domain_id=domain, log=quiet,
+                                    netns=True, rt_priority=args.rt_priority)
+                variants.append((f"4 namespaces, SCHED_FIFO {args.rt_priority}", None, r))
 
     def ms(x):
         return f"{x * 1e3:.3f}"
@@ -94,6 +118,16 @@ def main(argv=None) -> int:
           f"{real.steps}; command age max {real.max_age_steps} steps; faults {len(real.faults)}")
     print(f"goal p99 jitter < 2 ms: {'met' if jit99 < 2e-3 else 'NOT met'}; "
           f"goal no missed deadline: {'met' if real.missed_deadlines == 0 else 'NOT met'}")
+    if variants:
+        print(f"\n{'variant':<34} {'lockstep x real time':>21} {'rt jitter p99 ms':>17} {'max ms':>8} "
+              f"{'missed':>7}")
+        print(f"{'loopback':<34} {ros.realtime_factor:>20.1f}x {ms(jit99):>17} {ms(lat.max()):>8} "
+              f"{real.missed_deadlines:>7}")
+        for label, lk, r in variants:
+            la = np.abs(r.lateness_s)
+            lx = f"{lk.realtime_factor:.1f}x" if lk is not None else "-"
+            print(f"{label:<34} {lx:>21} {ms(float(np.percentile(la, 99))):>17} {ms(la.max()):>8} "
+                  f"{r.missed_deadlines:>7}")
     return 0
 
 

@@ -65,7 +65,7 @@ def run_metadata(scenario, cfile, fmu_path, link_mode: str, domain_id=None, run_
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
                  launch: bool = True, progress: bool = False, log=None, on_started=None,
                  wait_subscribers=(), netns: bool = False, accept_unstamped: bool = False,
-                 respawn: bool = False):
+                 respawn: bool = False, rt_priority: int | None = None):
     """Run a scenario and record it.
 
     Parameters
@@ -104,6 +104,10 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         zero state and the run's steady-state input bias (the measurement at
         t = 0), and the run records the gap and the return (faults
         ``timeout`` and ``recovered``).
+    rt_priority : int, optional
+        Real-time scheduling for the run (:mod:`interarea.bridge.rtsched`: SCHED_FIFO at this
+        priority, inherited by the DDS threads and the nodes; locked memory; the garbage collector
+        frozen), each measure where the machine permits it, said in the log and the metadata.
 
     Returns
     -------
@@ -146,6 +150,17 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         plant.close()
         raise
     run_id = new_run_id()
+    measures = []
+    if rt_priority is not None:
+        from interarea.bridge import rtsched
+
+        try:
+            measures = rtsched.apply(rt_priority)
+        except ValueError as exc:
+            plant.close()
+            raise UserError(f"--rt-priority: {exc}") from None
+        for m in measures:
+            log(f"[bridge] real time: {m}")
     launcher = None
     rclpy_ctx = None
     rec = None
@@ -167,7 +182,10 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
         network = launcher.network if launcher is not None else None
-        rec = Recorder(out, run_metadata(scenario, cfile, fmu, lk.mode, domain_id, run_id, network))
+        meta = run_metadata(scenario, cfile, fmu, lk.mode, domain_id, run_id, network)
+        if measures:
+            meta["run"]["realtime_measures"] = json.dumps(measures)
+        rec = Recorder(out, meta)
         sim.rec = rec
         log(f"[bridge] {scenario.name}: {lk.mode}, {scenario.duration:g} s at h = {scenario.step_size:g} s, "
             f"devices {','.join(scenario.devices) or 'none'}, recording {out}")
@@ -181,6 +199,10 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         # A second Ctrl-C (or SIGTERM) must not cut the cleanup short: the recording would lose its
         # summary and footer. SIGKILL still ends everything (the nodes stop by themselves then).
         with _signals_deferred(log):
+            if measures:
+                from interarea.bridge import rtsched
+
+                rtsched.restore()
             plant.close()
             if rclpy_ctx is not None:
                 rclpy_ctx()

@@ -34,6 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--step", type=float, default=0.01, metavar="S",
                    help="also check the loop sampled at this co-simulation step, as the nodes and the "
                         "bridge run it (default 0.01 s; 0 = skip)")
+    p.add_argument("--delay", type=float, default=None, metavar="MS",
+                   help="also close the sampled loop with this transport delay on every link (measurement and "
+                        "command), as `interarea run --link-delay MS` applies it, and list modes 1-3 and "
+                        "stability per row (needs --step > 0)")
     p.add_argument("--check", action="store_true",
                    help="exit 1 when a row misses the criteria (modes 1-3 zeta >= 0.10, mode 4 keeps its "
                         "open-loop damping, stable, also sampled at --step)")
@@ -74,10 +78,23 @@ def run(args: argparse.Namespace) -> int:
             print(f"[{i + 1}/{n}]   {res.seconds:.1f} s, closed-loop zeta {z}"
                   f"{'' if res.stable else ', UNSTABLE'}", file=sys.stderr, flush=True)
 
+    if args.delay is not None and not (args.delay >= 0 and args.delay <= 1000 and args.step):
+        raise UserError(f"--delay {args.delay}: must be between 0 and 1000 ms, with --step > 0")
     ev = evaluate(cfile, rows, devices=devices, progress=progress, step=args.step or None)
     print(format_tables(ev))
+    doc = ev.to_json()
+    if args.delay is not None:
+        from interarea.design.robustness.delay import evaluate_delay, format_delay
+
+        def say(i, n, row):
+            print(f"[{i + 1}/{n}] with {args.delay:g} ms on every link: Table {row.table} {row.scenario} ...",
+                  file=sys.stderr, flush=True)
+
+        delayed = evaluate_delay(cfile, rows, args.delay / 1e3, args.step, devices=devices, progress=say)
+        print(format_delay(delayed, args.delay / 1e3, args.step))
+        doc["delay"] = {"link_delay_ms": args.delay, "rows": [r.to_json() for r in delayed]}
     if args.json is not None:
-        write_json(args.json, ev.to_json())
+        write_json(args.json, doc)
         print(f"wrote {args.json}", file=sys.stderr)
     if any(r.error for r in ev.rows):
         return 1

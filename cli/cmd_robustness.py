@@ -52,6 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="faults run again through the ROS 2 nodes and compared (default 2; 0: none)")
     space.add_argument("--step", type=float, default=0.01, metavar="S",
                        help="co-simulation step: the sampled-loop check and the fault runs (default 0.01 s)")
+    space.add_argument("--delay", type=float, default=None, metavar="MS",
+                       help="also close each point's sampled loop with this transport delay on every link (as "
+                            "`interarea run --link-delay MS`): stability and modes 1-3 per point, counted in the "
+                            "report (default: none)")
     run = p.add_argument_group("running")
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="worker processes of the local Dask cluster (default: the CPU count)")
@@ -74,6 +78,8 @@ def _check_options(args) -> None:
         raise UserError(f"--step {args.step}: must lie in (0, 1] s")
     if not args.run_s > 0:
         raise UserError(f"--run-s {args.run_s}: must be positive")
+    if args.delay is not None and not 0 < args.delay <= 1000:
+        raise UserError(f"--delay {args.delay}: must lie in (0, 1000] ms")
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: at least one worker is needed")
     if args.points and args.no_linear:
@@ -128,13 +134,15 @@ def run_command(args: argparse.Namespace) -> int:
         print(f"interarea robustness: note: {cfile.path} holds PLACEHOLDER controllers, not a design",
               file=sys.stderr)
     pts, flt, options = _space(args, load_case())
+    if args.delay:
+        options["link_delay_ms"] = args.delay
     if not pts and not flt:
         raise UserError("nothing to run: no points and no faults")
     config = SweepConfig(controllers=cfile, points=pts, faults=flt, options=options, step=args.step,
                          run_s=args.run_s, ros_sample=args.ros_sample if flt else 0, workers=args.workers,
                          scheduler=args.scheduler,
                          cache_dir=None if args.no_cache else (args.cache_dir or default_cache_dir()),
-                         progress=not args.no_progress)
+                         progress=not args.no_progress, delay_s=(args.delay or 0.0) / 1e3)
     where = f"the Dask scheduler at {args.scheduler}" if args.scheduler else "a local Dask cluster"
     print(f"interarea robustness: {len(pts)} points and {len(flt)} faults on {where}", file=sys.stderr,
           flush=True)

@@ -44,6 +44,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-launch", action="store_true",
                    help="do not start nodes: use nodes already running in the domain")
     p.add_argument("--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID of the run")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="real-time scheduling for the run: SCHED_FIFO priority N (1-99) for the bridge, its DDS "
+                        "threads and the nodes, memory locked, the garbage collector frozen; each where the "
+                        "machine permits, said so (meant for --mode realtime)")
     p.add_argument("--respawn", action="store_true",
                    help="start a node again when it dies during the run (zero state, the run's steady-state "
                         "input bias); the recording shows the gap and the return")
@@ -123,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
                                controllers=args.controllers, domain_id=args.domain_id,
                                launch=not args.no_launch, progress=not args.no_progress,
                                wait_subscribers=wait_topics, netns=args.netns,
-                               accept_unstamped=args.accept_unstamped, respawn=args.respawn)
+                               accept_unstamped=args.accept_unstamped, respawn=args.respawn,
+                               rt_priority=args.rt_priority)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):

@@ -160,6 +160,9 @@ class SweepConfig:
         Folder of the per-task cache; None: no cache.
     progress : bool
         A progress bar on stderr.
+    delay_s : float
+        A transport delay on every link of the sampled loop, s (0: none): each point also gets
+        ``delayed`` (:func:`interarea.sweep.points.evaluate_point`).
     """
 
     controllers: object
@@ -173,13 +176,16 @@ class SweepConfig:
     scheduler: str | None = None
     cache_dir: Path | None = None
     progress: bool = True
+    delay_s: float = 0.0
 
 
 def _tasks(config: SweepConfig) -> list[tuple[str, dict]]:
     text = config.controllers.text
     items = [("fault", {"fault": f, "controllers_yaml": text, "run_s": float(config.run_s),
                         "step": float(config.step), "link": "local"}) for f in config.faults]
-    items += [("point", {"point": p, "controllers_yaml": text, "step": float(config.step)})
+    # the delay only when asked: a task without it keeps its cache key
+    extra = {"delay_s": float(config.delay_s)} if config.delay_s else {}
+    items += [("point", {"point": p, "controllers_yaml": text, "step": float(config.step), **extra})
               for p in config.points]
     return items
 

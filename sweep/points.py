@@ -60,6 +60,7 @@ from interarea.design.grid.case import LOAD_MODELS, Case, load_case
 from interarea.design.grid.network import check_connected
 from interarea.design.grid.opspec import OperatingPointSpec
 from interarea.design.linear.plant import linear_plant, modes_of
+from interarea.design.robustness.delay import delay_steps, follow_delay
 from interarea.design.robustness.evaluate import (
     BAND_HZ,
     EXTRA_OUTPUTS,
@@ -343,6 +344,7 @@ def evaluate_point(task: dict) -> dict:
     point = task["point"]
     out = empty_result(point)
     step = task.get("step", SAMPLED_STEP) or None
+    delay_s = float(task.get("delay_s", 0.0))
     cfile = parse_controller_text(task["controllers_yaml"])
     # One BLAS thread: the results then do not depend on how many threads a worker's BLAS has,
     # and many small eigenproblems run faster without threads on shared cores.
@@ -352,12 +354,12 @@ def evaluate_point(task: dict) -> dict:
             out.update(failure)
             out["class"] = "no_power_flow"
         else:
-            _evaluate_loop(out, op, cfile, step)
+            _evaluate_loop(out, op, cfile, step, delay_s)
     out["seconds"] = round(time.perf_counter() - t0, 3)
     return out
 
 
-def _evaluate_loop(out: dict, op, cfile, step: float | None) -> None:
+def _evaluate_loop(out: dict, op, cfile, step: float | None, delay_s: float = 0.0) -> None:
     """Fill ``out`` with the open- and closed-loop analysis of a solved point."""
     ctrls = loop_controllers(cfile)
     outputs = list(dict.fromkeys([sig for sig, _ in ctrls.values()] + list(EXTRA_OUTPUTS)))
@@ -379,3 +381,12 @@ def _evaluate_loop(out: dict, op, cfile, step: float | None) -> None:
     if step:
         sc = sampled_check(lin, loop_controllers(cfile, step=step), step)
         out["sampled_stable"], out["sampled_max_abs_z"] = sc.stable, float(sc.max_abs)
+    if step and delay_s:
+        # The sampled loop with delay_s on every link, modes 1-3 followed from the undelayed loop.
+        d = delay_steps(delay_s, step)
+        sampled = loop_controllers(cfile, step=step)
+        *_, (_n, track, max_abs) = follow_delay(lin, sampled, step, [m.closed_loop for m in lm.modes[:3]],
+                                                list(sampled), 2 * d, stop_unstable=False)
+        out["delayed"] = {"link_delay_s": delay_s, "steps_each_way": d, "max_abs_z": max_abs,
+                          "stable": bool(max_abs < 1.0),
+                          "modes_zeta": [float(-x.real / abs(x)) if abs(x) else 1.0 for x in track]}

@@ -704,6 +704,27 @@ def _not_evaluated_section(doc: dict) -> list[str]:
     return lines
 
 
+def _delay_section(doc: dict) -> list[str]:
+    """The points' sampled loops with a transport delay on every link (``--delay``), per set."""
+    pts = [p for p in doc.get("points") or [] if p.get("delayed") and p.get("class") == "evaluated"]
+    if not pts:
+        return []
+    d = pts[0]["delayed"]
+    rows = []
+    for name in (*POINT_SETS, None):
+        chosen = [p for p in pts if name is None or p.get("set") == name]
+        if not chosen:
+            continue
+        stable = [p for p in chosen if p["delayed"]["stable"]]
+        damped = [p for p in stable if all(z >= ZETA_MIN for z in p["delayed"]["modes_zeta"])]
+        rows.append([name or "all", len(chosen), len(stable), len(damped)])
+    return [f"## With {d['link_delay_s'] * 1e3:g} ms on every link", "",
+            f"Each evaluated point's loop sampled at the step with that transport delay on every measurement and "
+            f"command link ({d['steps_each_way']} step(s) each way; design/robustness/delay.py), modes 1-3 followed "
+            f"from the undelayed loop:", ""] + _table(
+        ["set", "evaluated points", "stable", f"modes 1–3 ζ ≥ {ZETA_MIN:g}"], rows)
+
+
 def _notes_section(doc: dict) -> list[str]:
     """What the computation noted about a point (``notes``) or a controlled run (``link_faults``)."""
     rows = [[p["name"], "; ".join(p["notes"])] for p in doc.get("points") or [] if p.get("notes")]
@@ -726,6 +747,7 @@ def report_markdown(doc: dict, summary: dict, figures: dict[str, Path | None]) -
     lines += _ros_section(doc, summary)
     lines += _breaks_section(doc, summary, figures.get(FIGURE_BREAKS))
     lines += _not_evaluated_section(doc)
+    lines += _delay_section(doc)
     lines += _notes_section(doc)
     return "\n".join(lines).rstrip("\n") + "\n"
 

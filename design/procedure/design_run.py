@@ -49,6 +49,7 @@ from interarea.design.procedure.report import (
 )
 from interarea.design.procedure.retune import VALIDATION_ROWS, RetuneOptions, check_point, model_set_rows, retune
 from interarea.design.procedure.sequential import DesignOptions, sequential_design
+from interarea.design.robustness.delay import design_point_margins
 from interarea.design.robustness.evaluate import OperatingPointCache, operating_point_of
 from interarea.design.robustness.fault_transient import paper_fault_transient
 from interarea.design.synthesis.mixsens import paper_weights
@@ -228,10 +229,17 @@ def run_design(op: PowerFlowResult, options: DesignOptions, out_dir: Path, *, si
     data = controller_file_dict(result, op, provenance, rt)
     cfile = out_dir / "controllers.yaml"
     write_controller_file(cfile, data)
+    say("delay margins of the sampled loops")
+    with single_blas_thread():
+        final = rt.controllers if rt is not None else result.controllers()
+        margins = design_point_margins({"pre-fault": pre, "post-fault": post}, op.case, final, options.step_size)
     say("drawing the figures")
     figs = plot_stage_figures(result, out_dir, pre)
-    (out_dir / "report.md").write_text(report_markdown(result, op, tables, figs, provenance, out_dir, rt))
-    (out_dir / "design.json").write_text(json.dumps(design_json(result, rt), indent=1) + "\n")
+    (out_dir / "report.md").write_text(report_markdown(result, op, tables, figs, provenance, out_dir, rt,
+                                                       margins))
+    doc = design_json(result, rt)
+    doc["delay_margins"] = [{k: v for k, v in m.items() if k != "text"} for m in margins]
+    (out_dir / "design.json").write_text(json.dumps(doc, indent=1) + "\n")
     return cfile, False
 
 

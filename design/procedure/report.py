@@ -193,8 +193,9 @@ def plot_stage_figures(result: DesignResult, out_dir: Path, pre_open) -> dict[st
 
 
 def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, provenance: dict,
-                    out_dir: Path, retuned=None) -> str:
-    """The design report (Markdown); ``retuned``: the multi-model retuning, if it ran."""
+                    out_dir: Path, retuned=None, margins=None) -> str:
+    """The design report (Markdown); ``retuned``: the multi-model retuning, if it ran; ``margins``:
+    :func:`interarea.design.robustness.delay.design_point_margins`."""
     o = result.options
     L = ["# interarea design report", "",
          f"Operating point: NETS→NYPS {op.nets_to_nyps_mw:.1f} MW ({', '.join(op.case.notes) or 'as scheduled'}); "
@@ -258,6 +259,8 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
               "close; the target mode of the stage is in bold.", "", stage_table(result, i), ""]
     if retuned is not None:
         L += retune_section(retuned)
+    if margins:
+        L += delay_margin_section(margins, result.options.step_size)
     L += ["## Other lightly damped closed-loop modes", "",
           "Closed-loop poles of the final design in the inter-area band 0.1-1 Hz with ζ below 0.1 that are "
           "not the four followed inter-area modes (field/exciter or controller modes); the local modes at "
@@ -284,6 +287,23 @@ def report_markdown(result: DesignResult, op, residue_tables: dict, figs: dict, 
               f"output {DEVICE_INPUT[st.device]}):", "", "```", transfer_function_text(K), "```", ""]
     L += ["## Provenance", "", "```", yaml.safe_dump(provenance, sort_keys=False).strip(), "```", ""]
     return "\n".join(L)
+
+
+def delay_margin_section(margins: list, step: float) -> list[str]:
+    """The report's section on the transport delay each loop stands (design/robustness/delay.py)."""
+    L = ["## Delay margins", "",
+         "How much transport delay the final controllers stand, in the loop sampled at the co-simulation step "
+         f"({step * 1e3:.0f} ms; the resolution): the loop delay, measurement plus command link, of one "
+         "device's loop (the others undelayed) or of every loop at once, up to which the loop stays stable, and "
+         "up to which the inter-area modes 1-3 keep ζ ≥ 0.10 (followed from the undelayed loop one step at a "
+         "time). A link delay of 20 ms on both links is a loop delay of 40 ms (`interarea run --link-delay 20`; "
+         "`interarea evaluate --delay 20` gives the same loop at the paper's operating points). \"≥\": the "
+         "search stopped there; \"none\": not even without delay.", "",
+         "| point | loop delayed | stable up to | modes 1-3 ζ ≥ 0.10 up to |", "| --- | --- | --- | --- |"]
+    for m in margins:
+        which = "every loop" if len(m["devices"]) > 1 else m["devices"][0].upper()
+        L.append(f"| {m['point']} | {which} | {m['text'][0]} | {m['text'][1]} |")
+    return L + [""]
 
 
 def retune_section(rt) -> list[str]:
