@@ -77,21 +77,21 @@ def main(argv=None) -> int:
         ros, _ = run_scenario(lock, out_path=tmp / "ros.mcap", link="ros", domain_id=domain, log=quiet)
         size = (tmp / "ros.mcap").stat().st_size
         real, _ = run_scenario(rt, out_path=tmp / "rt.mcap", link="ros", domain_id=domain, log=quiet)
-        variants = []       # (label, lockstep result or None, real-time result)
-        if args.rt_priority is not None:
-            r, _ = run_scenario(rt, out_path=tmp / "rt_fifo.mcap", link="ros", domain_id=domain, log=quiet,
-                                rt_priority=args.rt_priority)
-            variants.append((f"loopback, SCHED_FIFO {args.rt_priority}", None, r))
+        variants = []       # (label, lockstep run_result or None, real-time run_result)
+        # Each variant in a process of its own (`interarea run`): a run in network namespaces must be its
+        # process's first ROS 2 run, and real-time scheduling is then the run's alone.
+        fifo = ["--rt-priority", str(args.rt_priority)] if args.rt_priority is not None else None
+        if fifo:
+            variants.append((f"loopback, SCHED_FIFO {args.rt_priority}", None,
+                             _cli_run(tmp / "rt_fifo.mcap", domain, args.realtime_s, args.step, "realtime", fifo)))
         if args.netns:
-            # last: the namespace runs leave this process's main thread in a removed namespace
-            lk, _ = run_scenario(lock, out_path=tmp / "ns.mcap", link="ros", domain_id=domain, log=quiet, netns=True)
-            r, _ = run_scenario(rt, out_path=tmp / "ns_rt.mcap", link="ros", domain_id=domain, log=quiet,
-                                netns=True)
-            variants.append(("4 namespaces", lk, r))
-            if args.rt_priority is not None:
-                r, _ = run_scenario(rt, out_path=tmp / "ns_rt_fifo.mcap", link="ros", domain_id=domain, log=quiet,
-                                    netns=True, rt_priority=args.rt_priority)
-                variants.append((f"4 namespaces, SCHED_FIFO {args.rt_priority}", None, r))
+            variants.append(("4 namespaces",
+                             _cli_run(tmp / "ns.mcap", domain, args.lockstep_s, args.step, "lockstep", ["--netns"]),
+                             _cli_run(tmp / "ns_rt.mcap", domain, args.realtime_s, args.step, "realtime", ["--netns"])))
+            if fifo:
+                variants.append((f"4 namespaces, SCHED_FIFO {args.rt_priority}", None,
+                                 _cli_run(tmp / "ns_rt_fifo.mcap", domain, args.realtime_s, args.step, "realtime",
+                                          ["--netns", *fifo])))
 
     def ms(x):
         return f"{x * 1e3:.3f}"
@@ -124,11 +124,24 @@ def main(argv=None) -> int:
         print(f"{'loopback':<34} {ros.realtime_factor:>20.1f}x {ms(jit99):>17} {ms(lat.max()):>8} "
               f"{real.missed_deadlines:>7}")
         for label, lk, r in variants:
-            la = np.abs(r.lateness_s)
-            lx = f"{lk.realtime_factor:.1f}x" if lk is not None else "-"
-            print(f"{label:<34} {lx:>21} {ms(float(np.percentile(la, 99))):>17} {ms(la.max()):>8} "
-                  f"{r.missed_deadlines:>7}")
+            lx = f"{float(lk['realtime_factor']):.1f}x" if lk is not None else "-"
+            print(f"{label:<34} {lx:>21} {float(r['jitter_ms_p99']):>17.3f} {float(r['jitter_ms_max']):>8.3f} "
+                  f"{r['missed_deadlines']:>7}")
     return 0
+
+
+def _cli_run(out: Path, domain: int, seconds: float, step: float, mode: str, extra: list) -> dict:
+    """``interarea run`` of the paper's scenario in a child process; its recording's ``run_result``."""
+    import subprocess
+
+    from interarea.bridge.recording import read_recording
+
+    cmd = [sys.executable, "-m", "interarea", "run", "-o", str(out), "--domain-id", str(domain), "--no-progress",
+           "--duration", f"{seconds:g}", "--step-size", f"{step:g}", "--mode", mode, *extra]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr.strip().splitlines()[-1:]}")
+    return read_recording(out).metadata["run_result"]
 
 
 if __name__ == "__main__":

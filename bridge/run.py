@@ -275,6 +275,10 @@ def check_events(fmu_path, scenario) -> None:
         plant.close()
 
 
+#: Whether this process has started ROS 2 (a run with ``netns`` must be the first).
+_ROS_STARTED = False
+
+
 def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False,
                accept_unstamped=False, respawn_bias=None):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
@@ -303,6 +307,13 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         if ctx is not None:
             rclpy.shutdown(context=ctx)
 
+    global _ROS_STARTED
+    if netns and _ROS_STARTED:
+        # Fast DDS keeps per-process state (the interfaces it found, its transports) from the first
+        # participant: a participant made later in a namespace announces the old addresses.
+        raise UserError("--netns must be this process's first ROS 2 run (Fast DDS keeps the network it "
+                        "found first); start a new process for it")
+    _ROS_STARTED = True
     try:
         if netns:
             from interarea.wire.netns import PREFIX_LEN, SUBNET, PrivateNetwork

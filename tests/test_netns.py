@@ -11,7 +11,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -185,5 +184,15 @@ def test_a_stopped_run_leaves_no_namespace_and_no_node(tmp_path, how):
             subprocess.run(["ip", "netns", "del", n])
 
 
-if __name__ == "__main__":
-    sys.exit(pytest.main([__file__, "-v"]))
+
+@needs_netns
+def test_a_run_in_namespaces_must_be_its_processs_first_ros_run(monkeypatch, tmp_path):
+    from interarea.bridge import run as bridge_run
+    from interarea.bridge.scenario import load_scenario
+
+    monkeypatch.setattr(bridge_run, "_ROS_STARTED", True)
+    before = set(namespaces())
+    with pytest.raises(UserError, match="--netns must be this process's first ROS 2 run"):
+        bridge_run.run_scenario(load_scenario(write_scenario(tmp_path / "s.yaml")), out_path=tmp_path / "s.mcap",
+                                netns=True)
+    assert set(namespaces()) == before and not (tmp_path / "s.mcap").exists()
