@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="step the nodes discretize for, s (default: the file's sample_time)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",
                    help="ROS_DOMAIN_ID (default $ROS_DOMAIN_ID, else one derived from the process id)")
+    p.add_argument("--netns", action="store_true",
+                   help="each node in a network namespace of its own on a private subnet, with one more host for "
+                        "a bridge (the command to start it is printed); removed on exit; needs root (docs/ros.md)")
     p.add_argument("--respawn", action="store_true",
                    help="start a node again when it dies (up to 5 times each; zero state, the controller "
                         "file's input bias) instead of stopping the others")
@@ -34,6 +37,13 @@ def run(args: argparse.Namespace) -> int:
     from interarea.devices import devices_option
     from interarea.wire.rosenv import choose_domain_id
 
+    if args.netns:
+        from interarea.core.errors import UserError
+        from interarea.wire.netns import unavailable
+
+        why = unavailable()
+        if why:
+            raise UserError(f"--netns: {why}")
     devices = devices_option(args.devices)
     cfile = load_controller_file(args.controllers)  # refuse a bad file before any process starts
     for d in devices:
@@ -41,4 +51,4 @@ def run(args: argparse.Namespace) -> int:
     for w in cfile.warnings():
         print(f"[launch] warning: {w}", file=sys.stderr)
     return launch_and_wait(devices, choose_domain_id(args.domain_id), controllers=cfile.path,
-                           step_size=args.step_size, respawn=args.respawn)
+                           step_size=args.step_size, respawn=args.respawn, netns=args.netns)

@@ -261,7 +261,7 @@ def graph_watcher(domain_id: int):
 
 
 def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, log=None, ready=None,
-                    respawn: bool = False) -> int:
+                    respawn: bool = False, netns: bool = False) -> int:
     """``interarea launch``: start the nodes, wait for them in the graph, supervise until Ctrl-C or a death.
 
     Returns
@@ -277,12 +277,27 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
         A node refused to start (its error line) or never appeared in the graph.
     """
 
+    network = None
+    if netns:
+        # Each node on a host of its own, and one host left for a bridge (interarea run --no-launch in it).
+        from interarea.wire.netns import PrivateNetwork
+
+        network = PrivateNetwork(["bridge", *devices])
     launcher = Launcher(devices, domain_id, controllers=controllers, step_size=step_size, log=log,
-                        respawn=respawn)
+                        respawn=respawn, network=network)
     log = launcher.log
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
+        if network is not None:
+            network.up()
         launcher.start()
+        if network is not None:
+            os.environ.update(network.ros_environment())
+            network.enter("bridge")           # this process watches the graph from the bridge's host
+            env = " ".join(f"{k}='{v}'" for k, v in network.ros_environment().items())
+            log(f"[launch] private network: {', '.join(f'{h} {network.address(h)}' for h in network.hosts)}; "
+                f"a bridge for these nodes: ip netns exec {network.namespace('bridge')} env "
+                f"ROS_DOMAIN_ID={domain_id} {env} {sys.executable} -m interarea run --no-launch")
         node, close = graph_watcher(domain_id)
         try:
             launcher.wait_in_graph(node)
@@ -315,6 +330,8 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
         raise
     finally:
         signal.signal(signal.SIGTERM, prev)
+        if network is not None:
+            network.down()
 
 
 def _raise_interrupt(signum, frame):

@@ -196,3 +196,26 @@ def test_a_run_in_namespaces_must_be_its_processs_first_ros_run(monkeypatch, tmp
         bridge_run.run_scenario(load_scenario(write_scenario(tmp_path / "s.yaml")), out_path=tmp_path / "s.mcap",
                                 netns=True)
     assert set(namespaces()) == before and not (tmp_path / "s.mcap").exists()
+
+
+@needs_netns
+def test_launch_netns_puts_the_nodes_on_their_hosts_and_a_bridge_started_as_it_says_runs_on_them(tmp_path):
+    import shlex
+
+    dom = domain_id()
+    nodes = start_interarea("launch", "--netns", "--domain-id", dom, dom=dom)
+    try:
+        m = nodes.wait_for(r"a bridge for these nodes: (ip netns exec .*)$", timeout=90)
+        nodes.wait_for(r"\[launch\] running", timeout=90)
+        assert len(owned_by(nodes.p.pid)) == 5
+        cmd = shlex.split(m.group(1)) + ["-o", str(tmp_path / "b.mcap"), "--duration", "1", "--no-progress",
+                                         "--domain-id", str(dom)]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=str(REPO))
+        assert r.returncode == 0, r.stderr
+        assert "nodes answering: csc_controller, svc_controller, cps_controller" in r.stderr
+        nodes.p.send_signal(signal.SIGINT)
+        assert nodes.wait(timeout=60) == 0, nodes.text()
+    finally:
+        nodes.kill_all()
+    assert _wait_no_namespaces(nodes.p.pid) == []
+    assert int(read_recording(tmp_path / "b.mcap").metadata["run_result"]["steps"]) == 100
