@@ -72,9 +72,11 @@ UNNAMED_CHECKS = 3
 #: How long a bridge listens in the domain, from the creation of its topics, before a run may start,
 #: wall s. Discovery is asynchronous: another run's bridge, or its nodes' answers, can become visible
 #: after this run's own nodes have answered the ping (a node answers within milliseconds), so the
-#: checks of :meth:`RosLink._refuse_if_shared` need a window of their own. Fast DDS announces a new
-#: participant five times at 0.1 s (its defaults), so one second covers discovery with a margin.
-DISCOVERY_GUARD = 1.0
+#: checks of :meth:`RosLink._refuse_if_shared` need a window of their own. On a quiet machine
+#: discovery takes well under 0.5 s (Fast DDS announces a new participant five times at 0.1 s);
+#: with two busy loops on two cores it took more than 1 s (a test saw it). ``interarea run`` makes
+#: the topics before it starts its nodes, so their start-up (seconds) counts towards it too.
+DISCOVERY_GUARD = 2.0
 
 
 class RosLink:

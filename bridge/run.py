@@ -327,6 +327,12 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         ctx = rclpy.context.Context()
         rclpy.init(context=ctx, domain_id=domain_id)
         node = rclpy.create_node("interarea_bridge", context=ctx)
+        sc = scenario
+        signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
+        # The link's topics before the nodes start: discovery of this run's endpoints by anyone else
+        # in the domain (another run's nodes, an intruder) then has the nodes' start-up time too.
+        lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
+                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped)
         if launch:
             launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path,
                                 step_size=scenario.step_size, log=log, run_id=run_id, network=network,
@@ -335,11 +341,6 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
                 launcher.respawn_args[d] = ["-p", f"input_bias:={b!r}"]
             launcher.start()
             launcher.wait_in_graph(node)
-        sc = scenario
-        signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
-        lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
-                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped)
-        if launcher is not None:
             lk.respawned = lambda: dict(launcher.respawns)
         lk.wait_ready()
         log(f"[bridge] nodes answering: {', '.join(node_name(d) for d in sc.devices)}")

@@ -177,6 +177,20 @@ def ros_node(dom: int, name: str = "test_probe"):
         rclpy.shutdown(context=ctx)
 
 
+def node_probe(probe, device: str = "csc"):
+    """A publisher on ``device``'s measurement topic and a waiter on its command_stamped topic, on the
+    rclpy node ``probe``: a bridge's side of one link, to drive a node by hand. Returns (pub, waiter)."""
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.wire.topics import reliable_qos
+    from interarea.wire.waitset import SubscriptionWaiter
+
+    pub = probe.create_publisher(Float64MultiArray, f"/{device}/measurement", reliable_qos())
+    sub = probe.create_subscription(Float64MultiArray, f"/{device}/command_stamped", lambda m: None,
+                                    reliable_qos(), raw=True)
+    return pub, SubscriptionWaiter(probe, [sub])
+
+
 def pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

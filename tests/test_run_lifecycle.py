@@ -187,22 +187,16 @@ def test_a_node_answers_another_runs_ping_as_busy_and_takes_a_new_run_when_the_f
     """The node's side of the run id (controllers/node.py), driven by a probe in this process."""
     import math
 
-    from std_msgs.msg import Float64MultiArray
-
     from interarea.wire import cdr
-    from interarea.wire.topics import FLAG_BUSY, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
-    from interarea.wire.waitset import SubscriptionWaiter
+    from interarea.wire.topics import FLAG_BUSY, FLAG_PING, MEASUREMENT_LABEL
 
-    from ros_helpers import ros_node, start_node
+    from ros_helpers import node_probe, ros_node, start_node
 
     dom = domain_id()
     node = start_node("csc", dom=dom)
     try:
         with ros_node(dom) as probe:
-            pub = probe.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
-            sub = probe.create_subscription(Float64MultiArray, "/csc/command_stamped", lambda m: None,
-                                            reliable_qos(), raw=True)
-            waiter = SubscriptionWaiter(probe, [sub])
+            pub, waiter = node_probe(probe)
 
             def ask(values, timeout=30.0):
                 """Publish until an answer to this (k, run) comes back; the answer's values."""
@@ -237,24 +231,18 @@ def test_a_node_of_a_run_that_sees_another_runs_steps_says_so_in_its_ping_answer
     """FLAG_SHARED (controllers/node.py): the sign that reaches a bridge however discovery is ordered."""
     import math
 
-    from std_msgs.msg import Float64MultiArray
-
     from interarea.controllers.node import SHARED_RECENT
     from interarea.wire import cdr
-    from interarea.wire.topics import FLAG_PING, FLAG_SHARED, MEASUREMENT_LABEL, reliable_qos
-    from interarea.wire.waitset import SubscriptionWaiter
+    from interarea.wire.topics import FLAG_PING, FLAG_SHARED, MEASUREMENT_LABEL
 
-    from ros_helpers import ros_node, start_node
+    from ros_helpers import node_probe, ros_node, start_node
 
     dom = domain_id()
     mine, other = 4321, 56789
     node = start_node("csc", "--ros-args", "-p", f"run_id:={mine}", dom=dom)
     try:
         with ros_node(dom) as probe:
-            pub = probe.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
-            sub = probe.create_subscription(Float64MultiArray, "/csc/command_stamped", lambda m: None,
-                                            reliable_qos(), raw=True)
-            waiter = SubscriptionWaiter(probe, [sub])
+            pub, waiter = node_probe(probe)
 
             def ping(timeout=30.0):
                 t_end = time.monotonic() + timeout
