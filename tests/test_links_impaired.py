@@ -181,3 +181,19 @@ def test_a_run_through_the_nodes_over_impaired_links_equals_its_in_process_refer
             continue
         assert va.shape == vb.shape and va.size, t
         assert np.max(np.abs(va - vb)) <= 1e-12, t
+
+
+def test_the_link_options_impair_every_link_as_the_scenario_block_does(tmp_path):
+    links = {"seed": 5, "measurement": {"delay": 0.03, "jitter": 0.01, "loss": 0.2},
+             "command": {"delay": 0.03, "jitter": 0.01, "loss": 0.2}}
+    by_file = write_scenario(tmp_path / "file.yaml", duration=2.0, links=links)
+    plain = write_scenario(tmp_path / "plain.yaml", duration=2.0)
+    dom = domain_id()
+    a = interarea("run", by_file, "--no-ros", "-o", tmp_path / "a.mcap", "--no-progress", dom=dom)
+    b = interarea("run", plain, "--no-ros", "-o", tmp_path / "b.mcap", "--no-progress", "--link-delay", "30",
+                  "--link-jitter", "10", "--link-loss", "0.2", "--link-seed", "5", dom=dom)
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    ra, rb = read_recording(tmp_path / "a.mcap"), read_recording(tmp_path / "b.mcap")
+    assert json.loads(ra.metadata["run"]["links"]) == json.loads(rb.metadata["run"]["links"])
+    assert np.array_equal(ra.arrays("/bridge/links"), rb.arrays("/bridge/links"))
+    assert np.array_equal(ra.series("/plant/csc/u_ss")[1], rb.series("/plant/csc/u_ss")[1])
