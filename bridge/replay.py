@@ -24,6 +24,7 @@ from interarea.bridge.rosio import RosLink
 from interarea.controllers.launcher import Launcher, graph_watcher
 from interarea.controllers.spec import load_controller_file, recorded_controller_file
 from interarea.core.errors import UserError
+from interarea.wire import auth
 from interarea.wire.rosenv import choose_domain_id
 from interarea.wire.topics import DEVICES, command_stamped_topic, measurement_topic, new_run_id
 
@@ -171,13 +172,14 @@ def _replay_ros(series, devices, controllers, h, tolerance, domain_id, timeout, 
 
     domain_id = choose_domain_id(domain_id)
     run_id = new_run_id()   # the replay is a run of its own: another run in the domain cannot steer it
-    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=h, log=log, run_id=run_id)
+    key = auth.new_key()
+    launcher = Launcher(devices, domain_id, controllers=controllers, step_size=h, log=log, run_id=run_id, key=key)
     launcher.start()
     node, close = graph_watcher(domain_id)
     link = None
     try:
         launcher.wait_in_graph(node)
-        link = RosLink(node, devices, [], timeout, lockstep=True, run_id=run_id)
+        link = RosLink(node, devices, [], timeout, lockstep=True, run_id=run_id, key=key)
         link.wait_ready()
         link.start()
         res = {d: DeviceReplay(d) for d in devices}

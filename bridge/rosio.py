@@ -39,7 +39,7 @@ import time
 
 from interarea.bridge.core import Answer, LinkNote
 from interarea.core.errors import UserError
-from interarea.wire import cdr
+from interarea.wire import auth, cdr
 from interarea.wire.msgdefs import DIAGNOSTIC_ARRAY
 from interarea.wire.topics import (
     BRIDGE_FAULTS_TOPIC,
@@ -50,6 +50,7 @@ from interarea.wire.topics import (
     FLAG_PING,
     FLAG_SHARED,
     MEASUREMENT_LABEL,
+    MEASUREMENT_LABEL_SIGNED,
     PING_STEP,
     SCENARIO_EVENTS_TOPIC,
     command_stamped_topic,
@@ -98,10 +99,15 @@ class RosLink:
     accept_unstamped : bool
         Also apply commands without a run id (run 0: a controller of another tool that does not
         echo it); by default they are refused and reported like any publisher not of this run.
+    key : bytes, optional
+        The run's key (:mod:`interarea.wire.auth`): measurements go out tagged, and a command of
+        this run without a valid tag is refused and reported. None: no tags (nodes not started by
+        this run do not have the key).
     """
 
     def __init__(self, node, devices, signals, command_timeout: float, lockstep: bool = True,
-                 on_timeout: str = "hold", run_id: int = 0, accept_unstamped: bool = False):
+                 on_timeout: str = "hold", run_id: int = 0, accept_unstamped: bool = False,
+                 key: bytes | None = None):
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64, Float64MultiArray, String
@@ -116,6 +122,9 @@ class RosLink:
         self.on_timeout = on_timeout
         self.run_id = int(run_id)
         self.accept_unstamped = bool(accept_unstamped)
+        self.key = key
+        self._meas_label = MEASUREMENT_LABEL_SIGNED if key else MEASUREMENT_LABEL
+        self.forged: dict = {}                 # device -> commands with this run's id but no valid tag
         qos = reliable_qos()
         self.pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos)
         self.pub_sig = [node.create_publisher(Float64, signal_topic(s), qos) for s in signals]
@@ -179,6 +188,9 @@ class RosLink:
                 if not self.accept_unstamped:    # run 0: not echoing the run id (another tool, or an intruder)
                     self._unstamped(dev)
                     continue
+            elif self.key is not None and not auth.verify(self.key, v, 5):
+                self._forged(dev)                # this run's id without the key: a copied id
+                continue
             if a.k == PING_STEP and a.flags & FLAG_PING:
                 if a.flags & FLAG_SHARED:
                     self.shared.add(dev)
@@ -209,6 +221,21 @@ class RosLink:
             self._notes.append(LinkNote(dev, "crosstalk", f"commands of another run (id {run}) on "
                                         f"{command_stamped_topic(dev)} dropped: two runs share ROS domain "
                                         f"{self.node.context.get_domain_id()}"))
+
+    def _forged(self, dev: str) -> None:
+        """A command with this run's id but no valid tag: refused, reported once per device."""
+        n = self.forged.get(dev, 0)
+        self.forged[dev] = n + 1
+        if n == 0:
+            self._notes.append(LinkNote(dev, "intruder", f"commands with this run's id but without a valid tag on "
+                                        f"{command_stamped_topic(dev)} refused (a publisher that copied the run "
+                                        f"id; the run's nodes have its key)"))
+
+    def _send(self, dev: str, values) -> None:
+        """A measurement-topic message of this run (tagged when the run has a key)."""
+        if self.key is not None:
+            values = auth.signed(self.key, values)
+        self.pub_meas[dev].publish(cdr.cdr_float64_array(self._meas_label, values))
 
     def _unstamped(self, dev: str) -> None:
         """A command without a run id: refused (unless accept_unstamped), reported once per device."""
@@ -318,7 +345,7 @@ class RosLink:
                 # still bring FLAG_SHARED.
                 for d in self.devices:
                     if self.pub_meas[d].get_subscription_count() > 0:
-                        self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, ping))
+                        self._send(d, ping)
                 next_ping = now + 0.2
             self._take(0.05)
             self._refuse_if_shared()
@@ -400,7 +427,7 @@ class RosLink:
         self._arrival = 0.0
         self._collected = False
         for d, m in meas.items():
-            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (*m[:4], self.run_id)))
+            self._send(d, (*m[:4], self.run_id))
         self.publish_signals(t_ns, signals)
 
     def publish_signals(self, t_ns: int, signals) -> None:
@@ -528,8 +555,7 @@ class RosLink:
     def close(self) -> None:
         """Say goodbye on the measurement topics (nodes started on their own are free at once), then leave."""
         for d in self.devices:
-            self.pub_meas[d].publish(cdr.cdr_float64_array(MEASUREMENT_LABEL, (END_STEP, 0.0, 0.0, math.nan,
-                                                                                self.run_id)))
+            self._send(d, (END_STEP, 0.0, 0.0, math.nan, self.run_id))
         self.waiter.destroy()
 
 

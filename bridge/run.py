@@ -26,6 +26,7 @@ from interarea.controllers.discrete import METHOD, DiscreteController
 from interarea.controllers.spec import load_controller_file
 from interarea.core.errors import UserError
 from interarea.core.version import __version__
+from interarea.wire import auth
 from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
 from interarea.wire.topics import new_run_id, node_name
 
@@ -331,12 +332,14 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         signals = signal_list(sc, {d: cfile.spec(d) for d in sc.devices})
         # The link's topics before the nodes start: discovery of this run's endpoints by anyone else
         # in the domain (another run's nodes, an intruder) then has the nodes' start-up time too.
+        # A run that starts its nodes gives them a key: every message is tagged (wire/auth.py).
+        key = auth.new_key() if launch else None
         lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
-                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped)
+                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped, key=key)
         if launch:
             launcher = Launcher(scenario.devices, domain_id, controllers=cfile.path,
                                 step_size=scenario.step_size, log=log, run_id=run_id, network=network,
-                                respawn=respawn_bias is not None)
+                                respawn=respawn_bias is not None, key=key)
             for d, b in (respawn_bias or {}).items():
                 launcher.respawn_args[d] = ["-p", f"input_bias:={b!r}"]
             launcher.start()

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 from interarea.controllers.stopsignals import PARENT_PID_ENV
 from interarea.core.errors import UserError
+from interarea.wire.auth import KEY_ENV
 from interarea.wire.rosenv import apply_to_this_process, ros_env
 from interarea.wire.topics import device_mask, node_name
 
@@ -98,10 +99,13 @@ class Launcher:
         Start a node again when it exits without being asked (up to :data:`RESPAWN_LIMIT` times
         each); the new node starts from its controller file with zero state, and with
         :attr:`respawn_args` (a run puts its steady-state input bias there).
+    key : bytes, optional
+        The run's key (:mod:`interarea.wire.auth`), handed to the nodes in their environment
+        (with ``run_id``; not on the command line, which any user of the machine can list).
     """
 
     def __init__(self, devices, domain_id: int, controllers=None, step_size=None, log=None, extra_args=None,
-                 run_id: int | None = None, network=None, respawn: bool = False):
+                 run_id: int | None = None, network=None, respawn: bool = False, key: bytes | None = None):
         self.devices = list(devices)
         self.domain_id = domain_id
         self.controllers = controllers
@@ -110,6 +114,7 @@ class Launcher:
         self.extra = extra_args or {}
         self.run_id = run_id
         self.network = network
+        self.key = key
         self.respawn = respawn
         self.respawn_args: dict[str, list] = {}   # device -> more --ros-args for a respawned node
         self.respawns: dict[str, int] = {d: 0 for d in self.devices}
@@ -124,6 +129,9 @@ class Launcher:
         env[PARENT_PID_ENV] = str(os.getpid())
         if self.network is not None:
             env.update(self.network.ros_environment())
+        env.pop(KEY_ENV, None)
+        if self.key is not None and self.run_id:
+            env[KEY_ENV] = self.key.hex()
         self._env = env
         for d in self.devices:
             self.nodes.append(self._spawn(d, self.extra.get(d)))

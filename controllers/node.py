@@ -40,9 +40,11 @@ import sys
 import time
 
 from interarea.core.errors import UserError
+from interarea.wire import auth
 from interarea.wire.cdr import cdr_float64, cdr_float64_array, parse_float64, parse_float64_array
 from interarea.wire.topics import (
     COMMAND_LABEL,
+    COMMAND_LABEL_SIGNED,
     DEVICES,
     DIAGNOSTICS_TOPIC,
     END_STEP,
@@ -141,6 +143,13 @@ class ControllerNode:
 
         bias = declare("input_bias", math.nan, "steady-state value subtracted from the input, pu; NaN = the "
                                                "controller file's (a node respawned during a run gets the run's)")
+        try:
+            # The run's key (wire/auth.py), handed over in the environment by the run that starts
+            # the node; only a node serving that one run (run_id set) uses it.
+            self.key = auth.key_from_environment() if self.run_id else None
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        self.n_forged = 0
         self.file = load_controller_file(cfile or None)
         self.spec = self.file.spec(dev0)
         if math.isfinite(bias):
@@ -203,6 +212,9 @@ class ControllerNode:
             if k == PING_STEP:   # tell that bridge at once, instead of letting it time out
                 self._answer(k, t, math.nan, FLAG_PING | FLAG_BUSY, run)
             return
+        if self.key is not None and not auth.verify(self.key, d, 5):
+            self._forged(k)      # this run's id without the run's key: not from its bridge
+            return
         if k == PING_STEP:
             # Another run's messages lately: tell this bridge, which then refuses to start.
             shared = time.monotonic() - self._foreign_last < SHARED_RECENT
@@ -257,8 +269,20 @@ class ControllerNode:
         if flags & FLAG_NONFINITE:
             self._nonfinite(k, y)
 
+    def _forged(self, k: int) -> None:
+        self.n_forged += 1
+        if self.n_forged == 1:
+            self._node.get_logger().error(
+                f"measurements with this run's id but without a valid tag on {self.in_topic} ignored (step {k}): "
+                f"not from the run's bridge, which has the run's key")
+            self.publish_diagnostics()
+
     def _answer(self, k: int, t: float, u: float, flags: int, run: int) -> None:
-        self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL, (k, t, u, flags, run)))
+        if self.key is not None and run == self.run_id:
+            self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL_SIGNED,
+                                                       auth.signed(self.key, (k, t, u, flags, run))))
+        else:
+            self.pub_stamped.publish(cdr_float64_array(COMMAND_LABEL, (k, t, u, flags, run)))
         if k != PING_STEP and self._plain_listeners:
             self.pub_plain.publish(cdr_float64(u))
 
@@ -278,6 +302,8 @@ class ControllerNode:
             k, y = self.last_nonfinite
             level, text = WARN, f"non-finite measurement {y!r} at step {k}: command held at {c.u:.6g}"
             self._reported_nonfinite = c.n_nonfinite
+        elif self.n_forged:
+            level, text = WARN, f"{self.n_forged} measurement(s) with this run's id but no valid tag ignored"
         elif self.foreign:
             level = WARN
             text = (f"messages of {len(self.foreign)} other run(s) ignored (ids "
@@ -290,7 +316,7 @@ class ControllerNode:
                   "input": self.spec.input, "input_topic": self.in_topic, "output": self.spec.output,
                   "controller_file": self.file.path, "controller_sha256": self.file.sha256,
                   "placeholder": self.file.is_placeholder, "run_id": self.serving or 0,
-                  "foreign_messages": sum(self.foreign.values())}
+                  "foreign_messages": sum(self.foreign.values()), "forged_messages": self.n_forged}
         now = self._node.get_clock().now().nanoseconds
         self.pub_diag.publish(diagnostics(now, [(level, f"{node_name(self.device)}: damping controller",
                                                  text, self.device, values)]))

@@ -92,3 +92,52 @@ def test_a_controller_of_another_tool_is_refused_with_a_hint_unless_admitted(tmp
                     assert "--accept-unstamped admits it" in run.text()
         finally:
             waiter.destroy()
+
+
+def test_a_publisher_that_copies_the_run_id_is_refused_by_bridge_and_node_and_listed(tmp_path):
+    """The run id can be read off the wire; the run's key (wire/auth.py) cannot."""
+    from std_msgs.msg import Float64MultiArray
+
+    from interarea.wire import cdr
+    from interarea.wire.topics import COMMAND_LABEL, MEASUREMENT_LABEL_SIGNED, reliable_qos
+    from interarea.wire.waitset import SubscriptionWaiter
+
+    sc = write_scenario(tmp_path / "spoof.yaml", duration=8.0, realtime_factor=1.0)
+    dom = domain_id()
+    run = start_interarea("run", sc, "-o", tmp_path / "spoof.mcap", "--domain-id", dom, "--no-progress", dom=dom)
+    try:
+        run.wait_for(r"\[bridge\] spoof: ros2 lockstep", timeout=120)
+        with ros_node(dom, "spoofer") as probe:
+            listen = probe.create_subscription(Float64MultiArray, "/csc/measurement", lambda m: None,
+                                               reliable_qos(), raw=True)
+            waiter = SubscriptionWaiter(probe, [listen])
+            cmd = probe.create_publisher(Float64MultiArray, "/csc/command_stamped", reliable_qos())
+            meas = probe.create_publisher(Float64MultiArray, "/csc/measurement", reliable_qos())
+            try:
+                t_end = time.monotonic() + 60
+                while run.p.poll() is None and time.monotonic() < t_end:
+                    for _s, raw in waiter.wait(0.05):
+                        label, v = cdr.parse_float64_array(raw)
+                        if label != MEASUREMENT_LABEL_SIGNED or v[0] < 0 or v[3] == 99.0:
+                            continue
+                        k, t, h, _y, run_id, tag = v
+                        # the bridge's step copied: run id right, command made up; tag missing or reused
+                        cmd.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, t, 0.3, 0, run_id)))
+                        cmd.publish(cdr.cdr_float64_array(COMMAND_LABEL, (k, t, -0.3, 0, run_id, tag)))
+                        meas.publish(cdr.cdr_float64_array(MEASUREMENT_LABEL_SIGNED, (k + 1, t, h, 99.0, run_id,
+                                                                                        tag)))
+            finally:
+                waiter.destroy()
+        assert run.wait(timeout=60) == 0, run.text()
+    finally:
+        run.kill_all()
+    ref = interarea("run", sc, "--no-ros", "-o", tmp_path / "ref.mcap", "--no-progress", dom=dom)
+    assert ref.returncode == 0, ref.stderr
+    a, b = read_recording(tmp_path / "spoof.mcap"), read_recording(tmp_path / "ref.mcap")
+    for t in [t for t in b.topics() if t.startswith("/plant/")]:
+        va, vb = a.series(t)[1], b.series(t)[1]
+        assert va.shape == vb.shape and np.max(np.abs(va - vb)) <= 1e-12, t
+    details = " | ".join(json.loads(m.data)["detail"] for _, m in a.of("/bridge/faults"))
+    assert "commands with this run's id but without a valid tag on /csc/command_stamped refused" in details
+    assert "/spoofer (gid " in details
+    assert "measurements with this run's id but without a valid tag on /csc/measurement ignored" in run.text()

@@ -33,6 +33,9 @@ Two families of topics carry the same numbers:
   another run's commands.
   Messages without the fifth value (other tools) count as run 0: a bridge
   refuses such commands unless told to accept them (``--accept-unstamped``).
+  A run that starts its own nodes also gives them a secret key, and then every
+  message carries a sixth value, a keyed tag (:mod:`interarea.wire.auth`):
+  a publisher that copies the run id without the key is refused.
 
 Only std_msgs, rosgraph_msgs, diagnostic_msgs and builtin_interfaces types are
 used, so nothing has to be built.
@@ -61,6 +64,9 @@ LINKS_TOPIC = "/bridge/links"
 #: explains its own arrays.
 MEASUREMENT_LABEL = "k,t,h,y,run"
 COMMAND_LABEL = "k,t,u,flags,run"
+#: The same on the wire of a run with a key (wire/auth.py): one more value, the tag.
+MEASUREMENT_LABEL_SIGNED = MEASUREMENT_LABEL + ",tag"
+COMMAND_LABEL_SIGNED = COMMAND_LABEL + ",tag"
 TIMING_LABEL = "k,t,lateness,busy,roundtrip"  # followed by one age per device in the loop
 
 #: Command flags (bit values; a float in the message, exact for small ints).
