@@ -212,24 +212,25 @@ class RosLink:
                     self._notes.append(LinkNote(dev, "stale", f"command for step {a.k} arrived at step "
                                                               f"{self._k}: dropped"))
 
+    def _refused(self, counts: dict, key, dev: str, kind: str, text) -> bool:
+        """Count a refused command under ``key``; the first one is noted (``text()``). Whether it was the first."""
+        n = counts.get(key, 0)
+        counts[key] = n + 1
+        if n == 0:
+            self._notes.append(LinkNote(dev, kind, text()))
+        return n == 0
+
     def _foreign(self, dev: str, run: int) -> None:
         """A command of another run: dropped, and reported once per device and run."""
-        key = (dev, run)
-        n = self.foreign.get(key, 0)
-        self.foreign[key] = n + 1
-        if n == 0:
-            self._notes.append(LinkNote(dev, "crosstalk", f"commands of another run (id {run}) on "
-                                        f"{command_stamped_topic(dev)} dropped: two runs share ROS domain "
-                                        f"{self.node.context.get_domain_id()}"))
+        self._refused(self.foreign, (dev, run), dev, "crosstalk", lambda: (
+            f"commands of another run (id {run}) on {command_stamped_topic(dev)} dropped: two runs share ROS "
+            f"domain {self.node.context.get_domain_id()}"))
 
     def _forged(self, dev: str) -> None:
         """A command with this run's id but no valid tag: refused, reported once per device."""
-        n = self.forged.get(dev, 0)
-        self.forged[dev] = n + 1
-        if n == 0:
-            self._notes.append(LinkNote(dev, "intruder", f"commands with this run's id but without a valid tag on "
-                                        f"{command_stamped_topic(dev)} refused (a publisher that copied the run "
-                                        f"id; the run's nodes have its key)"))
+        self._refused(self.forged, dev, dev, "intruder", lambda: (
+            f"commands with this run's id but without a valid tag on {command_stamped_topic(dev)} refused (a "
+            f"publisher that copied the run id; the run's nodes have its key)"))
 
     def _send(self, dev: str, values) -> None:
         """A measurement-topic message of this run (tagged when the run has a key)."""
@@ -239,13 +240,10 @@ class RosLink:
 
     def _unstamped(self, dev: str) -> None:
         """A command without a run id: refused (unless accept_unstamped), reported once per device."""
-        n = self.unstamped.get(dev, 0)
-        self.unstamped[dev] = n + 1
-        if n == 0:
+        if self._refused(self.unstamped, dev, dev, "intruder", lambda: (
+                f"commands without this run's id on {command_stamped_topic(dev)} refused (a publisher not of "
+                f"this run; --accept-unstamped admits a controller of another tool)")):
             self._unstamped_since[dev] = time.monotonic()
-            self._notes.append(LinkNote(dev, "intruder", f"commands without this run's id on "
-                                        f"{command_stamped_topic(dev)} refused (a publisher not of this run; "
-                                        f"--accept-unstamped admits a controller of another tool)"))
 
     def _publishers(self, topic: str) -> dict:
         """GID -> ``namespace/name`` of the nodes publishing on ``topic`` (the ROS graph)."""
