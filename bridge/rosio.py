@@ -269,8 +269,8 @@ class RosLink:
         """Report (once each) publishers on the run's topics that were not there when it started.
 
         rclpy does not give a message's publisher GID here (its message info has no such field), so
-        a message cannot be refused by its sender: an intruder's commands are refused only when they
-        lack this run's id, and the graph check says who published (docs/ros.md, *Who may talk*).
+        a message cannot be refused by its sender: an intruder's commands are refused by their run id
+        and tag (:meth:`_take`), and this check says who published (docs/ros.md, *Who may talk*).
         """
         respawned = self.respawned()
         for t in self._guarded_topics():
@@ -309,7 +309,7 @@ class RosLink:
         """
         dom = self.node.context.get_domain_id()
         now = time.monotonic()
-        seen = sorted({d for d, _run in self.foreign} | self.shared)
+        seen = {d for d, _run in self.foreign} | self.shared
         if seen:
             names = ", ".join(node_name(d) for d in self.devices if d in seen)
             raise UserError(f"another run's messages reach {names} in ROS domain {dom}: two runs cannot share "
@@ -358,13 +358,9 @@ class RosLink:
                 return
             if now >= t_end:
                 missing = [node_name(d) for d in self.devices if d not in self.ping_ok]
-                hint = ""
-                if any(d in self.unstamped for d in self.devices if d not in self.ping_ok):
-                    hint = ("; answers without this run's id were refused: a controller of another tool? "
-                            "--accept-unstamped admits it")
                 raise UserError(f"no answer from {', '.join(missing)} on its measurement topic within "
                                 f"{timeout:g} s (is the node running, in ROS_DOMAIN_ID "
-                                f"{self.node.context.get_domain_id()}?){hint}")
+                                f"{self.node.context.get_domain_id()}?)")
 
     def wait_subscribers(self, topics, timeout: float = 30.0, log=None) -> None:
         """Block until each of ``topics`` has a matched subscriber besides the controller nodes.

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
 import signal
 import sys
 import threading
@@ -321,8 +320,7 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
 
             network = PrivateNetwork(["bridge", *scenario.devices])
             network.up()
-            os.environ.update(network.ros_environment())
-            network.enter("bridge")          # before rclpy.init: the DDS threads inherit the namespace
+            network.join("bridge")           # before rclpy.init: the DDS threads inherit the namespace
             log(f"[bridge] private network {SUBNET}.0/{PREFIX_LEN}: "
                 + ", ".join(f"{h} {network.address(h)}" for h in network.hosts))
         ctx = rclpy.context.Context()

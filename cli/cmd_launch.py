@@ -37,13 +37,6 @@ def run(args: argparse.Namespace) -> int:
     from interarea.devices import devices_option
     from interarea.wire.rosenv import choose_domain_id
 
-    if args.netns:
-        from interarea.core.errors import UserError
-        from interarea.wire.netns import unavailable
-
-        why = unavailable()
-        if why:
-            raise UserError(f"--netns: {why}")
     devices = devices_option(args.devices)
     cfile = load_controller_file(args.controllers)  # refuse a bad file before any process starts
     for d in devices:

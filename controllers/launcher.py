@@ -118,7 +118,6 @@ class Launcher:
         self.respawn = respawn
         self.respawn_args: dict[str, list] = {}   # device -> more --ros-args for a respawned node
         self.respawns: dict[str, int] = {d: 0 for d in self.devices}
-        self.exits: list[tuple[str, int]] = []     # (device, status) of every node that exited unasked
         self.nodes: list[NodeProcess] = []
         self._env: dict = {}
         self._stopping = threading.Event()
@@ -159,10 +158,9 @@ class Launcher:
         while not self._stopping.wait(RESPAWN_POLL_S):
             for i, n in enumerate(self.nodes):
                 rc = n.proc.poll()
-                if rc is None or self._stopping.is_set() or self.respawns[n.device] >= RESPAWN_LIMIT:
+                if rc is None or self._stopping.is_set() or not self._will_respawn(n):
                     continue
                 self.respawns[n.device] += 1
-                self.exits.append((n.device, rc))
                 k = self.respawns[n.device]
                 self.log(f"[launch] {n.name} exited with status {rc}: starting it again "
                          f"({k} of at most {RESPAWN_LIMIT}), zero state")
@@ -178,10 +176,12 @@ class Launcher:
     def pids(self) -> dict:
         return {n.device: n.proc.pid for n in self.nodes}
 
+    def _will_respawn(self, n: NodeProcess) -> bool:
+        return self.respawn and self.respawns[n.device] < RESPAWN_LIMIT
+
     def dead(self) -> list[NodeProcess]:
         """Nodes whose process has exited (and that will not be respawned)."""
-        return [n for n in self.nodes if n.proc.poll() is not None
-                and not (self.respawn and self.respawns[n.device] < RESPAWN_LIMIT)]
+        return [n for n in self.nodes if n.proc.poll() is not None and not self._will_respawn(n)]
 
     def _startup_error(self, n: NodeProcess) -> UserError:
         for th in n.threads:
@@ -300,8 +300,7 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
             network.up()
         launcher.start()
         if network is not None:
-            os.environ.update(network.ros_environment())
-            network.enter("bridge")           # this process watches the graph from the bridge's host
+            network.join("bridge")            # this process watches the graph from the bridge's host
             env = " ".join(f"{k}='{v}'" for k, v in network.ros_environment().items())
             log(f"[launch] private network: {', '.join(f'{h} {network.address(h)}' for h in network.hosts)}; "
                 f"a bridge for these nodes: ip netns exec {network.namespace('bridge')} env "

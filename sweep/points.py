@@ -389,4 +389,4 @@ def _evaluate_loop(out: dict, op, cfile, step: float | None, delay_s: float = 0.
                                                 list(sampled), 2 * d, stop_unstable=False)
         out["delayed"] = {"link_delay_s": delay_s, "steps_each_way": d, "max_abs_z": max_abs,
                           "stable": bool(max_abs < 1.0),
-                          "modes_zeta": [float(-x.real / abs(x)) if abs(x) else 1.0 for x in track]}
+                          "modes_zeta": [damping_ratio(x) for x in track]}

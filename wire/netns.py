@@ -178,9 +178,9 @@ class PrivateNetwork:
         if why:
             raise UserError(why)
         remove_orphans()
-        if owned_by(self.owner):
-            raise UserError(f"process {self.owner} already has a private network "
-                            f"({', '.join(owned_by(self.owner))})")
+        mine = owned_by(self.owner)
+        if mine:
+            raise UserError(f"process {self.owner} already has a private network ({', '.join(mine)})")
         try:
             self._reaper = subprocess.Popen([sys.executable, "-m", "interarea.wire.netns", "--reap",
                                              str(self.owner)], start_new_session=True,
@@ -235,6 +235,12 @@ class PrivateNetwork:
                 raise UserError(f"setns into {self.namespace(host)}: {os.strerror(err)}")
         finally:
             os.close(fd)
+
+    def join(self, host: str) -> None:
+        """Make this process ``host`` before it starts ROS 2: :meth:`enter` its namespace and set
+        :meth:`ros_environment` in ``os.environ`` (what the processes it starts inherit too)."""
+        os.environ.update(self.ros_environment())
+        self.enter(host)
 
     def __enter__(self) -> "PrivateNetwork":
         self.up()
