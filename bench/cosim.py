@@ -37,12 +37,16 @@ import numpy as np
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lockstep-s", type=float, default=30.0)
-    ap.add_argument("--realtime-s", type=float, default=60.0)
+    ap.add_argument("--realtime-s", type=float, default=60.0, help="length of the real-time run, s (0: none)")
     ap.add_argument("--step", type=float, default=0.01)
     ap.add_argument("--rt-priority", type=int, default=None, metavar="N",
                     help="also the real-time run with SCHED_FIFO priority N, locked memory, no GC")
     ap.add_argument("--netns", action="store_true", help="also the ROS runs with every process on a host of its own")
     args = ap.parse_args(argv)
+    if args.lockstep_s <= 0 or args.realtime_s < 0 or args.step <= 0:
+        ap.error("--lockstep-s and --step must be positive, --realtime-s at least 0")
+    if args.realtime_s == 0 and (args.netns or args.rt_priority is not None):
+        ap.error("--netns and --rt-priority compare real-time runs: give --realtime-s > 0")
 
     from interarea.bridge.plant import FmuPlant, ensure_fmu
     from interarea.bridge.run import run_scenario
@@ -76,7 +80,8 @@ def main(argv=None) -> int:
         ref, _ = run_scenario(lock, out_path=tmp / "ref.mcap", link="local", log=quiet)
         ros, _ = run_scenario(lock, out_path=tmp / "ros.mcap", link="ros", domain_id=domain, log=quiet)
         size = (tmp / "ros.mcap").stat().st_size
-        real, _ = run_scenario(rt, out_path=tmp / "rt.mcap", link="ros", domain_id=domain, log=quiet)
+        real = (run_scenario(rt, out_path=tmp / "rt.mcap", link="ros", domain_id=domain, log=quiet)[0]
+                if args.realtime_s > 0 else None)
         variants = []       # (label, lockstep run_result or None, real-time run_result)
         # Each variant in a process of its own (`interarea run`): a run in network namespaces must be its
         # process's first ROS 2 run, and real-time scheduling is then the run's alone.
@@ -111,6 +116,8 @@ def main(argv=None) -> int:
     goal = "met" if ros.realtime_factor >= 10 else "NOT met"
     print(f"goal lockstep >= 10x faster than real time: {goal} ({ros.realtime_factor:.1f}x); "
           f"faults {len(ros.faults)}; recording {size / 1e6:.2f} MB")
+    if real is None:
+        return 0
     lat = np.abs(real.lateness_s)
     jit99 = float(np.percentile(lat, 99))
     print(f"\nreal time, 100 Hz, {args.realtime_s:g} s: step jitter median {ms(np.median(lat))} ms, "
