@@ -154,3 +154,43 @@ def test_the_code_fingerprint_is_the_same_on_other_python_versions():
         r = subprocess.run([exe, *args], capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
         assert r.stdout == mine, exe
+
+
+def test_the_design_hash_covers_what_the_design_imports_and_nothing_else(tmp_path):
+    """A module of the design package the design never imports (an importer of other grids, a solver the
+    68-bus design does not call) does not stale the committed design; one it imports, even inside a
+    function, through a package or another module, does, and so do the packages' __init__ files."""
+    from interarea.design.procedure.design_run import imported_closure
+
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (tmp_path / "lib").mkdir()
+    files = {
+        "pkg/__init__.py": "",
+        "pkg/entry.py": "import os\nfrom pkg.sub import used\n\ndef f():\n    from pkg import lazy\n",
+        "pkg/sub/__init__.py": "",
+        "pkg/sub/used.py": "import pkg.sub.deeper\nfrom lib import helper\n",
+        "pkg/sub/deeper.py": "x = 1\n",
+        "pkg/lazy.py": "y = 2\n",
+        "pkg/sub/unused.py": "import pkg.sub.deeper\n",
+        "lib/__init__.py": "",
+        "lib/helper.py": "",
+        "lib/other.py": "",
+    }
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    got = {p.relative_to(tmp_path).as_posix()
+           for p in imported_closure(pkg / "entry.py", {"pkg": pkg, "lib": tmp_path / "lib"})}
+    assert got == {"pkg/__init__.py", "pkg/entry.py", "pkg/sub/__init__.py", "pkg/sub/used.py",
+                   "pkg/sub/deeper.py", "pkg/lazy.py", "lib/__init__.py", "lib/helper.py"}
+
+
+def test_the_design_hash_covers_the_procedure_and_its_numerics():
+    """The real list: the design's entry, its synthesis and linear analysis, the case and power flow."""
+    from interarea.design.procedure.design_run import design_source_files
+
+    names = {n for n, _p in design_source_files()}
+    for must in ("design/procedure/design_run.py", "design/procedure/retune.py", "design/synthesis/lmi_hinf.py",
+                 "design/linear/linearize.py", "design/grid/case.py", "design/grid/powerflow.py",
+                 "core/perturbation.py", "design/__init__.py"):
+        assert must in names, must

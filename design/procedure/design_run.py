@@ -58,45 +58,76 @@ from interarea.plant_fmu.builder import source_hash
 #: The committed design (reused by ``make demo`` on a fresh clone when its inputs match).
 COMMITTED_DESIGN = committed_design_dir()
 
-#: Sources whose change invalidates a design: every module of the design package and the core
-#: modules it imports (their code: comments and docstrings do not count, see codehash).
+#: Sources whose change invalidates a design: the modules of the design package and of the core
+#: that the design procedure imports, directly or through each other (their code: comments and
+#: docstrings do not count, see codehash).
 _DESIGN_ROOT = Path(__file__).resolve().parents[1]
 _CORE_ROOT = Path(interarea.core.__file__).resolve().parent
+#: Where the design starts: this module.
+_DESIGN_ENTRY = Path(__file__).resolve()
 
 
-def _core_modules_imported(paths) -> set[str]:
-    """Names of the ``interarea.core`` modules that ``paths`` import, directly or through each other.
+def _module_file(name: str, roots: dict[str, Path]) -> Path | None:
+    """The source of module ``name`` under one of ``roots`` (package name -> folder), or None."""
+    for package, folder in roots.items():
+        if name == package or name.startswith(package + "."):
+            rel = name[len(package):].lstrip(".").split(".") if name != package else []
+            path = folder.joinpath(*rel)
+            if path.with_suffix(".py").is_file():
+                return path.with_suffix(".py")
+            if (path / "__init__.py").is_file():
+                return path / "__init__.py"
+    return None
 
-    Read from the sources (every ``import``, function-local ones included), not
-    from what happens to be loaded: a core module the design does not use (the
-    sweep's cluster, say) must not call the committed design stale.
+
+def imported_closure(entry: Path, roots: dict[str, Path]) -> set[Path]:
+    """Every source under ``roots`` that ``entry`` imports, directly or through each other; ``entry`` too.
+
+    Read from the sources (every ``import``, function-local ones included), not from what
+    happens to be loaded, so the answer is the same in every process. A package's
+    ``__init__.py`` counts for each module imported from it (Python runs it first). A module
+    of the design package that the design does not use -- an importer of other grids, a
+    scalable solver the 68-bus design does not call -- must not call the committed design stale;
+    one it uses, even from inside a function, must. Imports by name at run time
+    (``importlib``) would be missed: the design package has none.
     """
-    seen: set[str] = set()
-    todo = list(paths)
+    seen: set[Path] = set()
+    todo = [Path(entry).resolve()]
     while todo:
-        tree = ast.parse(Path(todo.pop()).read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            names = ([node.module] if isinstance(node, ast.ImportFrom) and node.module else
-                     [a.name for a in node.names] if isinstance(node, ast.Import) else [])
-            if isinstance(node, ast.ImportFrom) and node.module == "interarea.core":
-                names = [f"interarea.core.{a.name}" for a in node.names]
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        for folder in roots.values():       # the packages a module lives in run before it
+            if folder in path.parents:
+                parent = path.parent
+                while parent != folder.parent:
+                    init = parent / "__init__.py"
+                    if init.is_file() and init not in seen:
+                        todo.append(init)
+                    parent = parent.parent
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
             for name in names:
-                if name.startswith("interarea.core.") and name not in seen:
-                    path = _CORE_ROOT / (name.split(".")[2] + ".py")
-                    if path.is_file():
-                        seen.add(name)
-                        todo.append(path)
+                found = _module_file(name, roots)
+                if found is not None and found not in seen:
+                    todo.append(found)
     return seen
 
 
 def design_source_files() -> list[tuple[str, Path]]:
-    """(name relative to its package folder, path) of every source the design depends on, sorted."""
-    design = sorted(_DESIGN_ROOT.rglob("*.py"))
-    out = [(f"{_DESIGN_ROOT.name}/{p.relative_to(_DESIGN_ROOT).as_posix()}", p) for p in design]
-    core = [_CORE_ROOT / "__init__.py"] + [_CORE_ROOT / (m.split(".")[2] + ".py")
-                                            for m in _core_modules_imported(design)]
-    out += [(f"{_CORE_ROOT.name}/{p.name}", p) for p in core]
-    return sorted(set(out))
+    """(name relative to its package folder's parent, path) of every source the design depends on, sorted."""
+    roots = {"interarea.design": _DESIGN_ROOT, "interarea.core": _CORE_ROOT}
+    out = []
+    for p in imported_closure(_DESIGN_ENTRY, roots):
+        folder = _DESIGN_ROOT if _DESIGN_ROOT in p.parents else _CORE_ROOT
+        out.append((f"{folder.name}/{p.relative_to(folder).as_posix()}", p))
+    return sorted(out)
 
 
 def _tf_coefficients(w) -> dict:
