@@ -18,6 +18,7 @@ from interarea.core.errors import UserError
 #: Modules that register subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = [
     "interarea.cmd_powerflow",
+    "interarea.cmd_case_import",
     "interarea.cmd_analysis",
     "interarea.cmd_design",
     "interarea.cmd_fmu",

@@ -1,11 +1,17 @@
-"""The case: network, machines, controls and FACTS devices of the 68-bus system.
+"""The case: network, machines, controls and FACTS devices of a power system.
 
 :func:`load_case` reads the project's TOML case file (format in the header of
-``design/grid/cases/nets_nyps_68.toml``) and checks it; every problem is reported
-as one :class:`~interarea.core.errors.UserError` line that names the item and the
-value. :class:`Case` is immutable in spirit: contingencies and load-model
-changes return modified copies (:meth:`Case.with_outages`,
-:meth:`Case.with_load_model`).
+``design/grid/cases/nets_nyps_68.toml``; the optional tables and fields of a case
+imported from PSS/E -- GENROU and GENCLS machines, IEEEX1 exciters, TGOV1
+governors, bus names and kV bases -- in the header of
+``design/grid/cases/npcc_140.toml`` and ``docs/cases.md``) and checks it; every
+problem is reported as one :class:`~interarea.core.errors.UserError` line that
+names the item and the value. :class:`Case` is immutable in spirit:
+contingencies and load-model changes return modified copies
+(:meth:`Case.with_outages`, :meth:`Case.with_load_model`).
+
+The FACTS devices, the induction motor and the dispatch are the 68-bus study's:
+a case without them (an imported one) has ``None`` there (no dispatch buses).
 """
 
 from __future__ import annotations
@@ -52,6 +58,8 @@ class Bus:
     b_shunt_pu: float
     load_p_mix: tuple[float, float, float]  # (Z, I, P) fractions of the active load
     load_q_mix: tuple[float, float, float]  # (Z, I, P) fractions of the reactive load
+    name: str = ""                           # the source's bus name, where it has one
+    base_kv: float | None = None             # the source's voltage base, where it has one
 
 
 @dataclass
@@ -138,6 +146,35 @@ SETTLING_SIGNALS = ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.del
 #: the controllers' limits are written from it).
 SVC_SUPPLEMENTARY_LIMIT_PU = 0.1
 
+#: Machine models of ``[[machine]] model``: the PST subtransient model (the default, the 68-bus
+#: case's columns) and PSS/E's GENROU and GENCLS, with their parameter names (machine base).
+#: Each value: (parameters that must be positive, parameters that must not be negative).
+MACHINE_MODELS = {
+    "subtransient": (("base_mva", "x_d", "x_d_t", "x_d_st", "x_q", "x_q_t", "x_q_st",
+                      "T_d0_t", "T_d0_st", "T_q0_t", "T_q0_st", "H"),
+                     ("x_l", "r_a", "d_0", "d_1")),
+    # PSS/E GENROU: one subtransient reactance (x''q = x''d), quadratic saturation through
+    # S(1.0) and S(1.2); ra is the source impedance's R of the RAW generator record.
+    "genrou": (("base_mva", "H", "xd", "xq", "xd1", "xq1", "xd2", "Td10", "Tq10", "Td20", "Tq20"),
+               ("D", "ra", "xl", "S10", "S12")),
+    # PSS/E GENCLS: the classical model, a voltage behind xd1 (the RAW generator's source X).
+    "gencls": (("base_mva", "H", "xd1"), ("D", "ra")),
+}
+#: Optional fields of every ``[[machine]]``: the source's machine id and the machine's own part of
+#: its bus's schedule and reactive limits (pu on the system base). The limits are data: the power
+#: flow does not enforce them.
+MACHINE_OPTIONAL = ("p_gen_pu", "q_gen_pu", "q_max_pu", "q_min_pu")
+#: PSS/E IEEEX1 parameters of ``[[exciter]] type = "ieeex1"`` (pu on the machine base, s).
+IEEEX1_KEYS = ("TR", "KA", "TA", "TB", "TC", "VRMAX", "VRMIN", "KE", "TE", "KF1", "TF1",
+               "E1", "SE1", "E2", "SE2")
+#: PSS/E TGOV1 parameters of ``[[governor]] type = "tgov1"`` (pu on the machine base, s).
+TGOV1_KEYS = ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt")
+
+
+def machine_model(machine: dict) -> str:
+    """The model of a ``Case.machines`` entry: ``"subtransient"`` (the default), ``"genrou"`` or ``"gencls"``."""
+    return machine.get("model", "subtransient")
+
 
 @dataclass
 class Case:
@@ -150,14 +187,22 @@ class Case:
     machines: list[dict]
     exciters: list[dict]
     pss: list[dict]
-    csc: Csc
-    svc: Svc
-    cps: Cps
-    motor: InductionMotor
+    csc: Csc | None
+    svc: Svc | None
+    cps: Cps | None
+    motor: InductionMotor | None
     dispatch_buses: list[int]
     source: str = ""
     sha256: str = ""
     notes: list[str] = field(default_factory=list)
+    governors: list[dict] = field(default_factory=list)
+
+    def facts(self, device: str):
+        """The FACTS device ``"csc"``, ``"svc"`` or ``"cps"``; a UserError if the case has none."""
+        found = getattr(self, device)
+        if found is None:
+            raise UserError(f"case {self.name!r} has no [facts.{device}] device")
+        return found
 
     # -- lookups ---------------------------------------------------------
     @property
@@ -232,8 +277,9 @@ class Case:
 
     def device_output_limits(self) -> dict[str, tuple[float, float]]:
         """``FMU output -> (min, max)`` of the FACTS devices' outputs (:data:`DEVICE_OUTPUTS`; phi in rad)."""
-        return {"csc.kc": (self.csc.kc_min, self.csc.kc_max), "svc.B": (self.svc.B_min, self.svc.B_max),
-                "cps.phi": (math.radians(self.cps.phi_min_deg), math.radians(self.cps.phi_max_deg))}
+        csc, svc, cps = self.facts("csc"), self.facts("svc"), self.facts("cps")
+        return {"csc.kc": (csc.kc_min, csc.kc_max), "svc.B": (svc.B_min, svc.B_max),
+                "cps.phi": (math.radians(cps.phi_min_deg), math.radians(cps.phi_max_deg))}
 
     def supplementary_limits(self, device: str, settings) -> tuple[float, float]:
         """(min, max) of a device's supplementary input: the span of its own limits around its setting.
@@ -251,10 +297,13 @@ class Case:
             rad (CPS). The FMU enforces the device limits themselves whatever the input.
         """
         if device == "csc":
-            return self.csc.kc_min - settings.kc, self.csc.kc_max - settings.kc
+            csc = self.facts("csc")
+            return csc.kc_min - settings.kc, csc.kc_max - settings.kc
         if device == "cps":
-            return (math.radians(self.cps.phi_min_deg - settings.phi_deg),
-                    math.radians(self.cps.phi_max_deg - settings.phi_deg))
+            cps = self.facts("cps")
+            return (math.radians(cps.phi_min_deg - settings.phi_deg),
+                    math.radians(cps.phi_max_deg - settings.phi_deg))
+        self.facts("svc")  # a UserError if the case has no SVC
         return -SVC_SUPPLEMENTARY_LIMIT_PU, SVC_SUPPLEMENTARY_LIMIT_PU
 
     def load_mix(self, model: str | None = None) -> tuple:
@@ -278,6 +327,8 @@ class Case:
 
     def with_motor(self, enabled: bool = True, bus: int | None = None) -> "Case":
         """Copy with the induction-motor load switched on (optionally at another bus)."""
+        if self.motor is None:
+            raise UserError(f"case {self.name!r} has no [induction_motor] to switch on")
         new = copy.deepcopy(self)
         new.motor.enabled = enabled
         if bus is not None:
@@ -351,7 +402,9 @@ def load_case(path: str | Path | None = None) -> Case:
         For a missing or unreadable file and for any inconsistent data: an
         unknown or duplicate bus, a branch to a missing bus, a non-positive
         series reactance, a non-finite number, limits in the wrong order, a
-        FACTS device on a missing branch, more or less than one slack bus.
+        FACTS device on a missing branch, more or less than one slack bus, a
+        machine model's parameter missing or out of its range, an exciter or
+        governor of a missing machine.
     """
     path = Path(path) if path is not None else DEFAULT_CASE
     try:
@@ -371,9 +424,34 @@ def load_case(path: str | Path | None = None) -> Case:
             b.p_gen_pu *= factor
             b.p_load_pu *= factor
             b.q_load_pu *= factor
+        for m in case.machines:
+            if "p_gen_pu" in m:  # a machine's own part of its bus's schedule, where the case gives it
+                m["p_gen_pu"] *= factor
         case.notes.append(f"dispatch perturbed: every scheduled generation and load x (1 {factor - 1.0:+.3g}) "
                           "(reproducibility check)")
     return case
+
+
+def case_from_toml(text: str, fname: str) -> Case:
+    """Read and validate case-file text that is not (yet) a file, e.g. an importer's output.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text of a case file.
+    fname : str
+        The name its messages give it.
+
+    Returns
+    -------
+    Case
+        Without ``source`` and ``sha256``, which belong to a file.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{fname}: not valid TOML ({exc})") from None
+    return _case_from_doc(doc, fname)
 
 
 def _case_from_doc(doc: dict, fname: str) -> Case:
@@ -405,6 +483,8 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
             p_load_pu=_num(where, "p_load_pu", rb), q_load_pu=_num(where, "q_load_pu", rb),
             g_shunt_pu=_num(where, "g_shunt_pu", rb), b_shunt_pu=_num(where, "b_shunt_pu", rb),
             load_p_mix=_mix(where, rb, "load_p"), load_q_mix=_mix(where, rb, "load_q"),
+            name=_str(where, "name", rb) if "name" in rb else "",
+            base_kv=_num(where, "base_kv", rb, positive=True) if "base_kv" in rb else None,
         ))
     if not buses:
         raise UserError(f"{fname}: no [[bus]] entries")
@@ -446,51 +526,188 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
         br.parallel_count = sum(1 for o in branches if {o.from_bus, o.to_bus} == {br.from_bus, br.to_bus})
 
     gen_buses = {b.number for b in buses if b.type in ("slack", "PV")}
-    machines = []
-    for k, m in enumerate(doc.get("machine", [])):
-        where = f"{fname} [[machine]] #{k + 1}"
-        bus = _int(where, "bus", m)
-        if bus not in gen_buses:
-            raise UserError(f"{where}: bus {bus} is not a PV or slack bus")
-        mm = {"machine": _int(where, "machine", m), "bus": bus}
-        for key in ("base_mva", "x_d", "x_d_t", "x_d_st", "x_q", "x_q_t", "x_q_st",
-                    "T_d0_t", "T_d0_st", "T_q0_t", "T_q0_st", "H"):
-            mm[key] = _num(where, key, m, positive=True)
-        for key in ("x_l", "r_a", "d_0", "d_1"):
-            mm[key] = _num(where, key, m, nonneg=True)
-        machines.append(mm)
-    mach_ids = {m["machine"] for m in machines}
+    machines = _machines(fname, doc, gen_buses, buses)
+    models = {m["machine"]: machine_model(m) for m in machines}
     exciters = []
     for k, e in enumerate(doc.get("exciter", [])):
         where = f"{fname} [[exciter]] #{k + 1}"
-        mid = _int(where, "machine", e)
-        if mid not in mach_ids:
-            raise UserError(f"{where}: machine {mid} is not in [[machine]]")
-        if e.get("type") not in ("dc1", "static"):
-            raise UserError(f"{where}: type = {e.get('type')!r} is not 'dc1' or 'static'")
+        mid = _machine_ref(where, e, models, exciters)
+        if e.get("type") not in ("dc1", "static", "ieeex1"):
+            raise UserError(f"{where}: type = {e.get('type')!r} is not 'dc1', 'static' or 'ieeex1'")
         ee = {"machine": mid, "type": e["type"]}
-        for key in e:
-            if key not in ("machine", "type"):
-                ee[key] = _num(where, key, e)
-        _limits(where, "V_Rmin", ee["V_Rmin"], "V_Rmax", ee["V_Rmax"])
+        if e["type"] == "ieeex1":
+            ee.update(_ieeex1(where, e))
+        else:
+            for key in e:
+                if key not in ("machine", "type"):
+                    ee[key] = _num(where, key, e)
+            _limits(where, "V_Rmin", ee["V_Rmin"], "V_Rmax", ee["V_Rmax"])
         exciters.append(ee)
     pss = []
     for k, p in enumerate(doc.get("pss", [])):
         where = f"{fname} [[pss]] #{k + 1}"
         mid = _int(where, "machine", p)
-        if mid not in mach_ids:
+        if mid not in models:
             raise UserError(f"{where}: machine {mid} is not in [[machine]]")
         pp = {"machine": mid}
         for key in ("gain", "T_w", "T_n1", "T_d1", "T_n2", "T_d2", "v_max", "v_min"):
             pp[key] = _num(where, key, p)
         _limits(where, "v_min", pp["v_min"], "v_max", pp["v_max"])
         pss.append(pp)
+    governors = []
+    for k, g in enumerate(doc.get("governor", [])):
+        where = f"{fname} [[governor]] #{k + 1}"
+        mid = _machine_ref(where, g, models, governors, field_winding=False)
+        if g.get("type") != "tgov1":
+            raise UserError(f"{where}: type = {g.get('type')!r} is not 'tgov1'")
+        governors.append({"machine": mid, "type": "tgov1", **_tgov1(where, g)})
 
     facts = doc.get("facts", {})
-    for dev in ("csc", "svc", "cps"):
-        if dev not in facts:
-            raise UserError(f"{fname}: missing [facts.{dev}]")
-    rc = facts["csc"]
+    unknown = sorted(set(facts) - {"csc", "svc", "cps"})
+    if unknown:
+        raise UserError(f"{fname}: [facts.{unknown[0]}] is not a known device (csc, svc, cps)")
+    csc = _csc(fname, facts["csc"], keys) if "csc" in facts else None
+    svc = _svc(fname, facts["svc"], seen) if "svc" in facts else None
+    cps = _cps(fname, facts["cps"], keys) if "cps" in facts else None
+    motor = _motor(fname, doc["induction_motor"], seen) if "induction_motor" in doc else None
+
+    dispatch = doc.get("dispatch", {}).get("scaled_generator_buses", [])
+    for n in dispatch:
+        if n not in gen_buses:
+            raise UserError(f"{fname} [dispatch]: bus {n} is not a generator (PV) bus")
+
+    return Case(name=str(doc.get("name", fname)), base_mva=base_mva, frequency_hz=freq,
+                areas=areas, buses=buses, branches=branches, machines=machines,
+                exciters=exciters, pss=pss, csc=csc, svc=svc, cps=cps, motor=motor,
+                dispatch_buses=[int(n) for n in dispatch], governors=governors)
+
+
+def _str(where: str, key: str, raw: dict) -> str:
+    v = raw[key]
+    if not isinstance(v, str):
+        raise UserError(f"{where}: '{key}' = {v!r} is not a string")
+    return v
+
+
+def _machines(fname: str, doc: dict, gen_buses: set[int], buses: list[Bus]) -> list[dict]:
+    """The ``[[machine]]`` entries, each checked against its model (:data:`MACHINE_MODELS`).
+
+    A machine without ``model`` is the subtransient model and its dict has no ``model`` key (the
+    68-bus case reads as it always did); the optional fields appear only where the file has them.
+    """
+    machines: list[dict] = []
+    numbers: set[int] = set()
+    for k, m in enumerate(doc.get("machine", [])):
+        where = f"{fname} [[machine]] #{k + 1}"
+        bus = _int(where, "bus", m)
+        if bus not in gen_buses:
+            raise UserError(f"{where}: bus {bus} is not a PV or slack bus")
+        mm = {"machine": _int(where, "machine", m), "bus": bus}
+        if mm["machine"] in numbers:
+            raise UserError(f"{where}: duplicate machine number {mm['machine']}")
+        numbers.add(mm["machine"])
+        model = m.get("model", "subtransient")
+        if model not in MACHINE_MODELS:
+            raise UserError(f"{where}: model = {model!r} is not one of {', '.join(MACHINE_MODELS)}")
+        if "model" in m:
+            mm["model"] = model
+        if "id" in m:
+            mm["id"] = _str(where, "id", m)
+        positive, nonneg = MACHINE_MODELS[model]
+        for key in positive:
+            mm[key] = _num(where, key, m, positive=True)
+        for key in nonneg:
+            mm[key] = _num(where, key, m, nonneg=True)
+        for key in MACHINE_OPTIONAL:
+            if key in m:
+                mm[key] = _num(where, key, m)
+        known = {"machine", "bus", "model", "id", *positive, *nonneg, *MACHINE_OPTIONAL}
+        extra = sorted(set(m) - known)
+        if extra and model != "subtransient":  # the subtransient rows never were checked for extras
+            raise UserError(f"{where}: '{extra[0]}' is not a parameter of the {model} model")
+        if model == "genrou":
+            _check_genrou(where, mm)
+        if "q_max_pu" in mm and "q_min_pu" in mm:
+            _limits(where, "q_min_pu", mm["q_min_pu"], "q_max_pu", mm["q_max_pu"])
+        machines.append(mm)
+    # Where every machine of a bus gives its part of the schedule, the parts add up to the bus's.
+    for b in buses:
+        at = [m for m in machines if m["bus"] == b.number]
+        if at and all("p_gen_pu" in m for m in at) and b.type != "slack":
+            total = sum(m["p_gen_pu"] for m in at)
+            if abs(total - b.p_gen_pu) > 1e-9:
+                raise UserError(f"{fname} bus {b.number}: its machines' p_gen_pu add up to {total:g}, "
+                                f"the bus's p_gen_pu is {b.p_gen_pu:g}")
+    return machines
+
+
+def _check_genrou(where: str, m: dict) -> None:
+    """The orderings GENROU's equations need (PSS/E's own checks of its data)."""
+    if not m["xl"] < m["xd2"] <= m["xd1"] <= m["xd"]:
+        raise UserError(f"{where}: GENROU needs xl < xd2 <= xd1 <= xd, got xl = {m['xl']:g}, "
+                        f"xd2 = {m['xd2']:g}, xd1 = {m['xd1']:g}, xd = {m['xd']:g}")
+    if not m["xd2"] <= m["xq1"] <= m["xq"]:
+        raise UserError(f"{where}: GENROU needs xd2 <= xq1 <= xq, got xd2 = {m['xd2']:g}, "
+                        f"xq1 = {m['xq1']:g}, xq = {m['xq']:g}")
+    for sub, tr in (("Td20", "Td10"), ("Tq20", "Tq10")):
+        if not m[sub] < m[tr]:
+            raise UserError(f"{where}: GENROU needs {sub} < {tr}, got {sub} = {m[sub]:g}, {tr} = {m[tr]:g}")
+    if m["S12"] < m["S10"]:
+        raise UserError(f"{where}: saturation S12 = {m['S12']:g} is below S10 = {m['S10']:g}")
+
+
+def _machine_ref(where: str, raw: dict, models: dict[int, str], taken: list[dict],
+                 field_winding: bool = True) -> int:
+    """The machine an exciter or governor belongs to: one that exists, has no other such
+    controller and, for an exciter, has a field winding (not a classical machine)."""
+    mid = _int(where, "machine", raw)
+    if mid not in models:
+        raise UserError(f"{where}: machine {mid} is not in [[machine]]")
+    if any(t["machine"] == mid for t in taken):
+        raise UserError(f"{where}: machine {mid} has another one already")
+    if field_winding and models[mid] == "gencls":
+        raise UserError(f"{where}: machine {mid} is a classical (gencls) machine, which has no field "
+                        f"winding to excite")
+    return mid
+
+
+def _exact(where: str, raw: dict, keys: tuple[str, ...], what: str) -> dict:
+    """``{key: number}`` of exactly ``keys`` (plus machine and type): a missing or unknown key is an error."""
+    extra = sorted(set(raw) - {"machine", "type", *keys})
+    if extra:
+        raise UserError(f"{where}: '{extra[0]}' is not a parameter of {what}")
+    return {key: _num(where, key, raw) for key in keys}
+
+
+def _ieeex1(where: str, raw: dict) -> dict:
+    e = _exact(where, raw, IEEEX1_KEYS, "IEEEX1")
+    for key in ("TR", "TB", "TC", "KF1"):
+        if e[key] < 0.0:
+            raise UserError(f"{where}: '{key}' = {e[key]} must not be negative")
+    for key in ("KA", "TA", "TE", "TF1"):
+        if e[key] <= 0.0:
+            raise UserError(f"{where}: '{key}' = {e[key]} must be positive")
+    _limits(where, "VRMIN", e["VRMIN"], "VRMAX", e["VRMAX"])
+    if e["SE1"] < 0.0 or e["SE2"] < 0.0:
+        raise UserError(f"{where}: saturation SE1 = {e['SE1']:g}, SE2 = {e['SE2']:g} must not be negative")
+    if (e["SE1"] or e["SE2"]) and not 0.0 < e["E1"] < e["E2"]:
+        raise UserError(f"{where}: saturation points need 0 < E1 < E2, got E1 = {e['E1']:g}, E2 = {e['E2']:g}")
+    return e
+
+
+def _tgov1(where: str, raw: dict) -> dict:
+    g = _exact(where, raw, TGOV1_KEYS, "TGOV1")
+    for key in ("R", "T1", "T3"):
+        if g[key] <= 0.0:
+            raise UserError(f"{where}: '{key}' = {g[key]} must be positive")
+    for key in ("T2", "Dt"):
+        if g[key] < 0.0:
+            raise UserError(f"{where}: '{key}' = {g[key]} must not be negative")
+    _limits(where, "VMIN", g["VMIN"], "VMAX", g["VMAX"])
+    return g
+
+
+def _csc(fname: str, rc: dict, keys: set) -> Csc:
     where = f"{fname} [facts.csc]"
     csc = Csc(from_bus=_int(where, "from", rc), to_bus=_int(where, "to", rc),
               circuit=_int(where, "circuit", rc), kc=_num(where, "kc", rc),
@@ -503,8 +720,10 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
     if not (csc.kc_min <= csc.kc <= csc.kc_max):
         raise UserError(f"{where}: kc = {csc.kc:g} is outside [kc_min, kc_max] = [{csc.kc_min:g}, {csc.kc_max:g}]")
     _branch_exists(where, keys, csc.from_bus, csc.to_bus, csc.circuit)
+    return csc
 
-    rs = facts["svc"]
+
+def _svc(fname: str, rs: dict, seen: set[int]) -> Svc:
     where = f"{fname} [facts.svc]"
     svc = Svc(bus=_int(where, "bus", rs), q_mvar=_num(where, "q_mvar", rs),
               T_m=_num(where, "T_m", rs, positive=True), K_r=_num(where, "K_r", rs, positive=True),
@@ -514,8 +733,10 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
     if svc.bus not in seen:
         raise UserError(f"{where}: bus {svc.bus} is not in [[bus]]")
     _limits(where, "B_min", svc.B_min, "B_max", svc.B_max)
+    return svc
 
-    rp = facts["cps"]
+
+def _cps(fname: str, rp: dict, keys: set) -> Cps:
     where = f"{fname} [facts.cps]"
     cps = Cps(from_bus=_int(where, "from", rp), to_bus=_int(where, "to", rp),
               circuit=_int(where, "circuit", rp), phi_deg=_num(where, "phi_deg", rp),
@@ -526,11 +747,11 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
         raise UserError(f"{where}: phi_deg = {cps.phi_deg:g} is outside "
                         f"[{cps.phi_min_deg:g}, {cps.phi_max_deg:g}]")
     _branch_exists(where, keys, cps.from_bus, cps.to_bus, cps.circuit)
+    return cps
 
-    rm = doc.get("induction_motor")
+
+def _motor(fname: str, rm: dict, seen: set[int]) -> InductionMotor:
     where = f"{fname} [induction_motor]"
-    if rm is None:
-        raise UserError(f"{fname}: missing [induction_motor]")
     motor = InductionMotor(
         enabled=bool(rm.get("enabled", False)), bus=_int(where, "bus", rm),
         p_fraction=_num(where, "p_fraction", rm, positive=True),
@@ -542,16 +763,7 @@ def _case_from_doc(doc: dict, fname: str) -> Case:
         raise UserError(f"{where}: bus {motor.bus} is not in [[bus]]")
     if motor.p_fraction > 1.0:
         raise UserError(f"{where}: p_fraction = {motor.p_fraction:g} must not exceed 1")
-
-    dispatch = doc.get("dispatch", {}).get("scaled_generator_buses", [])
-    for n in dispatch:
-        if n not in gen_buses:
-            raise UserError(f"{fname} [dispatch]: bus {n} is not a generator (PV) bus")
-
-    return Case(name=str(doc.get("name", fname)), base_mva=base_mva, frequency_hz=freq,
-                areas=areas, buses=buses, branches=branches, machines=machines,
-                exciters=exciters, pss=pss, csc=csc, svc=svc, cps=cps, motor=motor,
-                dispatch_buses=[int(n) for n in dispatch])
+    return motor
 
 
 def _branch_exists(where: str, keys: set, f: int, t: int, c: int) -> None:

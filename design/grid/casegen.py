@@ -271,7 +271,7 @@ def _exciter_rows(raw: list[dict]) -> list[dict]:
     return rows
 
 
-def _toml_value(v) -> str:
+def toml_value(v) -> str:
     """TOML literal of a scalar (the case file holds only these)."""
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -284,11 +284,11 @@ def _toml_value(v) -> str:
     raise TypeError(f"no TOML form for {v!r}")
 
 
-def _rows(name: str, rows: list[dict]) -> str:
+def toml_table(name: str, rows: list[dict]) -> str:
     """One table row per line, as an array of inline tables: the case reads like a data sheet."""
     lines = [f"{name} = ["]
     for row in rows:
-        lines.append("  { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in row.items()) + " },")
+        lines.append("  { " + ", ".join(f"{k} = {toml_value(v)}" for k, v in row.items()) + " },")
     lines.append("]")
     return "\n".join(lines) + "\n"
 
@@ -317,9 +317,9 @@ def build_case_text(source: Path = SOURCE_JSON) -> str:
     }
     text = HEADER + "\n"
     for k, v in head.items():
-        text += f"{k} = {v if k == 'areas' else _toml_value(v)}\n"
+        text += f"{k} = {v if k == 'areas' else toml_value(v)}\n"
     for k, rows in tables.items():
-        text += "\n" + _rows(k, rows)
+        text += "\n" + toml_table(k, rows)
     return text + FACTS_TEXT
 
 

@@ -10,7 +10,8 @@ from end, as in PST and MATPOWER)::
 
 Bus shunts g + j b are added to the diagonal. The SVC is not part of this
 matrix: in the power flow it is a fixed reactive injection, in the dynamic
-model a controlled susceptance (the FMU adds it itself).
+model a controlled susceptance (the FMU adds it itself). A case without a
+CSC or CPS (an imported one) has no branch that they change.
 """
 
 from __future__ import annotations
@@ -45,7 +46,10 @@ class DeviceSettings:
 
     @classmethod
     def from_case(cls, case: Case) -> "DeviceSettings":
-        return cls(kc=case.csc.kc, phi_deg=case.cps.phi_deg, svc_q_mvar=case.svc.q_mvar)
+        """The case's own settings; a device the case lacks contributes nothing (0)."""
+        return cls(kc=case.csc.kc if case.csc is not None else 0.0,
+                   phi_deg=case.cps.phi_deg if case.cps is not None else 0.0,
+                   svc_q_mvar=case.svc.q_mvar if case.svc is not None else 0.0)
 
 
 @dataclass
@@ -61,11 +65,17 @@ class BranchAdmittances:
     ytt: np.ndarray
 
 
+def device_branch(case: Case, device: str) -> int | None:
+    """Index in ``case.branches`` of the branch of the CSC (``"csc"``) or CPS (``"cps"``); None without one."""
+    d = getattr(case, device)
+    return None if d is None else case.branch_index(d.from_bus, d.to_bus, d.circuit)
+
+
 def branch_admittances(case: Case, dev: DeviceSettings) -> BranchAdmittances:
     """Admittances of every in-service branch, with the CSC and CPS applied."""
     idx = case.bus_index()
-    csc_i = case.branch_index(case.csc.from_bus, case.csc.to_bus, case.csc.circuit)
-    cps_i = case.branch_index(case.cps.from_bus, case.cps.to_bus, case.cps.circuit)
+    csc_i = device_branch(case, "csc")
+    cps_i = device_branch(case, "cps")
     rows = [i for i, br in enumerate(case.branches) if br.in_service]
     n = len(rows)
     f = np.empty(n, dtype=int)

@@ -43,6 +43,7 @@ from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
 from interarea.core.errors import ConvergenceError
 from interarea.design.grid.case import Case
+from interarea.design.grid.network import device_branch
 from interarea.design.grid.powerflow import OuterTrack, PowerFlowProblem, newton_raphson, power_flow_problem
 
 #: Largest |V| assumed at buses whose voltage is not held (pu), for the transfer bound V1 V2 / X.
@@ -321,8 +322,7 @@ def _branch_capacities(prob: PowerFlowProblem) -> tuple[np.ndarray, list]:
 def _series_reactance(case: Case, devices, i: int) -> float:
     """Series reactance of branch ``i`` as the network model uses it (CSC branch: x (1 - kc))."""
     br = case.branches[i]
-    csc_i = case.branch_index(case.csc.from_bus, case.csc.to_bus, case.csc.circuit)
-    return br.x_pu * (1.0 - devices.kc) if i == csc_i else br.x_pu
+    return br.x_pu * (1.0 - devices.kc) if i == device_branch(case, "csc") else br.x_pu
 
 
 def transfer_bottleneck(prob: PowerFlowProblem) -> Bottleneck | None:

@@ -1,4 +1,8 @@
-"""Readable summary and JSON record of a solved power flow."""
+"""Readable summary and JSON record of a solved power flow.
+
+A case without FACTS devices or dispatch (an imported one) reports the devices
+it has, and its area 1 -> area 2 interchange under its own area names.
+"""
 
 from __future__ import annotations
 
@@ -64,20 +68,31 @@ def to_json(res: PowerFlowResult) -> dict:
         "ties_mw": tie_flows_mw(res),
         "nets_to_nyps_mw": res.nets_to_nyps_mw,
         "areas": areas,
-        "devices": {
-            "csc": {"branch": f"{case.csc.from_bus}-{case.csc.to_bus}", "kc": res.devices.kc,
-                    "p_mw": float(res.branch_flow(case.csc.from_bus, case.csc.to_bus, case.csc.circuit).real * mva)},
-            "svc": {"bus": case.svc.bus, "q_mvar": res.devices.svc_q_mvar, "b_pu": res.svc_b_pu,
-                    "v_pu": float(res.vm[case.bus_index()[case.svc.bus]])},
-            "cps": {"branch": f"{case.cps.from_bus}-{case.cps.to_bus}", "phi_deg": res.devices.phi_deg,
-                    "p_mw": float(res.branch_flow(case.cps.from_bus, case.cps.to_bus, case.cps.circuit).real * mva)},
-        },
+        "devices": _devices(res),
         "targets_mw": res.targets,
         "dispatch_scale": res.dispatch_scale,
         "iterations": res.iterations,
         "outer_iterations": res.outer_iterations,
         "max_mismatch_pu": res.max_mismatch_pu,
     }
+
+
+def _devices(res: PowerFlowResult) -> dict:
+    """The operating point of each FACTS device the case has."""
+    case, mva = res.case, res.case.base_mva
+    out = {}
+    if case.csc is not None:
+        out["csc"] = {"branch": f"{case.csc.from_bus}-{case.csc.to_bus}", "kc": res.devices.kc,
+                      "p_mw": float(res.branch_flow(case.csc.from_bus, case.csc.to_bus,
+                                                    case.csc.circuit).real * mva)}
+    if case.svc is not None:
+        out["svc"] = {"bus": case.svc.bus, "q_mvar": res.devices.svc_q_mvar, "b_pu": res.svc_b_pu,
+                      "v_pu": float(res.vm[case.bus_index()[case.svc.bus]])}
+    if case.cps is not None:
+        out["cps"] = {"branch": f"{case.cps.from_bus}-{case.cps.to_bus}", "phi_deg": res.devices.phi_deg,
+                      "p_mw": float(res.branch_flow(case.cps.from_bus, case.cps.to_bus,
+                                                    case.cps.circuit).real * mva)}
+    return out
 
 
 def summary_text(res: PowerFlowResult) -> str:
@@ -91,10 +106,12 @@ def summary_text(res: PowerFlowResult) -> str:
                  f"{res.max_mismatch_pu:.1e} pu")
     if res.targets:
         lines.append(f"  targets {res.targets} met in {res.outer_iterations} outer iterations")
-    lines.append(f"  dispatch scale on G1..G9 (buses {case.dispatch_buses[0]}..{case.dispatch_buses[-1]}): "
-                 f"{res.dispatch_scale:.6f}")
+    if case.dispatch_buses:
+        lines.append(f"  dispatch scale on G1..G9 (buses {case.dispatch_buses[0]}..{case.dispatch_buses[-1]}): "
+                     f"{res.dispatch_scale:.6f}")
     lines.append("")
-    lines.append(f"NETS -> NYPS interchange: {res.nets_to_nyps_mw:9.2f} MW (measured at the NETS ends)")
+    a1, a2 = case.areas.get(1, "area 1"), case.areas.get(2, "area 2")
+    lines.append(f"{a1} -> {a2} interchange: {res.nets_to_nyps_mw:9.2f} MW (measured at the {a1} ends)")
     for label, mw in rec["ties_mw"].items():
         lines.append(f"  tie {label:<8} {mw:9.2f} MW")
     lines.append("")
@@ -110,10 +127,14 @@ def summary_text(res: PowerFlowResult) -> str:
         lines.append(f"  {case.areas[a]:<8}{row}")
     lines.append("")
     d = rec["devices"]
-    lines.append(f"CSC on {d['csc']['branch']}: kc = {d['csc']['kc']:.4f}, P = {d['csc']['p_mw']:.1f} MW")
-    lines.append(f"SVC at bus {d['svc']['bus']}: Q = {d['svc']['q_mvar']:.1f} MVAr, "
-                 f"B = {d['svc']['b_pu']:.4f} pu at V = {d['svc']['v_pu']:.4f} pu")
-    lines.append(f"CPS on {d['cps']['branch']}: phi = {d['cps']['phi_deg']:.2f} deg, P = {d['cps']['p_mw']:.1f} MW")
+    if "csc" in d:
+        lines.append(f"CSC on {d['csc']['branch']}: kc = {d['csc']['kc']:.4f}, P = {d['csc']['p_mw']:.1f} MW")
+    if "svc" in d:
+        lines.append(f"SVC at bus {d['svc']['bus']}: Q = {d['svc']['q_mvar']:.1f} MVAr, "
+                     f"B = {d['svc']['b_pu']:.4f} pu at V = {d['svc']['v_pu']:.4f} pu")
+    if "cps" in d:
+        lines.append(f"CPS on {d['cps']['branch']}: phi = {d['cps']['phi_deg']:.2f} deg, "
+                     f"P = {d['cps']['p_mw']:.1f} MW")
     i_lo, i_hi = int(np.argmin(res.vm)), int(np.argmax(res.vm))
     lines.append(f"Voltage range: {res.vm[i_lo]:.4f} pu (bus {case.buses[i_lo].number}) to "
                  f"{res.vm[i_hi]:.4f} pu (bus {case.buses[i_hi].number})")

@@ -13,7 +13,8 @@ sparsity pattern of Y::
     dS/dVm = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|)
 
 The CSC and the CPS enter the admittance matrix (:mod:`.network`); the SVC
-is a fixed reactive injection ``q_mvar`` at its bus. Loads are constant power
+is a fixed reactive injection ``q_mvar`` at its bus. A case without them (an
+imported one) is solved as its network alone. Loads are constant power
 at the solved voltage: the load-model mix of the case only matters to the
 dynamic model, which converts each load at the solved voltage.
 
@@ -157,7 +158,7 @@ class PowerFlowResult:
     @property
     def svc_b_pu(self) -> float:
         """SVC susceptance that injects the power-flow Q at the solved voltage."""
-        vm = self.vm[self.case.bus_index()[self.case.svc.bus]]
+        vm = self.vm[self.case.bus_index()[self.case.facts("svc").bus]]
         return self.devices.svc_q_mvar / self.case.base_mva / vm**2
 
 
@@ -172,7 +173,8 @@ def _scheduled_injections(case: Case, dev: DeviceSettings, gen_scale: float) -> 
     for i, b in enumerate(case.buses):
         pg = b.p_gen_pu * (gen_scale if b.number in scaled else 1.0)
         s[i] = complex(pg - b.p_load_pu, b.q_gen_pu - b.q_load_pu)
-    s[idx[case.svc.bus]] += 1j * dev.svc_q_mvar / case.base_mva
+    if case.svc is not None:
+        s[idx[case.svc.bus]] += 1j * dev.svc_q_mvar / case.base_mva
     return s
 
 
@@ -394,7 +396,8 @@ def _result(case: Case, dev: DeviceSettings, ybus, ba: BranchAdmittances, v, it,
     p_load = np.array([b.p_load_pu for b in case.buses])
     q_load = np.array([b.q_load_pu for b in case.buses])
     q_svc = np.zeros(len(case.buses))
-    q_svc[idx[case.svc.bus]] = dev.svc_q_mvar / case.base_mva
+    if case.svc is not None:
+        q_svc[idx[case.svc.bus]] = dev.svc_q_mvar / case.base_mva
     p_gen = s_calc.real + p_load
     q_gen = s_calc.imag + q_load - q_svc
     # Report the scheduled values exactly where they were held (PQ buses' P, Q
@@ -549,7 +552,7 @@ class OuterUnknown:
 
 def _device_branch_flow_pu(case: Case, device: str, res: PowerFlowResult) -> float:
     """Active power on the CSC (``"kc"``) or CPS (``"phi"``) branch at its from end, pu."""
-    d = case.csc if device == "kc" else case.cps
+    d = case.facts("csc" if device == "kc" else "cps")
     return res.branch_flow(d.from_bus, d.to_bus, d.circuit).real
 
 
@@ -563,9 +566,11 @@ def _outer_unknowns(case: Case, targets: FlowTargets, base: DeviceSettings) -> l
         unknowns.append(OuterUnknown("scale", 1.0, DISPATCH_SCALE_MIN, np.inf, DISPATCH_SCALE_STEP,
                                      targets.tie_flow_mw / mva))
     if targets.csc_flow_mw is not None:
+        case.facts("csc")  # a CSC flow target needs the device
         unknowns.append(OuterUnknown("kc", base.kc, case.csc.kc_min, case.csc.kc_max, KC_STEP,
                                      targets.csc_flow_mw / mva))
     if targets.cps_flow_mw is not None:
+        case.facts("cps")  # a CPS flow target needs the device
         unknowns.append(OuterUnknown("phi", base.phi_deg, case.cps.phi_min_deg, case.cps.phi_max_deg,
                                      PHI_STEP_DEG, targets.cps_flow_mw / mva))
     return unknowns
