@@ -212,6 +212,17 @@ def test_an_unsupported_dynamic_model_is_refused_naming_it_and_the_generator(npc
                               "(supported: GENROU, GENCLS, IEEEX1, TGOV1)")
 
 
+def test_a_record_that_is_not_a_generators_is_refused_by_name(npcc_files, tmp_path):
+    """ANDES' own DYR extension records (a line switching event: ``Line 'Toggle' Line_8 2.0 /``, as in
+    ANDES' Kundur file) have no bus number: refused in one line, not a traceback."""
+    dyr = tmp_path / "events.dyr"
+    dyr.write_text("   Line 'Toggle' Line_8     2.0  /\n")
+    with pytest.raises(UserError) as err:
+        import_psse(npcc_files[0], dyr)
+    assert str(err.value) == ("events.dyr: record 'Line Line_8' (not a generator's): model Toggle is not "
+                              "supported (supported: GENROU, GENCLS, IEEEX1, TGOV1)")
+
+
 @pytest.mark.parametrize("dyr_text, message", [
     (GENROU_999, r"^x.dyr: GENROU at bus 999 \(id 1\): the RAW file has no such generator$"),
     ("first-records", r"^x.dyr: generator at bus \d+ \(id \d\) has no machine model \(GENROU or GENCLS\)$"),

@@ -216,12 +216,22 @@ def _machine_id(value) -> str:
     return str(value.item() if hasattr(value, "item") else value).strip()
 
 
-def _records(table) -> list[tuple[int, str, dict]]:
-    """``(bus, id, {column: value})`` of each row of a DYR table (bus and id its first two columns)."""
+def _records(table) -> list[tuple[int | None, str, dict]]:
+    """``(bus, id, {column: value})`` of each row of a DYR table (bus and id its first two columns).
+
+    A record that is not a generator's -- ANDES' own extensions, e.g. ``Line 'Toggle' Line_8 2.0 /``
+    (a line switching event in ANDES' Kundur file) -- has no bus number there: its bus is None and
+    its "id" is what stands in those two columns, for the refusal to name it.
+    """
     out = []
     for row in table.to_dict(orient="records"):
         values = list(row.values())
-        out.append((int(values[0]), _machine_id(values[1]), row))
+        try:
+            bus = int(values[0])
+        except (TypeError, ValueError):
+            out.append((None, " ".join(str(v) for v in values[:2]), row))
+            continue
+        out.append((bus, _machine_id(values[1]), row))
     return out
 
 
@@ -232,7 +242,8 @@ def _check_dyr_records(dyr_dict: dict, dyr_name: str, gens: dict) -> None:
     unsupported = [r for r in records if r[0] not in SUPPORTED_MODELS]
     if unsupported:
         model, bus, mid = unsupported[0]
-        what = gens.get((bus, mid), f"record at bus {bus} (id {mid})")
+        what = (f"record {mid!r} (not a generator's)" if bus is None
+                else gens.get((bus, mid), f"record at bus {bus} (id {mid})"))
         more = f"; {len(unsupported) - 1} more records of unsupported models" if len(unsupported) > 1 else ""
         raise UserError(f"{dyr_name}: {what}: model {model} is not supported "
                         f"(supported: {', '.join(SUPPORTED_MODELS)}){more}")
