@@ -261,6 +261,17 @@ def _values(param) -> list:
     return [v.item() if hasattr(v, "item") else v for v in param.v]
 
 
+def _in_service_sums_by_bus(model, first: str, second: str) -> dict[int, list[float]]:
+    """``bus -> [sum of first, sum of second]`` over the in-service rows of an ANDES model (loads, shunts)."""
+    out: dict[int, list[float]] = {}
+    for bus, u, a, b in zip(*(_values(getattr(model, k)) for k in ("bus", "u", first, second))):
+        if u:
+            acc = out.setdefault(int(bus), [0.0, 0.0])
+            acc[0] += a
+            acc[1] += b
+    return out
+
+
 def _generators(system) -> list[_Gen]:
     gens = []
     for mdl, swing in ((system.PV, False), (system.Slack, True)):
@@ -287,18 +298,8 @@ def _bus_rows(system, gens: list[_Gen], raw_name: str) -> list[dict]:
     if len(swings) != 1:
         raise UserError(f"{raw_name}: {len(swings)} swing (type 3) buses with an in-service generator; "
                         f"the case needs exactly one")
-    load: dict[int, list[float]] = {}
-    for bus, u, p, q in zip(*(_values(getattr(system.PQ, k)) for k in ("bus", "u", "p0", "q0"))):
-        if u:
-            acc = load.setdefault(int(bus), [0.0, 0.0])
-            acc[0] += p
-            acc[1] += q
-    shunt: dict[int, list[float]] = {}
-    for bus, u, g, b in zip(*(_values(getattr(system.Shunt, k)) for k in ("bus", "u", "g", "b"))):
-        if u:
-            acc = shunt.setdefault(int(bus), [0.0, 0.0])
-            acc[0] += g
-            acc[1] += b
+    load = _in_service_sums_by_bus(system.PQ, "p0", "q0")
+    shunt = _in_service_sums_by_bus(system.Shunt, "g", "b")
     rows = []
     for number, name, kv, area, v0, a0 in zip(*(_values(getattr(system.Bus, k))
                                                  for k in ("idx", "name", "Vn", "area", "v0", "a0"))):
