@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "system base; machines (GENROU, GENCLS), exciters (IEEEX1) and governors (TGOV1) on "
                     "each machine's own MVA base, with PSS/E's parameters. Anything else -- another DYR "
                     "model, a generator without a machine model, a three-winding transformer -- is "
-                    "refused in one line that names it. Needs the andes package (the test extra); its "
+                    "refused in one line that names it. Reads with the andes package (a dependency); its "
                     "first use generates code under ~/.andes (some seconds). The format and what ANDES' "
                     "reader leaves out: docs/cases.md.",
         epilog="example: interarea case-import npcc.raw npcc_full.dyr -o npcc.toml --name 'NPCC 140-bus'")

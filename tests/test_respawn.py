@@ -7,14 +7,18 @@ import os
 import signal
 import time
 
+import numpy as np
+
 from interarea.bridge.recording import read_recording
+from interarea.cmd_demo import fault_clearing_time
 from interarea.controllers.launcher import RESPAWN_LIMIT
 from interarea.core.metrics import settling_after
 from interarea.wire.topics import signal_topic
 
 from ros_helpers import domain_id, pid_alive, start_interarea
 
-#: What the must-show allows after the node's return, s (the settling rule of `make demo`).
+#: What the must-show allows after the node's return, s: the fault's oscillation back inside its 2 %
+#: band (the settling rule of `make demo`, band from the clearing) within this long.
 SETTLES_WITHIN_S = 15.0
 
 
@@ -48,10 +52,31 @@ def test_a_node_killed_at_10_s_of_the_papers_fault_comes_back_and_the_oscillatio
     t, u = rec.series("/plant/csc/u_ss")
     held = u[(t > gap["t"]) & (t < back["t"])]
     assert held.size == 0 or (held == held[0]).all()
+    tc = fault_clearing_time(rec)
     for sig in ("line_8_9.P", "G1.delta", "G14.delta", "G15.delta", "G16.delta"):
         ts, y = rec.series(signal_topic(sig))
-        s = settling_after(ts, y, back["t"], trend_removed=True)
-        assert s.after_s is not None and s.after_s <= SETTLES_WITHIN_S, (sig, s.after_s)
+        after = back_in_the_faults_band_after(settling_after(ts, y, tc, trend_removed=True), back["t"])
+        assert after is not None and after <= SETTLES_WITHIN_S, (sig, after)
+
+
+def back_in_the_faults_band_after(fault, t_return: float) -> float | None:
+    """Seconds from ``t_return`` until the fault's oscillation is inside the fault's own 2 % band for good.
+
+    ``fault`` is the settling of the oscillation from the clearing (:func:`settling_after` with the trend
+    removed, the rule of ``make demo``): its band is 2 % of the fault's largest deviation. 0 when the
+    oscillation is inside it from the return on; None when it is outside at the end of the run.
+
+    Why not the 2 % rule on the window after the return alone: by then the oscillation has mostly
+    decayed, and a band of 2 % of what is left measures the decay of that remainder, not what the
+    restart did. On the same run without any kill (`make demo`'s recording, 2026-12-24) that rule
+    gives 14-18 s from t0 = 10-14 s for the angles -- a run in which nothing happened would fail it.
+    """
+    dev = np.abs(fault.y - fault.stats.final)
+    outside = np.nonzero((fault.t >= t_return - 1e-9) & (dev > fault.stats.band))[0]
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    return None if last == fault.t.size - 1 else float(fault.t[last + 1] - t_return)
 
 
 def test_launch_respawn_starts_a_dead_node_again_and_gives_up_after_the_limit():

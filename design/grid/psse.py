@@ -170,10 +170,10 @@ def read_with_andes(raw: Path, dyr: Path):
     _readable(raw, "RAW")
     _readable(dyr, "DYR")
     try:
-        import andes  # heavy (about a second) and a test dependency only: imported when an import runs
+        import andes  # heavy (about a second): imported only when an import runs
     except ImportError:
         raise UserError("importing a PSS/E case needs the andes package: pip install 'andes>=2.0,<3' "
-                        "(it is in the project's test extra)") from None
+                        "(a dependency of the project: reinstall it)") from None
     with _quiet_andes() as said:
         # The system itself is ANDES' models (generated code on first use): an error there is no
         # fault of the files and keeps its traceback.
