@@ -14,6 +14,11 @@ Two parts, in one run:
   of the design's first channel to order 10 (SLICOT AB09MD through
   ``reduction.py``, and python-control's ``balred``, against
   ``lowrank_balanced_truncation``), with the agreement of each pair;
+* **imported grids, ANDES beside them** (``IMPORTED_CASES``: the NPCC 140-bus case of
+  ``interarea case-import``): the project's power flow on the imported case against
+  ANDES' PFlow on the source files, and ANDES' own EIG and 5 s TDS with its state
+  count -- the peer's times the plant's rows will stand beside once the C plant has
+  the case's models (GENROU, GENCLS, IEEEX1, TGOV1); until then the row says so;
 * **synthetic sparse grids** of growing size (a ring-with-chords network of
   swing machines, each with a four-state local loop, ``6 n_mach`` states):
   the same three stages dense against scalable, and per stage the growth
@@ -45,7 +50,7 @@ import scipy.sparse as sp
 
 from interarea.core.blas import single_blas_thread
 from interarea.design.grid.case import load_case
-from interarea.design.grid.powerflow import FlowTargets, solve_operating_point
+from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow
 from interarea.design.linear.band_eigs import band_eigs
 from interarea.design.linear.coloring import colored_jacobian, fmu_jacobian_pattern, linearize_fmu_colored
 from interarea.design.linear.linearize import linearize_fmu, relative_angle_model
@@ -110,6 +115,59 @@ def _build_68bus(tmp: Path):
 GRID_CASES = [
     GridCase("68-bus NETS-NYPS, 700 MW", _build_68bus, ("csc.u_ss", "line_50_51.P")),
 ]
+
+
+@dataclass
+class ImportedCase:
+    """A case imported from PSS/E, and the source files ANDES reads for the peer's times."""
+
+    name: str
+    case_file: str           # in design/grid/cases/
+    raw: str                 # ANDES' case library paths (andes.utils.paths.get_case)
+    dyr: str
+
+
+IMPORTED_CASES = [ImportedCase("NPCC 140-bus", "npcc_140.toml", "npcc/npcc.raw", "npcc/npcc_full.dyr")]
+
+
+def imported_row(case: ImportedCase, repeat: int) -> dict:
+    """The project's power flow on the imported case, and ANDES' PFlow, EIG and TDS on its source files."""
+    import andes
+    from andes.utils.paths import get_case
+
+    from interarea.design.grid.casegen import CASES_DIR
+
+    andes.config_logger(stream_level=40)
+    ours = load_case(CASES_DIR / case.case_file)
+    row = {"case": case.name, "buses": len(ours.buses), "machines": len(ours.machines)}
+    _, row["pf_ours"] = timed(solve_power_flow, ours, repeat=repeat)
+
+    def andes_system():
+        return andes.load(get_case(case.raw), addfile=get_case(case.dyr), no_output=True, default_config=True)
+
+    ss = andes_system()                       # the first load generates ANDES' code: not timed
+    row["andes_load"] = timed(andes_system)[1]
+    _, row["pf_andes"] = timed(ss.PFlow.run)
+    _, row["eig_andes"] = timed(ss.EIG.run)
+    row["states_andes"] = int(ss.dae.n)
+    ss = andes_system()
+    ss.PFlow.run()
+    ss.TDS.config.tf = 5.0
+    ss.TDS.config.no_tqdm = 1
+    _, row["tds_andes"] = timed(ss.TDS.run)
+    return row
+
+
+def print_imported_rows(rows: list[dict]) -> None:
+    print("imported grids: the project's stages so far, ANDES (the peer) on the same source files")
+    for r in rows:
+        print(f"  {r['case']}: {r['buses']} buses, {r['machines']} machines; ANDES: {r['states_andes']} states")
+        print(f"    power flow:                   ours    {r['pf_ours']:.3f} s   ANDES PFlow {r['pf_andes']:.3f} s"
+              f"   ratio {r['pf_andes'] / r['pf_ours']:5.2f}   (ANDES' load and setup {r['andes_load']:.2f} s)")
+        print(f"    eigen-analysis:               ours        -     ANDES EIG   {r['eig_andes']:.3f} s")
+        print(f"    time-domain, 5 s:             ours        -     ANDES TDS   {r['tds_andes']:.3f} s")
+        print("    (the plant FMU, linearization, eigen-analysis and reduction of this case wait for the C "
+              "plant's GENROU, GENCLS, IEEEX1 and TGOV1)")
 
 
 def fmu_seconds_per_simulated_second(fmu: Path, t_sim: float = 10.0, h: float = 0.01) -> float:
@@ -321,6 +379,8 @@ def main(argv=None) -> int:
     ap.add_argument("--dense-max", type=int, default=2000,
                     help="largest synthetic size the dense stages run on (default %(default)s)")
     ap.add_argument("--no-grids", action="store_true", help="skip the grid cases (FMU rows)")
+    ap.add_argument("--no-imported", action="store_true",
+                    help="skip the imported grids (the project's power flow and ANDES' PFlow, EIG and TDS)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="grid-case stages: least time of N runs (default %(default)s)")
     ap.add_argument("--blas-threads", choices=("1", "default"), default="1",
@@ -338,6 +398,8 @@ def main(argv=None) -> int:
                 for case in GRID_CASES:
                     rows.append(grid_row(case, Path(tmp), args.repeat))
             print_grid_rows(rows)
+        if not args.no_imported:
+            print_imported_rows([imported_row(c, args.repeat) for c in IMPORTED_CASES])
         syn = []
         for size in sizes:
             syn.append(synthetic_row(size, args.dense_max))
