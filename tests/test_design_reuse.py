@@ -141,12 +141,18 @@ def test_the_code_fingerprint_is_the_same_on_other_python_versions():
     def runs(exe):     # a pyenv shim exists for every version but runs only the selected ones
         return exe and subprocess.run([exe, "-c", "pass"], capture_output=True, timeout=60).returncode == 0
 
-    pyenv = (Path.home() / ".pyenv" / "versions").glob("3.1[23]*/bin/python")
-    others = [exe for exe in (shutil.which("python3.12"), shutil.which("python3.13"), *map(str, pyenv))
+    # pyenv's interpreters wherever pyenv is: $PYENV_ROOT, the root of the pyenv on PATH, ~/.pyenv (a run
+    # with another HOME, as a clean CI checkout may have, still finds the machine's pyenv).
+    pyenv_bin = shutil.which("pyenv")
+    roots = {Path(r) for r in (os.environ.get("PYENV_ROOT"), pyenv_bin and Path(pyenv_bin).resolve().parents[1],
+                               Path.home() / ".pyenv") if r}
+    pyenv = sorted(str(exe) for root in roots for exe in (root / "versions").glob("3.1[23]*/bin/python"))
+    others = [exe for exe in dict.fromkeys((shutil.which("python3.12"), shutil.which("python3.13"), *pyenv))
               if runs(exe)]
     if not others:
-        pytest.skip("no python3.12 or python3.13 on PATH to compare with (the joining of 3.12's f-string parts "
-                    "is checked without one: test_f_string_parts_as_python_3_12_tokenizes_them_are_joined)")
+        pytest.skip("no python3.12 or python3.13 to compare with: none on PATH, none under $PYENV_ROOT, the "
+                    "pyenv on PATH or ~/.pyenv (the joining of 3.12's f-string parts is checked without one: "
+                    "test_f_string_parts_as_python_3_12_tokenizes_them_are_joined)")
     files = [str(p) for _name, p in design_source_files()]
     args = ["-c", _FINGERPRINT, codehash.__file__, *files]
     mine = subprocess.run([sys.executable, *args], capture_output=True, text=True, check=True).stdout

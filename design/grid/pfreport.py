@@ -81,18 +81,15 @@ def _devices(res: PowerFlowResult) -> dict:
     """The operating point of each FACTS device the case has."""
     case, mva = res.case, res.case.base_mva
     out = {}
-    if case.csc is not None:
-        out["csc"] = {"branch": f"{case.csc.from_bus}-{case.csc.to_bus}", "kc": res.devices.kc,
-                      "p_mw": float(res.branch_flow(case.csc.from_bus, case.csc.to_bus,
-                                                    case.csc.circuit).real * mva)}
+    for name, setting in (("csc", "kc"), ("cps", "phi_deg")):   # the two branch devices, alike
+        d = getattr(case, name)
+        if d is not None:
+            out[name] = {"branch": f"{d.from_bus}-{d.to_bus}", setting: getattr(res.devices, setting),
+                         "p_mw": float(res.branch_flow(d.from_bus, d.to_bus, d.circuit).real * mva)}
     if case.svc is not None:
         out["svc"] = {"bus": case.svc.bus, "q_mvar": res.devices.svc_q_mvar, "b_pu": res.svc_b_pu,
                       "v_pu": float(res.vm[case.bus_index()[case.svc.bus]])}
-    if case.cps is not None:
-        out["cps"] = {"branch": f"{case.cps.from_bus}-{case.cps.to_bus}", "phi_deg": res.devices.phi_deg,
-                      "p_mw": float(res.branch_flow(case.cps.from_bus, case.cps.to_bus,
-                                                    case.cps.circuit).real * mva)}
-    return out
+    return {k: out[k] for k in ("csc", "svc", "cps") if k in out}
 
 
 def summary_text(res: PowerFlowResult) -> str:
