@@ -32,6 +32,7 @@ from interarea.plant_fmu.layout import (
     SRC,
     STEP_SIZE_MAX,
     State,
+    _model_h_constant,
     hook_library,
     model_description,
     state_table,
@@ -64,6 +65,47 @@ CFLAGS_OPTIONAL = ["-fno-math-errno", "-fcx-limited-range"]
 #: -ffp-contract=fast``): a build whose rounding differs from the shipped one, to check that the
 #: project's tolerances hold on "another machine" (see docs/reliability.md).
 OPT_FLAGS_ENV = "INTERAREA_PLANT_OPT_FLAGS"
+
+
+#: The capacities of src/model.h a build can be sized by (``-D``), and the largest each may be:
+#: the value references of src/vrefs.h leave room for 2000 states (VR_STATE0 .. VR_DER0), 1000
+#: buses (VR_BUSV0 .. VR_BUSA0), 5000 branches (VR_LINE0 .. VR_BUSV0) and 1000 machines.
+CAPACITY_LIMITS = {"MAX_BUS": 1000, "MAX_BR": 5000, "MAX_MACH": 1000, "MAX_X": 2000}
+
+
+def default_capacity() -> dict[str, int]:
+    """The capacities of a build without ``-D`` (the defaults in src/model.h)."""
+    return {name: int(_model_h_constant(name)) for name in CAPACITY_LIMITS}
+
+
+def capacity_defines(case) -> list[str]:
+    """The ``-D`` flags that size a build for ``case``: none where the defaults hold it.
+
+    A capacity the case needs beyond its default is raised to the next power of two (so that
+    cases of about one size share a cached binary), up to :data:`CAPACITY_LIMITS`. The state
+    count is bounded from the case's devices (six a machine, six an exciter, three a PSS, two a
+    governor, eight for the FACTS devices and the motor) before the model lays them out.
+
+    Raises
+    ------
+    UserError
+        For a case beyond what the value references can address.
+    """
+    need = {"MAX_BUS": len(case.buses), "MAX_BR": len(case.branches),
+            "MAX_MACH": max(len(case.machines), len(case.exciters), len(case.pss), len(case.governors)),
+            "MAX_X": 6 * len(case.machines) + 6 * len(case.exciters) + 3 * len(case.pss)
+            + 2 * len(case.governors) + 8}
+    flags = []
+    for name, default in default_capacity().items():
+        if need[name] <= default:
+            continue
+        size = 1 << (need[name] - 1).bit_length()
+        size = min(size, CAPACITY_LIMITS[name])
+        if need[name] > size:
+            raise UserError(f"case {case.name!r} needs {name} = {need[name]}, beyond the {CAPACITY_LIMITS[name]} "
+                            f"the plant's value references address (plant_fmu/src/vrefs.h)")
+        flags.append(f"-D{name}={size}")
+    return flags
 
 
 def opt_flags() -> list[str]:
@@ -122,7 +164,7 @@ def source_hash() -> str:
     return h.hexdigest()
 
 
-def binary_hash(cc: str | None = None) -> str:
+def binary_hash(cc: str | None = None, capacity: list[str] | None = None) -> str:
     """SHA-256 over the sources, the compiler's version line, the flags and the FMI headers.
 
     The key of the compiled-library cache: a new compiler or other flags give
@@ -134,7 +176,7 @@ def binary_hash(cc: str | None = None) -> str:
         ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout.splitlines()[:1]
     except (OSError, subprocess.SubprocessError):
         ver = []
-    flags = " ".join(CFLAGS + opt_flags() + CFLAGS_OPTIONAL + LDFLAGS)
+    flags = " ".join(CFLAGS + opt_flags() + CFLAGS_OPTIONAL + LDFLAGS + list(capacity or []))
     h.update(("|".join(ver) + "|" + flags + "|" + VERSION_SCRIPT).encode())
     h.update((fmi2_headers() / "fmi2FunctionTypes.h").read_bytes())
     return h.hexdigest()
@@ -156,11 +198,11 @@ def cache_dir() -> Path:
     return Path("build") / "cache"
 
 
-def _compile_objects(cc: str, folder: Path) -> list[Path]:
+def _compile_objects(cc: str, folder: Path, capacity: list[str]) -> list[Path]:
     """Compile every C source to an object file in ``folder``; :data:`CFLAGS_OPTIONAL` dropped if rejected."""
     srcs = [p for p in source_files() if p.suffix == ".c"]
     for extra in (CFLAGS_OPTIONAL, []):
-        cmd = [cc, "-c", *CFLAGS, *opt_flags(), *extra, "-I", str(fmi2_headers()), *map(str, srcs)]
+        cmd = [cc, "-c", *CFLAGS, *opt_flags(), *extra, *capacity, "-I", str(fmi2_headers()), *map(str, srcs)]
         res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=600)
         if res.returncode == 0:
             return [folder / (p.stem + ".o") for p in srcs]
@@ -193,8 +235,11 @@ def _link(cc: str, objects: list[Path], out: Path, extra: list[str]) -> None:
         raise UserError("linking the plant FMU failed:\n" + res.stderr.strip())
 
 
-def compile_model(progress=None) -> Path:
+def compile_model(progress=None, capacity: list[str] | None = None) -> Path:
     """Compile the shared library, or reuse the cached one for the same sources.
+
+    ``capacity``: the ``-D`` flags of :func:`capacity_defines` for a case bigger than the
+    defaults (none: the default build, which every case of the default size shares).
 
     The sources are compiled once and linked twice, into the FMU's library (the FMI 2.0
     functions its only exports, :func:`_export_flags`) and, next to it, the builder's copy that
@@ -212,7 +257,8 @@ def compile_model(progress=None) -> Path:
         If the compiler or the linker fails (its messages are included).
     """
     cc = _compiler()
-    digest = binary_hash(cc)
+    capacity = list(capacity or [])
+    digest = binary_hash(cc, capacity)
     out_dir = cache_dir() / "plant_fmu" / digest[:16]
     lib = out_dir / (MODEL_IDENTIFIER + _suffix())
     hook = hook_library(lib)
@@ -225,7 +271,7 @@ def compile_model(progress=None) -> Path:
     # never sees half a library, and the FMU's library, moved last, marks the pair complete.
     with tempfile.TemporaryDirectory(prefix=".build.", dir=out_dir) as tmp:
         folder = Path(tmp)
-        objects = _compile_objects(cc, folder)
+        objects = _compile_objects(cc, folder, capacity)
         _link(cc, objects, folder / hook.name, [])
         _link(cc, objects, folder / lib.name, _export_flags(folder))
         os.replace(folder / hook.name, hook)
@@ -274,7 +320,8 @@ def state_layout(op, progress=None) -> list[State]:
     list of State
         Name, unit and description of every state, in the order of the state vector.
     """
-    return state_table(compile_model(progress), write_operating_point(op, "{}", DEFAULT_STEP_SIZE, []))
+    return state_table(compile_model(progress, capacity_defines(op.case)),
+                       write_operating_point(op, "{}", DEFAULT_STEP_SIZE, []))
 
 
 def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) -> Path:
@@ -310,7 +357,7 @@ def build_fmu(op, out_path, *, step_size: float | None = None, progress=None) ->
     out_path = Path(out_path)
     if not out_path.parent.is_dir():
         raise UserError(f"cannot write {out_path}: folder {out_path.parent} does not exist")
-    lib = compile_model(progress)
+    lib = compile_model(progress, capacity_defines(op.case))
     # The compiled model lays out the states (src/states.c); the resources list them by name,
     # and the FMU checks them against its layout at instantiation.
     states = state_table(lib, write_operating_point(op, "{}", h, []))

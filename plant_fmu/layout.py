@@ -27,6 +27,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from interarea.core.errors import UserError
+from interarea.design.grid.case import machine_model
 from interarea.plant_fmu.opfile import reference_machine
 
 SRC = Path(__file__).with_name("src")
@@ -173,12 +174,16 @@ def variables(case, step_size: float, states: list[State]) -> list[Var]:
             "branch opened inside the FMU at sched.trip_time, e.g. line_1_2_1 ('' = none)", None, ""),
         Var("sched.trip_time", R["VR_ST_TIME"], "Real", "parameter", "fixed",
             "time of the scheduled opening", "s", 1.08),
-        Var("csc.u_ss", R["VR_U_CSC"], "Real", "input", "continuous",
-            "CSC supplementary signal, added to the compensation reference (pu of kc)", "pu", 0.0),
-        Var("svc.u_ss", R["VR_U_SVC"], "Real", "input", "continuous",
-            "SVC supplementary signal, added to its voltage reference (pu voltage)", "pu", 0.0),
-        Var("cps.u_ss", R["VR_U_CPS"], "Real", "input", "continuous",
-            "CPS supplementary signal, added to its angle reference", "rad", 0.0),
+    ]
+    # the FACTS devices' inputs, each where the case has the device
+    inputs = {"csc": Var("csc.u_ss", R["VR_U_CSC"], "Real", "input", "continuous",
+                         "CSC supplementary signal, added to the compensation reference (pu of kc)", "pu", 0.0),
+              "svc": Var("svc.u_ss", R["VR_U_SVC"], "Real", "input", "continuous",
+                         "SVC supplementary signal, added to its voltage reference (pu voltage)", "pu", 0.0),
+              "cps": Var("cps.u_ss", R["VR_U_CPS"], "Real", "input", "continuous",
+                         "CPS supplementary signal, added to its angle reference", "rad", 0.0)}
+    v += [var for dev, var in inputs.items() if getattr(case, dev) is not None]
+    v += [
         Var("fault.active", R["VR_FAULT_ACTIVE"], "Boolean", "input", "discrete",
             "three-phase fault at bus fault.bus while true (impedance fault.R + j fault.X)", None, False),
         Var("fault.bus", R["VR_FAULT_BUS"], "Integer", "input", "discrete",
@@ -222,15 +227,18 @@ def variables(case, step_size: float, states: list[State]) -> list[Var]:
         v.append(Var(f"{br.name}.Q", R["VR_LINE0"] + 2 * k + 1, "Real", "output", "continuous",
                      f"reactive power into branch {br.label} at bus {br.from_bus}, pu on {mva:g} MVA",
                      "pu", initial="calculated", display_unit="Mvar"))
-    v += [Var("csc.kc", R["VR_CSC_KC"], "Real", "output", "continuous",
-              f"CSC degree of compensation (series reactance x(1-kc)), within [{case.csc.kc_min:g}, "
-              f"{case.csc.kc_max:g}]", "pu", initial="calculated"),
-          Var("svc.B", R["VR_SVC_B"], "Real", "output", "continuous",
-              f"SVC susceptance (capacitive > 0), pu on {mva:g} MVA, within [{case.svc.B_min:g}, "
-              f"{case.svc.B_max:g}]", "pu", initial="calculated"),
-          Var("cps.phi", R["VR_CPS_PHI"], "Real", "output", "continuous",
-              f"CPS phase-shift angle, within [{case.cps.phi_min_deg:g}, {case.cps.phi_max_deg:g}] deg",
-              "rad", initial="calculated")]
+    if case.csc is not None:
+        v.append(Var("csc.kc", R["VR_CSC_KC"], "Real", "output", "continuous",
+                     f"CSC degree of compensation (series reactance x(1-kc)), within [{case.csc.kc_min:g}, "
+                     f"{case.csc.kc_max:g}]", "pu", initial="calculated"))
+    if case.svc is not None:
+        v.append(Var("svc.B", R["VR_SVC_B"], "Real", "output", "continuous",
+                     f"SVC susceptance (capacitive > 0), pu on {mva:g} MVA, within [{case.svc.B_min:g}, "
+                     f"{case.svc.B_max:g}]", "pu", initial="calculated"))
+    if case.cps is not None:
+        v.append(Var("cps.phi", R["VR_CPS_PHI"], "Real", "output", "continuous",
+                     f"CPS phase-shift angle, within [{case.cps.phi_min_deg:g}, {case.cps.phi_max_deg:g}] deg",
+                     "rad", initial="calculated"))
     return v
 
 
@@ -266,8 +274,9 @@ def unit_definitions(case) -> list[str]:
 #: fluxes, not the speed: the stator takes it as 1 pu), the motor's source E'/(rs + j X')
 #: (``motor_source``, not the slip), and the devices' clamped outputs kc, phi, B (``csc_kc``,
 #: ``cps_phi``, ``svc_B``: the SVC's measurement and regulator states only reach B through its lag).
+#: A GENCLS machine's source is its constant E' turned by its angle: the angle alone.
 #: No other state enters the network: not the exciters (E_fd drives the field, not the stator),
-#: not the PSS.
+#: not the PSS, not the governors (P_m drives the rotor).
 NETWORK_STATE = re.compile(r"G\d+\.(delta_abs|E_q_t|psi_kd|E_d_t|psi_kq)|csc\.kc_state|svc\.B_state|"
                            r"cps\.phi_state|motor\.E_(re|im)")
 
@@ -289,7 +298,9 @@ def _network_knowns(vs: list[Var], case) -> list[Dependency]:
     ``cps_deriv``, ``svc_deriv``), never an algebraic variable.
     """
     net = [n for n in _states(vs) if NETWORK_STATE.fullmatch(n)]
-    expected = 5 * len(case.machines) + 3 + (2 if case.motor.enabled else 0)
+    expected = (sum(1 if machine_model(m) == "gencls" else 5 for m in case.machines)
+                + sum(getattr(case, dev) is not None for dev in ("csc", "svc", "cps"))
+                + (2 if case.motor is not None and case.motor.enabled else 0))
     if len(net) != expected:
         # The state names of src/states.c changed: this derivation must be looked at again.
         raise RuntimeError(f"{len(net)} network states found in the state table, {expected} expected")
@@ -306,7 +317,7 @@ def _pss_knowns(states: set[str], machine: str) -> list[Dependency]:
 def _efd_knowns(case, states: set[str], g: int, network: list[Dependency]) -> list[Dependency]:
     """What ``G<k>.Efd`` depends on (``exc_efd`` in ``src/exciter.c``).
 
-    No exciter: the constant E_fd0, nothing. DC1: its E_fd state (a constant factor 1). Static:
+    No exciter: the constant E_fd0, nothing. DC1, IEEEX1: its E_fd state (a constant factor 1). Static:
     K_A (V_ref - V_TR + V_S) clamped, so the transducer state (or, with T_R = 0, the terminal
     voltage: the network) and the PSS output.
     """
@@ -314,7 +325,7 @@ def _efd_knowns(case, states: set[str], g: int, network: list[Dependency]) -> li
     exc = [e for e in case.exciters if e["machine"] == case.machines[g]["machine"]]
     if not exc:
         return []
-    if exc[0]["type"] == "dc1":
+    if exc[0]["type"] in ("dc1", "ieeex1"):
         return [(f"{machine}.exc.E_fd", "constant")]
     vtr = f"{machine}.exc.V_TR"
     return ([(vtr, "dependent")] if vtr in states else network) + _pss_knowns(states, machine)

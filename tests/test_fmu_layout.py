@@ -170,13 +170,16 @@ def test_instantiation_refuses_the_format_without_state_names(fmu700, tmp_path):
 
     ok, messages = instantiate(with_resources(fmu700, tmp_path / "v1.fmu", version_1))
     assert not ok
-    assert "unsupported format version" in messages[-1] and "version 2" in messages[-1]
+    from interarea.plant_fmu.opfile import FORMAT_VERSION
+
+    assert "unsupported format version" in messages[-1] and f"version {FORMAT_VERSION}" in messages[-1]
 
 
 def test_state_table_refuses_an_incomplete_operating_point():
     from interarea.plant_fmu.builder import compile_model
     from interarea.plant_fmu.layout import state_table
+    from interarea.plant_fmu.opfile import FORMAT_VERSION
 
     with pytest.raises(UserError) as ei:
-        state_table(compile_model(), "interarea-operating-point 2\nend\n")
+        state_table(compile_model(), f"interarea-operating-point {FORMAT_VERSION}\nend\n")
     assert "incomplete" in str(ei.value)

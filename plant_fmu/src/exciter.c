@@ -10,6 +10,19 @@
  *                  two points (E1, S_E(E1)), (E2, S_E(E2))
  *   T_F dR_f/dt = (K_F/T_F) E_fd - R_f
  *
+ * PSS/E IEEEX1 (ANDES' andes/models/exciter/ieeex1.py, its oracle, has the same
+ * blocks), states in order [V_TR if T_R > 0], [x_LL if T_B > 0], V_R, E_fd, x_F:
+ *   T_R dV_TR/dt = V_t - V_TR
+ *   V_F = (K_F/T_F)(E_fd - x_F)                 (rate feedback s K_F/(1 + s T_F))
+ *   v_i = V_ref - V_TR + V_S - V_F
+ *   T_B dx_LL/dt = v_i - x_LL,  y_LL = x_LL + (T_C/T_B)(v_i - x_LL)   (y_LL = v_i when T_B = 0)
+ *   T_A dV_R/dt = K_A y_LL - V_R,  non-windup in [V_Rmin V_t, V_Rmax V_t]: the
+ *                limits scale with the terminal voltage (PSS/E's IEEEX1)
+ *   T_E dE_fd/dt = V_R - K_E E_fd - S(E_fd) E_fd,  S quadratic (saturation.c)
+ *   T_F dx_F/dt = E_fd - x_F
+ * The voltage-dependent limits are not among the integrator's located
+ * switching points (model.c): a step that reaches one is first-order there.
+ *
  * Static exciter (PST smpexc without lead-lag, T_A = 0), state [V_TR if T_R > 0]:
  *   E_fd = clamp(K_A (V_ref - V_TR + V_S), V_Rmin, V_Rmax)
  *
@@ -35,9 +48,17 @@ double nonwindup(double dxdt, double x, double lo, double hi)
 
 static double sat(const Exciter *e, double efd) { return e->satA * exp(e->satB * efd); }
 
+int exc_nx(const Exciter *e)
+{
+    if (e->type == EXC_DC1) return e->has_tr + 3;
+    if (e->type == EXC_IEEEX1) return e->has_tr + e->has_ll + 3;
+    return e->has_tr;
+}
+
 double exc_efd(const Exciter *e, const double *x, double vt, double vs)
 {
     if (e->type == EXC_DC1) return x[e->has_tr + 1];
+    if (e->type == EXC_IEEEX1) return x[e->has_tr + e->has_ll + 1];
     double vtr = e->has_tr ? x[0] : vt;
     return clampd(e->KA * (e->Vref - vtr + vs), e->VRmin, e->VRmax);
 }
@@ -47,6 +68,21 @@ void exc_deriv(const Exciter *e, const double *x, double vt, double vs, double *
     int o = e->has_tr;
     double vtr = o ? x[0] : vt;
     if (o) dx[0] = (vt - x[0]) / e->TR;
+    if (e->type == EXC_IEEEX1) {
+        int r = o + e->has_ll;
+        double lo = e->VRmin * vt, hi = e->VRmax * vt;
+        double vr = clampd(x[r], lo, hi), efd = x[r + 1], xf = x[r + 2];
+        double vi = e->Vref - vtr + vs - e->KF / e->TF * (efd - xf);
+        double yll = vi;
+        if (e->has_ll) {
+            yll = x[o] + e->TC / e->TB * (vi - x[o]);
+            dx[o] = (vi - x[o]) / e->TB;
+        }
+        dx[r] = nonwindup((e->KA * yll - x[r]) / e->TA, x[r], lo, hi);
+        dx[r + 1] = (vr - e->KE * efd - quadsat(e->satA, e->satB, efd) * efd) / e->TE;
+        dx[r + 2] = (efd - xf) / e->TF;
+        return;
+    }
     if (e->type != EXC_DC1) return;
     double vr = clampd(x[o], e->VRmin, e->VRmax), efd = x[o + 1], rf = x[o + 2];
     double vf = e->KF / e->TF * efd - rf;
@@ -59,6 +95,32 @@ int exc_init(Exciter *e, double efd, double vt, double *x, char *msg)
 {
     int o = e->has_tr;
     if (o) x[0] = vt;
+    if (e->type == EXC_IEEEX1) {
+        if (!(e->TA > 0 && e->TE > 0 && e->TF > 0 && e->KA > 0 && e->TB >= 0)) {
+            snprintf(msg, MSG_LEN, "exciter of machine %d: IEEEX1 needs T_A, T_E, T_F, K_A > 0", e->mach + 1);
+            return -1;
+        }
+        if (e->TB == 0.0 && e->TC != 0.0) {
+            snprintf(msg, MSG_LEN, "exciter of machine %d: IEEEX1 with T_B = 0 needs T_C = 0 (a pure lead)", e->mach + 1);
+            return -1;
+        }
+        if (quadsat_coeffs(e->E1, e->SE1, e->E2, e->SE2, &e->satA, &e->satB)) {
+            snprintf(msg, MSG_LEN, "exciter of machine %d: saturation points (%g, %g), (%g, %g) define no "
+                     "quadratic curve", e->mach + 1, e->E1, e->SE1, e->E2, e->SE2);
+            return -1;
+        }
+        double vr = (e->KE + quadsat(e->satA, e->satB, efd)) * efd;
+        if (vr > e->VRmax * vt || vr < e->VRmin * vt) {
+            snprintf(msg, MSG_LEN, "exciter of machine %d: initial V_R = %.4g is outside [%g, %g] V_t",
+                     e->mach + 1, vr, e->VRmin, e->VRmax);
+            return -1;
+        }
+        int r = o + e->has_ll;
+        if (e->has_ll) x[o] = vr / e->KA;
+        x[r] = vr; x[r + 1] = efd; x[r + 2] = efd;
+        e->Vref = vt + vr / e->KA;
+        return 0;
+    }
     if (e->type == EXC_DC1) {
         if (!(e->TA > 0 && e->TE > 0 && e->TF > 0 && e->KA > 0)) {
             snprintf(msg, MSG_LEN, "exciter of machine %d: DC1 needs T_A, T_E, T_F, K_A > 0", e->mach + 1);

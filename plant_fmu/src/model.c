@@ -32,7 +32,7 @@ static void injections(const Model *m, const cplx *V, cplx *Iinj)
         Iinj[br->f] += (y + bc) / (br->tap * br->tap) * Vf - y / conj(t) * Vt;
         Iinj[br->t] += -y / t * Vf + (y + bc) * Vt;
     }
-    Iinj[c->svc.bus] += I * c->svc.B0 * V[c->svc.bus];
+    if (c->svc.bus >= 0) Iinj[c->svc.bus] += I * c->svc.B0 * V[c->svc.bus];
 }
 
 /* The model of the operating point in the file `oppath`, with every variable
@@ -58,13 +58,11 @@ int model_setup(Model *m)
     model_layout(c);
     if (model_check_state_names(c, msg)) return -1;
     if (c->ref_mach < 0 || c->ref_mach >= c->nmach) { snprintf(msg, MSG_LEN, "bad reference machine"); return -1; }
-    for (int g = 0; g < c->nmach; g++)
-        for (int h = 0; h < g; h++)
-            if (c->mach[g].bus == c->mach[h].bus) {
-                snprintf(msg, MSG_LEN, "machines G%d and G%d share bus %d; one machine per bus is supported",
-                         c->mach[h].number, c->mach[g].number, c->bus[c->mach[g].bus].number);
-                return -1;
-            }
+    for (int k = 0; k < c->nexc; k++)
+        if (c->mach[c->exc[k].mach].kind == MACH_GENCLS) {
+            snprintf(msg, MSG_LEN, "machine G%d is GENCLS (a constant E'): it takes no exciter", c->mach[c->exc[k].mach].number);
+            return -1;
+        }
     Dyn *d = &m->d;
     for (int k = 0; k < c->nbr; k++) d->in_service[k] = (unsigned char)(c->br[k].in_service0 != 0);
     double *x = d->x;
@@ -97,17 +95,19 @@ int model_setup(Model *m)
         }
     }
     Svc *sv = &c->svc;
-    double vs = cabs(c->bus[sv->bus].v0);
-    sv->B0 = sv->B0 / (vs * vs);     /* the reader stored Q (pu): B0 = Q / V0^2 */
-    csc_init(&c->csc, x);
-    cps_init(&c->cps, x);
-    if (svc_init(sv, vs, x, msg)) return -1;
+    if (sv->bus >= 0) {
+        double vs = cabs(c->bus[sv->bus].v0);
+        sv->B0 = sv->B0 / (vs * vs);     /* the reader stored Q (pu): B0 = Q / V0^2 */
+        if (svc_init(sv, vs, x, msg)) return -1;
+    }
+    if (c->csc.br >= 0) csc_init(&c->csc, x);
+    if (c->cps.br >= 0) cps_init(&c->cps, x);
 
     cplx V0[MAX_BUS], Iinj[MAX_BUS];
     for (int i = 0; i < c->nbus; i++) V0[i] = c->bus[i].v0;
     injections(m, V0, Iinj);
     int is_gen[MAX_BUS] = {0};
-    for (int g = 0; g < c->nmach; g++) is_gen[c->mach[g].bus] = 1;
+    for (int g = 0; g < c->nmach; g++) is_gen[c->mach[g].bus]++;
     if (c->motor.enabled) Iinj[c->motor.bus] += V0[c->motor.bus] / c->motor.Zp - motor_source(&c->motor, x + c->motor.ix);
     double worst = 0.0; int wbus = 0;
     for (int i = 0; i < c->nbus; i++)
@@ -117,9 +117,30 @@ int model_setup(Model *m)
                  "%.3g pu at bus %d (is it a converged power flow of this case?)", worst, c->bus[wbus].number);
         return -1;
     }
+    /* Machines sharing a bus: each its own share of the bus's generation
+     * (the reader's P, Q, from the power flow), the shares checked against
+     * the bus's current; alone on its bus a machine takes that current. */
+    cplx Ishare[MAX_BUS];
+    for (int i = 0; i < c->nbus; i++) Ishare[i] = 0.0;
     for (int g = 0; g < c->nmach; g++) {
         Machine *mg = &c->mach[g];
-        if (machine_init(mg, V0[mg->bus], Iinj[mg->bus], x + mg->ix, msg)) return -1;
+        cplx Ig = Iinj[mg->bus];
+        if (is_gen[mg->bus] > 1) {
+            Ig = conj((mg->Pg + I * mg->Qg) / V0[mg->bus]);
+            Ishare[mg->bus] += Ig;
+        }
+        if (machine_init(mg, V0[mg->bus], Ig, x + mg->ix, msg)) return -1;
+    }
+    for (int i = 0; i < c->nbus; i++)
+        if (is_gen[i] > 1 && cabs(Ishare[i] - Iinj[i]) > 1e-6) {
+            snprintf(msg, MSG_LEN, "bus %d: the shares of its %d machines add up to a current %.3g pu away from "
+                     "the bus's (are their P and Q the power flow's?)", c->bus[i].number, is_gen[i],
+                     cabs(Ishare[i] - Iinj[i]));
+            return -1;
+        }
+    for (int k = 0; k < c->ngov; k++) {
+        Gov *t = &c->gov[k];
+        if (gov_init(t, c->mach[t->mach].Pm, x + t->ix, msg)) return -1;
     }
     for (int k = 0; k < c->nexc; k++) {
         Exciter *e = &c->exc[k];
@@ -173,9 +194,9 @@ int model_eval(Model *m)
     for (int g = 0; g < c->nmach; g++)
         Isrc[n->kpos[c->mach[g].bus]] += machine_source(&c->mach[g], x + c->mach[g].ix, &Epp[g], &rot[g]);
     if (c->motor.enabled) Isrc[n->kpos[c->motor.bus]] += motor_source(&c->motor, x + c->motor.ix);
-    m->kc = csc_kc(&c->csc, x);
-    m->phi = cps_phi(&c->cps, x);
-    m->B = svc_B(&c->svc, x);
+    m->kc = c->csc.br >= 0 ? csc_kc(&c->csc, x) : 0.0;
+    m->phi = c->cps.br >= 0 ? cps_phi(&c->cps, x) : 0.0;
+    m->B = c->svc.bus >= 0 ? svc_B(&c->svc, x) : 0.0;
     if (net_solve(m, Isrc, m->kc, m->phi, m->B)) return -1;
     for (int g = 0; g < c->nmach; g++) {
         const Machine *mg = &c->mach[g];
@@ -195,15 +216,23 @@ int model_eval(Model *m)
             efd = exc_efd(e, x + e->ix, vt, vs);
             exc_deriv(e, x + e->ix, vt, vs, dx + e->ix);
         }
-        machine_deriv(mg, xg, Ig, rot[g], efd, c->wb, dx + mg->ix, &m->Pe[g]);
+        double pm = mg->Pm;
+        if (mg->gov >= 0) {
+            const Gov *t = &c->gov[mg->gov];
+            pm = gov_pm(t, x + t->ix, xg[1]);
+            gov_deriv(t, x + t->ix, xg[1], dx + t->ix);
+        }
+        machine_deriv(mg, xg, Ig, rot[g], efd, pm, c->wb, dx + mg->ix, &m->Pe[g]);
         m->Ig[g] = Ig;
         m->Qe[g] = cimag(V * conj(Ig));
         m->Efd[g] = efd;
     }
-    csc_deriv(&c->csc, x, clip_input(m->d.u_csc), dx);
-    cps_deriv(&c->cps, x, clip_input(m->d.u_cps), dx);
-    cplx Vs = m->Vk[n->kpos[c->svc.bus]];
-    svc_deriv(&c->svc, x, clip_input(m->d.u_svc), sqrt(creal(Vs) * creal(Vs) + cimag(Vs) * cimag(Vs)), dx);
+    if (c->csc.br >= 0) csc_deriv(&c->csc, x, clip_input(m->d.u_csc), dx);
+    if (c->cps.br >= 0) cps_deriv(&c->cps, x, clip_input(m->d.u_cps), dx);
+    if (c->svc.bus >= 0) {
+        cplx Vs = m->Vk[n->kpos[c->svc.bus]];
+        svc_deriv(&c->svc, x, clip_input(m->d.u_svc), sqrt(creal(Vs) * creal(Vs) + cimag(Vs) * cimag(Vs)), dx);
+    }
     if (c->motor.enabled)
         motor_deriv(&c->motor, x + c->motor.ix, m->Vk[n->kpos[c->motor.bus]], c->wb, dx + c->motor.ix);
     /* Likewise for the derivatives. */
@@ -427,21 +456,23 @@ static int guard_fail(Model *m, int i, int kind)
  * network only through the clamped susceptance).  The outputs are
  * functions of the states, so the states are what is checked, after each
  * internal step (fmi2GetReal refuses a non-finite output besides).  The
- * machines' six states come first in the layout (angle, speed, four
- * fluxes), the devices' after them. */
+ * machines' states come first in the layout (angle, speed, then the
+ * fluxes: four, none for GENCLS), the devices' after them. */
 int model_check_states(Model *m)
 {
     const Case *c = &m->c;
     const double *x = m->d.x;
+    int end = 0;
     for (int g = 0; g < c->nmach; g++) {
         int ix = c->mach[g].ix;
         if (!isfinite(x[ix])) return guard_fail(m, ix, 0);
         if (!(fabs(x[ix + 1] - 1.0) <= GUARD_OMEGA_DEV)) return guard_fail(m, ix + 1, 1);
-        for (int i = ix + 2; i < ix + 6; i++)
+        for (int i = ix + 2; i < ix + c->mach[g].nx; i++)
             if (!(fabs(x[i]) <= GUARD_STATE_MAX)) return guard_fail(m, i, 2);
+        end = ix + c->mach[g].nx;
     }
-    for (int i = 6 * c->nmach; i < c->nx; i++) {
-        double bound = (i == c->svc.ix + 1) ? INFINITY : GUARD_STATE_MAX;
+    for (int i = end; i < c->nx; i++) {
+        double bound = (c->svc.bus >= 0 && i == c->svc.ix + 1) ? INFINITY : GUARD_STATE_MAX;
         if (!(fabs(x[i]) <= bound)) return guard_fail(m, i, 2);
     }
     return 0;

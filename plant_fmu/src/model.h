@@ -20,11 +20,28 @@ typedef double complex cplx;
 #define M_PI 3.14159265358979323846
 #endif
 
+/* Capacity of one build.  The defaults hold the 68-bus case and the NPCC
+ * 140-bus one; the builder (plant_fmu/builder.py, capacity_defines) passes
+ * larger values with -D when a case needs them, so a bigger grid gets a
+ * binary sized for it instead of a refusal.  The value references of
+ * vrefs.h bound them from above (states < 2000, buses < 1000). */
+#ifndef MAX_BUS
 #define MAX_BUS 256
+#endif
+#ifndef MAX_BR
 #define MAX_BR 512
+#endif
+#ifndef MAX_MACH
 #define MAX_MACH 64
+#endif
+#ifndef MAX_X
 #define MAX_X 1024
-#define MAX_SW 256
+#endif
+/* switching functions: two per limited state (CSC, CPS, SVC, exciters,
+ * governors) and two per PSS and static exciter */
+#define MAX_SW (6 * MAX_MACH + 16)
+/* states with non-windup limits: the devices, one per exciter and governor */
+#define MAX_LIM (2 * MAX_MACH + 8)
 #define MSG_LEN 600
 #define NAME_LEN 48
 
@@ -110,23 +127,38 @@ typedef struct {
     char name[NAME_LEN];     /* FMU name, e.g. line_1_2_1 */
 } Branch;
 
+/* Machine models (machine.c): PST's subtransient model (the 68-bus case),
+ * PSS/E GENROU (the same equations with quadratic saturation), GENCLS. */
+enum { MACH_SUB = 0, MACH_GENROU = 1, MACH_GENCLS = 2 };
+
 typedef struct {
-    int number, bus;
+    int number, bus, kind;
     double xl, ra, xd, xdp, xdpp, Td0p, Td0pp, xq, xqp, xqpp, Tq0p, Tq0pp, H, D;
-    int exc, pss;            /* index into exciters / pss, or -1 */
-    cplx ypp;                /* 1/(ra + j x'') */
-    int ix;                  /* first of its six states */
-    double Pm, Efd0;         /* set at initialization */
+    double S10, S12;         /* GENROU saturation at 1.0 and 1.2 pu air-gap flux */
+    double Pg, Qg;           /* its own share of its bus's generation (pu): used when machines share a bus */
+    int exc, pss, gov;       /* index into exciters / pss / governors, or -1 */
+    cplx ypp;                /* 1/(ra + j x'') (GENCLS: 1/(ra + j x'd)) */
+    int ix, nx;              /* first state, number of states (6, GENCLS 2) */
+    double Pm, Efd0;         /* set at initialization (GENCLS: Efd0 is its constant E') */
+    double satA, satB, gqd;  /* GENROU saturation S(psi) = B (psi - A)^2 / psi; gqd = (xq-xl)/(xd-xl) */
 } Machine;
 
-enum { EXC_DC1 = 1, EXC_STATIC = 2 };
+enum { EXC_DC1 = 1, EXC_STATIC = 2, EXC_IEEEX1 = 3 };
 
 typedef struct {
     int mach, type;
-    double TR, KA, TA, VRmax, VRmin, KE, TE, E1, SE1, E2, SE2, KF, TF;
+    double TR, KA, TA, VRmax, VRmin, KE, TE, E1, SE1, E2, SE2, KF, TF, TB, TC;
     double satA, satB, Vref; /* derived */
-    int ix, has_tr;          /* first state; transducer state present */
+    int ix, has_tr, has_ll;  /* first state; transducer state present; IEEEX1 lead-lag state present */
 } Exciter;
+
+/* PSS/E TGOV1 steam governor (governor.c), data on the system base */
+typedef struct {
+    int mach;
+    double R, T1, Vmax, Vmin, T2, T3, Dt;
+    double Pref;             /* set at initialization */
+    int ix;
+} Gov;
 
 typedef struct {
     int mach;
@@ -147,13 +179,15 @@ typedef struct {
 } Motor;
 
 typedef struct {
-    int nbus, nbr, nmach, nexc, npss;
+    int nbus, nbr, nmach, nexc, npss, ngov;
     double base_mva, fb, wb;
     Bus bus[MAX_BUS];
     Branch br[MAX_BR];
     Machine mach[MAX_MACH];
     Exciter exc[MAX_MACH];
     Pss pss[MAX_MACH];
+    Gov gov[MAX_MACH];
+    /* the FACTS devices are optional: csc.br, cps.br, svc.bus are -1 when absent */
     Csc csc; Svc svc; Cps cps; Motor motor;
     int ref_mach;
     int nx;
@@ -163,8 +197,8 @@ typedef struct {
     char x_name[MAX_X][NAME_LEN];
     char guid[64];
     int nlim;                /* states with non-windup limits */
-    int lim_ix[MAX_MACH + 8];
-    double lim_lo[MAX_MACH + 8], lim_hi[MAX_MACH + 8];
+    int lim_ix[MAX_LIM];
+    double lim_lo[MAX_LIM], lim_hi[MAX_LIM];
     double h_default;        /* default co-simulation step (s) */
 } Case;
 
@@ -272,13 +306,14 @@ void model_project_limits(Model *m);
 /* machine.c */
 void machine_dq(const Machine *g, const double *x, double *Edpp, double *Eqpp);
 cplx machine_source(const Machine *g, const double *x, cplx *Epp, cplx *rot);
-void machine_deriv(const Machine *g, const double *x, cplx Inet, cplx rot, double efd, double wb,
+void machine_deriv(const Machine *g, const double *x, cplx Inet, cplx rot, double efd, double pm, double wb,
                    double *dx, double *pe);
 int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg);
 
 /* exciter.c */
 double exc_efd(const Exciter *e, const double *x, double vt, double vs);
 void exc_deriv(const Exciter *e, const double *x, double vt, double vs, double *dx);
+int exc_nx(const Exciter *e);              /* its number of states (after has_tr, has_ll are set) */
 int exc_init(Exciter *e, double efd, double vt, double *x, char *msg);
 double pss_out(const Pss *p, const double *x, double omega);
 double pss_raw(const Pss *p, const double *x, double omega);
@@ -287,6 +322,15 @@ void pss_deriv(const Pss *p, const double *x, double omega, double *dx);
 void pss_init(const Pss *p, double *x);
 double clampd(double v, double lo, double hi);
 double nonwindup(double dxdt, double x, double lo, double hi);
+
+/* saturation.c */
+int quadsat_coeffs(double E1, double SE1, double E2, double SE2, double *A, double *B);
+double quadsat(double A, double B, double v);
+
+/* governor.c */
+double gov_pm(const Gov *t, const double *x, double omega);
+void gov_deriv(const Gov *t, const double *x, double omega, double *dx);
+int gov_init(Gov *t, double pm, double *x, char *msg);
 
 /* load.c */
 cplx load_current(const Bus *b, cplx V, double D[4]);

@@ -148,9 +148,9 @@ int net_prepare(Model *m)
     int nK = 0;
 #define KEEP(b) do { if (n->kpos[(b)] < 0) { n->kpos[(b)] = nK; n->K[nK++] = (b); } } while (0)
     for (int g = 0; g < c->nmach; g++) KEEP(c->mach[g].bus);
-    KEEP(c->br[c->csc.br].f); KEEP(c->br[c->csc.br].t);
-    KEEP(c->br[c->cps.br].f); KEEP(c->br[c->cps.br].t);
-    KEEP(c->svc.bus);
+    if (c->csc.br >= 0) { KEEP(c->br[c->csc.br].f); KEEP(c->br[c->csc.br].t); }
+    if (c->cps.br >= 0) { KEEP(c->br[c->cps.br].f); KEEP(c->br[c->cps.br].t); }
+    if (c->svc.bus >= 0) KEEP(c->svc.bus);
     if (c->motor.enabled) KEEP(c->motor.bus);
     for (int i = 0; i < nb; i++) if (c->bus[i].nonlin) KEEP(i);
 #undef KEEP
@@ -264,13 +264,24 @@ int net_solve(Model *m, const cplx *Isrc, double kc, double phi, double B)
         }
         w[i] = sr + I * si;
     }
+    /* an absent device is a term with no positions: its row of the 3 x 3
+     * system below is the identity's, its unknown zero */
     Rank1 d[3];
-    const Branch *bc = &c->br[c->csc.br], *bp = &c->br[c->cps.br];
-    series_term(m, c->csc.br, bc->x * (1.0 - kc), bc->shift, &d[0]);
-    series_term(m, c->cps.br, bp->x, bp->shift + c->cps.sign * phi, &d[1]);
-    int ps = n->kpos[c->svc.bus];
-    d[2].n = 0; d[2].y = I * B;
-    if (!n->kgnd[ps]) { d[2].n = 1; d[2].pos[0] = ps; d[2].a[0] = 1.0; d[2].b[0] = 1.0; }
+    d[0].n = d[1].n = d[2].n = 0;
+    d[0].y = d[1].y = 0.0;
+    if (c->csc.br >= 0) {
+        const Branch *bc = &c->br[c->csc.br];
+        series_term(m, c->csc.br, bc->x * (1.0 - kc), bc->shift, &d[0]);
+    }
+    if (c->cps.br >= 0) {
+        const Branch *bp = &c->br[c->cps.br];
+        series_term(m, c->cps.br, bp->x, bp->shift + c->cps.sign * phi, &d[1]);
+    }
+    d[2].y = I * B;
+    if (c->svc.bus >= 0) {
+        int ps = n->kpos[c->svc.bus];
+        if (!n->kgnd[ps]) { d[2].n = 1; d[2].pos[0] = ps; d[2].a[0] = 1.0; d[2].b[0] = 1.0; }
+    }
     /* P_k = Z0 a_k: combinations of at most two columns of Z0 */
     cplx P[3][MAX_BUS];
     for (int k = 0; k < 3; k++) {

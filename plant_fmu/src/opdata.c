@@ -11,8 +11,9 @@
 #include "model.h"
 
 /* Version 2: the states are listed by name ("state i name"; version 1 gave
- * only their number). */
-#define OP_FORMAT_VERSION 2
+ * only their number).  Version 3: machine models (and each machine's P, Q),
+ * IEEEX1's T_B, T_C, governors, optional FACTS devices. */
+#define OP_FORMAT_VERSION 3
 
 #define NEED(cond, ...) do { if (!(cond)) { snprintf(msg, MSG_LEN, __VA_ARGS__); fclose(fp); return -1; } } while (0)
 
@@ -48,11 +49,13 @@ int op_read(Case *c, const char *path, char *msg)
                  "%s:%d: bad state record (expected state %d <name>)", path, lineno, c->nx_named);
             c->nx_named++;
         } else if (!strcmp(key, "counts")) {
-            NEED(sscanf(line, "%*s %d %d %d %d %d", &c->nbus, &c->nbr, &c->nmach, &c->nexc, &c->npss) == 5,
-                 "%s:%d: bad counts", path, lineno);
+            NEED(sscanf(line, "%*s %d %d %d %d %d %d", &c->nbus, &c->nbr, &c->nmach, &c->nexc, &c->npss,
+                        &c->ngov) == 6, "%s:%d: bad counts", path, lineno);
             NEED(c->nbus > 0 && c->nbus <= MAX_BUS && c->nbr > 0 && c->nbr <= MAX_BR && c->nmach > 0 &&
-                 c->nmach <= MAX_MACH && c->nexc >= 0 && c->nexc <= MAX_MACH && c->npss >= 0 && c->npss <= MAX_MACH,
-                 "%s:%d: sizes beyond this build's limits (%d buses, %d branches, %d machines)", path, lineno,
+                 c->nmach <= MAX_MACH && c->nexc >= 0 && c->nexc <= MAX_MACH && c->npss >= 0 && c->npss <= MAX_MACH &&
+                 c->ngov >= 0 && c->ngov <= MAX_MACH,
+                 "%s:%d: sizes beyond this build's limits (%d buses, %d branches, %d machines; the builder "
+                 "sizes a build from the case: was this binary built for another?)", path, lineno,
                  MAX_BUS, MAX_BR, MAX_MACH);
             counts = 1;
         } else if (!strcmp(key, "ref_machine")) {
@@ -76,23 +79,28 @@ int op_read(Case *c, const char *path, char *msg)
         } else if (!strcmp(key, "machine")) {
             NEED(counts && sscanf(line, "%*s %d", &i) == 1 && i >= 0 && i < c->nmach, "%s:%d: bad machine index", path, lineno);
             Machine *g = &c->mach[i];
-            n = sscanf(line, "%*s %*d %d %d %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &g->number, &g->bus,
-                       &g->xl, &g->ra, &g->xd, &g->xdp, &g->xdpp, &g->Td0p, &g->Td0pp, &g->xq, &g->xqp, &g->xqpp,
-                       &g->Tq0p, &g->Tq0pp, &g->H, &g->D);
-            NEED(n == 16 && g->bus >= 0 && g->bus < c->nbus, "%s:%d: bad machine record", path, lineno);
-            NEED(g->H > 0 && g->Td0p > 0 && g->Td0pp > 0 && g->Tq0p > 0 && g->Tq0pp > 0,
+            char kind[16];
+            n = sscanf(line, "%*s %*d %d %d %15s %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf",
+                       &g->number, &g->bus, kind, &g->xl, &g->ra, &g->xd, &g->xdp, &g->xdpp, &g->Td0p, &g->Td0pp,
+                       &g->xq, &g->xqp, &g->xqpp, &g->Tq0p, &g->Tq0pp, &g->H, &g->D, &g->S10, &g->S12, &g->Pg, &g->Qg);
+            NEED(n == 21 && g->bus >= 0 && g->bus < c->nbus, "%s:%d: bad machine record", path, lineno);
+            g->kind = !strcmp(kind, "subtransient") ? MACH_SUB : !strcmp(kind, "genrou") ? MACH_GENROU
+                      : !strcmp(kind, "gencls") ? MACH_GENCLS : -1;
+            NEED(g->kind >= 0, "%s:%d: machine model %s is not subtransient, genrou or gencls", path, lineno, kind);
+            NEED(g->H > 0 && (g->kind == MACH_GENCLS || (g->Td0p > 0 && g->Td0pp > 0 && g->Tq0p > 0 && g->Tq0pp > 0)),
                  "%s:%d: machine G%d needs positive H and time constants", path, lineno, g->number);
-            g->exc = g->pss = -1;
+            g->exc = g->pss = g->gov = -1;
         } else if (!strcmp(key, "exciter")) {
             NEED(counts && sscanf(line, "%*s %d", &i) == 1 && i >= 0 && i < c->nexc, "%s:%d: bad exciter index", path, lineno);
             Exciter *e = &c->exc[i];
             char type[16];
-            n = sscanf(line, "%*s %*d %d %15s %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &e->mach, type,
-                       &e->TR, &e->KA, &e->TA, &e->VRmax, &e->VRmin, &e->KE, &e->TE, &e->E1, &e->SE1, &e->E2,
-                       &e->SE2, &e->KF, &e->TF);
-            NEED(n == 15 && e->mach >= 0 && e->mach < c->nmach, "%s:%d: bad exciter record", path, lineno);
-            e->type = !strcmp(type, "dc1") ? EXC_DC1 : (!strcmp(type, "static") ? EXC_STATIC : 0);
-            NEED(e->type, "%s:%d: exciter type %s is not dc1 or static", path, lineno, type);
+            n = sscanf(line, "%*s %*d %d %15s %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &e->mach,
+                       type, &e->TR, &e->KA, &e->TA, &e->VRmax, &e->VRmin, &e->KE, &e->TE, &e->E1, &e->SE1, &e->E2,
+                       &e->SE2, &e->KF, &e->TF, &e->TB, &e->TC);
+            NEED(n == 17 && e->mach >= 0 && e->mach < c->nmach, "%s:%d: bad exciter record", path, lineno);
+            e->type = !strcmp(type, "dc1") ? EXC_DC1 : !strcmp(type, "static") ? EXC_STATIC
+                      : !strcmp(type, "ieeex1") ? EXC_IEEEX1 : 0;
+            NEED(e->type, "%s:%d: exciter type %s is not dc1, static or ieeex1", path, lineno, type);
             NEED(e->VRmin <= e->VRmax, "%s:%d: exciter limits in the wrong order", path, lineno);
         } else if (!strcmp(key, "pss")) {
             NEED(counts && sscanf(line, "%*s %d", &i) == 1 && i >= 0 && i < c->npss, "%s:%d: bad pss index", path, lineno);
@@ -101,6 +109,15 @@ int op_read(Case *c, const char *path, char *msg)
                        &p->Tn2, &p->Td2, &p->vmax, &p->vmin);
             NEED(n == 9 && p->mach >= 0 && p->mach < c->nmach && p->Tw > 0 && p->Td1 > 0 && p->Td2 > 0 &&
                  p->vmin <= p->vmax, "%s:%d: bad pss record", path, lineno);
+        } else if (!strcmp(key, "governor")) {
+            NEED(counts && sscanf(line, "%*s %d", &i) == 1 && i >= 0 && i < c->ngov, "%s:%d: bad governor index", path, lineno);
+            Gov *t = &c->gov[i];
+            char type[16];
+            n = sscanf(line, "%*s %*d %d %15s %lf %lf %lf %lf %lf %lf %lf", &t->mach, type, &t->R, &t->T1, &t->Vmax,
+                       &t->Vmin, &t->T2, &t->T3, &t->Dt);
+            NEED(n == 9 && t->mach >= 0 && t->mach < c->nmach, "%s:%d: bad governor record", path, lineno);
+            NEED(!strcmp(type, "tgov1"), "%s:%d: governor type %s is not tgov1", path, lineno, type);
+            NEED(t->Vmin <= t->Vmax, "%s:%d: governor limits in the wrong order", path, lineno);
         } else if (!strcmp(key, "csc")) {
             Csc *d = &c->csc;
             n = sscanf(line, "%*s %d %lf %lf %lf %lf", &d->br, &d->kc0, &d->T, &d->kmin, &d->kmax);
@@ -130,7 +147,7 @@ int op_read(Case *c, const char *path, char *msg)
         }
     }
     fclose(fp);
-    if (!ended || !counts || version != OP_FORMAT_VERSION || c->csc.br < 0 || c->cps.br < 0 || c->svc.bus < 0 || c->wb <= 0) {
+    if (!ended || !counts || version != OP_FORMAT_VERSION || c->wb <= 0) {
         snprintf(msg, MSG_LEN, "operating point %s is incomplete", path);
         return -1;
     }

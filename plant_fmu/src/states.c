@@ -7,10 +7,13 @@
  *
  * State vector:
  *   for each machine G1..Gn:  delta, omega, E'q, psi_kd, E'd, psi_kq
+ *                             (GENCLS: delta, omega)
  *   for each exciter (case order): DC1 [V_TR if T_R>0], V_R, E_fd, R_f;
- *                                  static [V_TR if T_R>0]
+ *                                  static [V_TR if T_R>0];
+ *                                  IEEEX1 [V_TR if T_R>0], [x_LL if T_B>0], V_R, E_fd, x_F
  *   for each PSS: x_w, x_1, x_2
- *   CSC kc; SVC V_m, x_reg, B; CPS phi
+ *   for each governor (TGOV1): valve, x_LL
+ *   CSC kc; SVC V_m, x_reg, B; CPS phi (each when the case has it)
  *   induction motor (when enabled): Re E', Im E', slip
  * delta is the absolute rotor angle in the synchronous frame: with zero
  * damping and constant mechanical power the linearization has a zero
@@ -41,6 +44,14 @@ static const Slot EXC_DC1_STATES[] = {
     {"exc.V_R", "pu", "DC1 regulator output V_R (non-windup limits)"},
     {"exc.E_fd", "pu", "DC1 field voltage E_fd"},
     {"exc.R_f", "pu", "DC1 rate-feedback state"}};
+static const Slot EXC_IEEEX1_LL[] = {{"exc.x_LL", "pu", "IEEEX1 lead-lag state"}};
+static const Slot EXC_IEEEX1_STATES[] = {
+    {"exc.V_R", "pu", "IEEEX1 regulator output V_R (non-windup limits, scaled by V_t)"},
+    {"exc.E_fd", "pu", "IEEEX1 field voltage E_fd"},
+    {"exc.x_F", "pu", "IEEEX1 rate-feedback washout state"}};
+static const Slot GOV_STATES[] = {
+    {"gov.valve", "pu", "TGOV1 valve position (non-windup limits)"},
+    {"gov.x_LL", "pu", "TGOV1 reheater lead-lag state"}};
 static const Slot PSS_STATES[] = {
     {"pss.x_w", "pu", "PSS washout state"},
     {"pss.x_1", "pu", "PSS first lead-lag state"},
@@ -56,20 +67,31 @@ static const Slot MOTOR_STATES[] = {
     {"motor.E_im", "pu", "transient voltage, imaginary part"},
     {"motor.slip", "pu", "slip"}};
 
-static int exciter_nx(const Exciter *e)
+/* The slot of an exciter's j-th state. */
+static const Slot *exciter_slot(const Exciter *e, int j)
 {
-    return NSLOTS(EXC_TRANSDUCER) * e->has_tr + (e->type == EXC_DC1 ? NSLOTS(EXC_DC1_STATES) : 0);
+    if (e->has_tr && j == 0) return &EXC_TRANSDUCER[0];
+    j -= e->has_tr;
+    if (e->type == EXC_DC1) return &EXC_DC1_STATES[j];
+    if (e->has_ll && j == 0) return &EXC_IEEEX1_LL[0];
+    return &EXC_IEEEX1_STATES[j - e->has_ll];
 }
 
 int model_layout(Case *c)
 {
     int nx = 0;
-    for (int g = 0; g < c->nmach; g++) { c->mach[g].ix = nx; nx += NSLOTS(MACHINE); }
+    for (int g = 0; g < c->nmach; g++) {
+        Machine *mg = &c->mach[g];
+        mg->ix = nx;
+        mg->nx = mg->kind == MACH_GENCLS ? 2 : NSLOTS(MACHINE);
+        nx += mg->nx;
+    }
     for (int k = 0; k < c->nexc; k++) {
         Exciter *e = &c->exc[k];
         e->has_tr = e->TR > 0.0;
+        e->has_ll = e->type == EXC_IEEEX1 && e->TB > 0.0;
         e->ix = nx;
-        nx += exciter_nx(e);
+        nx += exc_nx(e);
         c->mach[e->mach].exc = k;
     }
     for (int k = 0; k < c->npss; k++) {
@@ -77,19 +99,26 @@ int model_layout(Case *c)
         nx += NSLOTS(PSS_STATES);
         c->mach[c->pss[k].mach].pss = k;
     }
-    c->csc.ix = nx; nx += NSLOTS(CSC_STATES);
-    c->svc.ix = nx; nx += NSLOTS(SVC_STATES);
-    c->cps.ix = nx; nx += NSLOTS(CPS_STATES);
+    for (int k = 0; k < c->ngov; k++) {
+        c->gov[k].ix = nx;
+        nx += NSLOTS(GOV_STATES);
+        c->mach[c->gov[k].mach].gov = k;
+    }
+    if (c->csc.br >= 0) { c->csc.ix = nx; nx += NSLOTS(CSC_STATES); }
+    if (c->svc.bus >= 0) { c->svc.ix = nx; nx += NSLOTS(SVC_STATES); }
+    if (c->cps.br >= 0) { c->cps.ix = nx; nx += NSLOTS(CPS_STATES); }
     if (c->motor.enabled) { c->motor.ix = nx; nx += NSLOTS(MOTOR_STATES); }
     c->nx = nx;
-    /* states with non-windup limits, for the integrator's limit-hit location */
+    /* states with non-windup limits, for the integrator's limit-hit location
+     * (IEEEX1's V_R is not: its limits move with the terminal voltage) */
     int nl = 0;
 #define LIM(i, lo, hi) do { c->lim_ix[nl] = (i); c->lim_lo[nl] = (lo); c->lim_hi[nl] = (hi); nl++; } while (0)
-    LIM(c->csc.ix, c->csc.kmin, c->csc.kmax);
-    LIM(c->cps.ix, c->cps.pmin, c->cps.pmax);
-    LIM(c->svc.ix + 2, c->svc.Bmin, c->svc.Bmax);
+    if (c->csc.br >= 0) LIM(c->csc.ix, c->csc.kmin, c->csc.kmax);
+    if (c->cps.br >= 0) LIM(c->cps.ix, c->cps.pmin, c->cps.pmax);
+    if (c->svc.bus >= 0) LIM(c->svc.ix + 2, c->svc.Bmin, c->svc.Bmax);
     for (int k = 0; k < c->nexc; k++)
         if (c->exc[k].type == EXC_DC1) LIM(c->exc[k].ix + c->exc[k].has_tr, c->exc[k].VRmin, c->exc[k].VRmax);
+    for (int k = 0; k < c->ngov; k++) LIM(c->gov[k].ix, c->gov[k].Vmin, c->gov[k].Vmax);
 #undef LIM
     c->nlim = nl;
     return nx;
@@ -104,26 +133,31 @@ static const Slot *locate(const Case *c, int i, int *owner, int *machine)
 {
     *owner = OWNER_MACHINE;
     for (int g = 0; g < c->nmach; g++)
-        if (i >= c->mach[g].ix && i < c->mach[g].ix + NSLOTS(MACHINE)) {
+        if (i >= c->mach[g].ix && i < c->mach[g].ix + c->mach[g].nx) {
             *machine = c->mach[g].number;
             return &MACHINE[i - c->mach[g].ix];
         }
     for (int k = 0; k < c->nexc; k++) {
         const Exciter *e = &c->exc[k];
         int j = i - e->ix;
-        if (j < 0 || j >= exciter_nx(e)) continue;
+        if (j < 0 || j >= exc_nx(e)) continue;
         *machine = c->mach[e->mach].number;
-        return (e->has_tr && j == 0) ? &EXC_TRANSDUCER[0] : &EXC_DC1_STATES[j - e->has_tr];
+        return exciter_slot(e, j);
     }
     for (int k = 0; k < c->npss; k++)
         if (i >= c->pss[k].ix && i < c->pss[k].ix + NSLOTS(PSS_STATES)) {
             *machine = c->mach[c->pss[k].mach].number;
             return &PSS_STATES[i - c->pss[k].ix];
         }
+    for (int k = 0; k < c->ngov; k++)
+        if (i >= c->gov[k].ix && i < c->gov[k].ix + NSLOTS(GOV_STATES)) {
+            *machine = c->mach[c->gov[k].mach].number;
+            return &GOV_STATES[i - c->gov[k].ix];
+        }
     *owner = OWNER_NONE;
-    if (i >= c->csc.ix && i < c->csc.ix + NSLOTS(CSC_STATES)) return &CSC_STATES[i - c->csc.ix];
-    if (i >= c->svc.ix && i < c->svc.ix + NSLOTS(SVC_STATES)) return &SVC_STATES[i - c->svc.ix];
-    if (i >= c->cps.ix && i < c->cps.ix + NSLOTS(CPS_STATES)) return &CPS_STATES[i - c->cps.ix];
+    if (c->csc.br >= 0 && i >= c->csc.ix && i < c->csc.ix + NSLOTS(CSC_STATES)) return &CSC_STATES[i - c->csc.ix];
+    if (c->svc.bus >= 0 && i >= c->svc.ix && i < c->svc.ix + NSLOTS(SVC_STATES)) return &SVC_STATES[i - c->svc.ix];
+    if (c->cps.br >= 0 && i >= c->cps.ix && i < c->cps.ix + NSLOTS(CPS_STATES)) return &CPS_STATES[i - c->cps.ix];
     *owner = OWNER_MOTOR;
     if (c->motor.enabled && i >= c->motor.ix && i < c->motor.ix + NSLOTS(MOTOR_STATES))
         return &MOTOR_STATES[i - c->motor.ix];
