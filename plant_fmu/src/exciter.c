@@ -16,12 +16,13 @@
  *   V_F = (K_F/T_F)(E_fd - x_F)                 (rate feedback s K_F/(1 + s T_F))
  *   v_i = V_ref - V_TR + V_S - V_F
  *   T_B dx_LL/dt = v_i - x_LL,  y_LL = x_LL + (T_C/T_B)(v_i - x_LL)   (y_LL = v_i when T_B = 0)
- *   T_A dV_R/dt = K_A y_LL - V_R,  non-windup in [V_Rmin V_t, V_Rmax V_t]: the
- *                limits scale with the terminal voltage (PSS/E's IEEEX1)
+ *   T_A dV_R/dt = K_A y_LL - V_R,  non-windup in [V_Rmin, V_Rmax]
  *   T_E dE_fd/dt = V_R - K_E E_fd - S(E_fd) E_fd,  S quadratic (saturation.c)
  *   T_F dx_F/dt = E_fd - x_F
- * The voltage-dependent limits are not among the integrator's located
- * switching points (model.c): a step that reaches one is first-order there.
+ * The limits are fixed, as in the IEEE type 1 (DC1A) model, and as ANDES 2.0
+ * computes its IEEEX1: it declares bounds V_Rmax V_t, but its anti-windup
+ * lag keeps the fixed ones (in the NPCC fault run its V_R stays at
+ * V_Rmax = 4.26 while the terminal voltage is 0.85 pu).
  *
  * Static exciter (PST smpexc without lead-lag, T_A = 0), state [V_TR if T_R > 0]:
  *   E_fd = clamp(K_A (V_ref - V_TR + V_S), V_Rmin, V_Rmax)
@@ -70,15 +71,14 @@ void exc_deriv(const Exciter *e, const double *x, double vt, double vs, double *
     if (o) dx[0] = (vt - x[0]) / e->TR;
     if (e->type == EXC_IEEEX1) {
         int r = o + e->has_ll;
-        double lo = e->VRmin * vt, hi = e->VRmax * vt;
-        double vr = clampd(x[r], lo, hi), efd = x[r + 1], xf = x[r + 2];
+        double vr = clampd(x[r], e->VRmin, e->VRmax), efd = x[r + 1], xf = x[r + 2];
         double vi = e->Vref - vtr + vs - e->KF / e->TF * (efd - xf);
         double yll = vi;
         if (e->has_ll) {
             yll = x[o] + e->TC / e->TB * (vi - x[o]);
             dx[o] = (vi - x[o]) / e->TB;
         }
-        dx[r] = nonwindup((e->KA * yll - x[r]) / e->TA, x[r], lo, hi);
+        dx[r] = nonwindup((e->KA * yll - x[r]) / e->TA, x[r], e->VRmin, e->VRmax);
         dx[r + 1] = (vr - e->KE * efd - quadsat(e->satA, e->satB, efd) * efd) / e->TE;
         dx[r + 2] = (efd - xf) / e->TF;
         return;
@@ -110,8 +110,8 @@ int exc_init(Exciter *e, double efd, double vt, double *x, char *msg)
             return -1;
         }
         double vr = (e->KE + quadsat(e->satA, e->satB, efd)) * efd;
-        if (vr > e->VRmax * vt || vr < e->VRmin * vt) {
-            snprintf(msg, MSG_LEN, "exciter of machine %d: initial V_R = %.4g is outside [%g, %g] V_t",
+        if (vr > e->VRmax || vr < e->VRmin) {
+            snprintf(msg, MSG_LEN, "exciter of machine %d: initial V_R = %.4g is outside [%g, %g]",
                      e->mach + 1, vr, e->VRmin, e->VRmax);
             return -1;
         }

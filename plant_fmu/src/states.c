@@ -46,7 +46,7 @@ static const Slot EXC_DC1_STATES[] = {
     {"exc.R_f", "pu", "DC1 rate-feedback state"}};
 static const Slot EXC_IEEEX1_LL[] = {{"exc.x_LL", "pu", "IEEEX1 lead-lag state"}};
 static const Slot EXC_IEEEX1_STATES[] = {
-    {"exc.V_R", "pu", "IEEEX1 regulator output V_R (non-windup limits, scaled by V_t)"},
+    {"exc.V_R", "pu", "IEEEX1 regulator output V_R (non-windup limits)"},
     {"exc.E_fd", "pu", "IEEEX1 field voltage E_fd"},
     {"exc.x_F", "pu", "IEEEX1 rate-feedback washout state"}};
 static const Slot GOV_STATES[] = {
@@ -109,8 +109,7 @@ int model_layout(Case *c)
     if (c->cps.br >= 0) { c->cps.ix = nx; nx += NSLOTS(CPS_STATES); }
     if (c->motor.enabled) { c->motor.ix = nx; nx += NSLOTS(MOTOR_STATES); }
     c->nx = nx;
-    /* states with non-windup limits, for the integrator's limit-hit location
-     * (IEEEX1's V_R is not: its limits move with the terminal voltage) */
+    /* states with non-windup limits, for the integrator's limit-hit location */
     int nl = 0;
 #define LIM(i, lo, hi) do { c->lim_ix[nl] = (i); c->lim_lo[nl] = (lo); c->lim_hi[nl] = (hi); nl++; } while (0)
     if (c->csc.br >= 0) LIM(c->csc.ix, c->csc.kmin, c->csc.kmax);
@@ -118,6 +117,8 @@ int model_layout(Case *c)
     if (c->svc.bus >= 0) LIM(c->svc.ix + 2, c->svc.Bmin, c->svc.Bmax);
     for (int k = 0; k < c->nexc; k++)
         if (c->exc[k].type == EXC_DC1) LIM(c->exc[k].ix + c->exc[k].has_tr, c->exc[k].VRmin, c->exc[k].VRmax);
+        else if (c->exc[k].type == EXC_IEEEX1)
+            LIM(c->exc[k].ix + c->exc[k].has_tr + c->exc[k].has_ll, c->exc[k].VRmin, c->exc[k].VRmax);
     for (int k = 0; k < c->ngov; k++) LIM(c->gov[k].ix, c->gov[k].Vmin, c->gov[k].Vmax);
 #undef LIM
     c->nlim = nl;
