@@ -27,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default=None, help="the case's name (default: from the file names)")
     p.add_argument("--source", default=None, metavar="TEXT",
                    help="where the files come from, written into the case's header")
+    p.add_argument("--facts", type=Path, default=None, metavar="FACTS.toml",
+                   help="[facts.csc], [facts.svc], [facts.cps] tables (the 68-bus case's format) to append: "
+                        "the FACTS devices of a study, which PSS/E data has none of "
+                        "(e.g. design/grid/cases/source/npcc_facts.toml)")
     p.set_defaults(func=run)
 
 
@@ -42,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         print(f"  {line}", file=sys.stderr)
 
-    imported = import_psse(args.raw, args.dyr, name=args.name, source=args.source, progress=progress)
+    imported = import_psse(args.raw, args.dyr, name=args.name, source=args.source, facts=args.facts,
+                           progress=progress)
     for note in imported.notes:
         progress(f"note: {note}")
     path = write_case(imported, args.output)

@@ -26,7 +26,16 @@ from interarea.core.errors import UserError
 from interarea.core.resources import committed_design_dir
 from interarea.design.grid.case import load_case
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow
-from interarea.design.grid.psse import NPCC_CASE, NPCC_DYR, NPCC_NAME, NPCC_RAW, NPCC_SOURCE, import_psse
+from interarea.design.grid.psse import (
+    NPCC_CASE,
+    NPCC_DYR,
+    NPCC_FACTS,
+    NPCC_NAME,
+    NPCC_RAW,
+    NPCC_SOURCE,
+    import_psse,
+    source_network,
+)
 from interarea.main import main
 
 #: ANDES' PFlow regularizes every series impedance in its line equations, y = 1 / ((r + 1e-8) + j (x + 1e-8))
@@ -62,7 +71,8 @@ def oracle(andes, npcc_files):
 
 @pytest.fixture(scope="module")
 def npcc():
-    return load_case(NPCC_CASE)
+    """The shipped NPCC case without the study's FACTS devices: the network the source files hold."""
+    return source_network(load_case(NPCC_CASE))
 
 
 def deviations(case, ss) -> tuple[float, float]:
@@ -110,6 +120,9 @@ def test_the_case_keeps_the_source_numbers_names_bases_and_dynamic_data(npcc, or
     assert npcc.slack_bus().number == ss.Slack.bus.v[0] == 78
     assert npcc.base_mva == ss.config.mva == 100.0
     assert npcc.csc is npcc.svc is npcc.cps is npcc.motor is None and npcc.dispatch_buses == []
+    shipped = load_case(NPCC_CASE)   # with the study's devices of NPCC_FACTS, as that file states them
+    assert (shipped.csc.from_bus, shipped.csc.to_bus, shipped.csc.kc) == (54, 103, 0.3)
+    assert (shipped.svc.bus, shipped.svc.q_mvar, shipped.cps.from_bus, shipped.cps.to_bus) == (35, 0.0, 29, 37)
     machines = {m["machine"]: m for m in npcc.machines}
     assert len(machines) == ss.PV.n + ss.Slack.n == 48
     assert [m["id"] for m in npcc.machines if m["bus"] == 23] == ["1", "2"]   # two machines, one bus
@@ -146,7 +159,7 @@ def test_committed_npcc_case_is_what_case_import_writes(npcc_files, tmp_path, ca
     out = tmp_path / "npcc.toml"
     raw, dyr = npcc_files
     assert main(["case-import", str(raw), str(dyr), "-o", str(out), "--name", NPCC_NAME,
-                 "--source", NPCC_SOURCE]) == 0
+                 "--source", NPCC_SOURCE, "--facts", str(NPCC_FACTS)]) == 0
     assert out.read_text() == NPCC_CASE.read_text(), \
         "design/grid/cases/npcc_140.toml is stale: run python -m interarea.design.grid.psse"
     cap = capsys.readouterr()
@@ -300,11 +313,15 @@ def test_a_case_without_facts_devices_says_so_when_asked_for_them(npcc):
         _ = solve_power_flow(npcc).svc_b_pu
 
 
-def test_interarea_powerflow_reports_a_case_without_facts_devices(capsys):
-    assert main(["powerflow", "--case", str(NPCC_CASE)]) == 0
+def test_interarea_powerflow_reports_a_case_without_facts_devices(capsys, tmp_path):
+    bare = tmp_path / "npcc_bare.toml"   # the shipped case up to the appended FACTS tables
+    bare.write_text(NPCC_CASE.read_text().split("\n# ---- from ")[0] + "\n")
+    assert main(["powerflow", "--case", str(bare)]) == 0
     out = capsys.readouterr().out
     assert "Power flow: NPCC 140-bus, 48-machine system" in out and "NEPOOL -> NYISO interchange" in out
     assert "CSC" not in out and "dispatch scale" not in out
+    assert main(["powerflow", "--case", str(NPCC_CASE)]) == 0
+    assert "CSC" in capsys.readouterr().out
 
 
 def test_the_68_bus_case_and_its_power_flow_are_what_the_committed_design_used():
@@ -317,3 +334,14 @@ def test_the_68_bus_case_and_its_power_flow_are_what_the_committed_design_used()
     op = provenance["operating_point"]
     res = solve_operating_point(case, FlowTargets(tie_flow_mw=op["nets_to_nyps_mw"]))
     assert res.dispatch_scale == pytest.approx(op["dispatch_scale"], rel=1e-12)
+
+
+def test_a_facts_file_holds_facts_tables_only(npcc_files, tmp_path):
+    raw, dyr = npcc_files
+    bad = tmp_path / "facts.toml"
+    bad.write_text("[facts.csc]\nfrom = 54\n\n[dispatch]\nbuses = [1]\n")
+    with pytest.raises(UserError, match=r"facts.toml: a FACTS file holds \[facts.csc\].*not 'dispatch'"):
+        import_psse(raw, dyr, facts=bad)
+    bad.write_text("[facts.upfc]\nbus = 3\n")
+    with pytest.raises(UserError, match="not 'upfc'"):
+        import_psse(raw, dyr, facts=bad)

@@ -38,7 +38,7 @@ import re
 import sys
 from collections import Counter
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from interarea.core.errors import UserError
@@ -58,6 +58,9 @@ NETWORK_MODELS = {"Bus", "PQ", "Shunt", "PV", "Slack", "Line", "Area"}
 #: The shipped NPCC case: ANDES' copies of the CURENT NPCC 140-bus, 48-machine files.
 NPCC_RAW, NPCC_DYR = "npcc/npcc.raw", "npcc/npcc_full.dyr"
 NPCC_CASE = CASES_DIR / "npcc_140.toml"
+#: The FACTS devices of the NPCC study (candidate locations, chosen by a residue screening: the
+#: file's comments), appended to the shipped case.
+NPCC_FACTS = CASES_DIR / "source" / "npcc_facts.toml"
 NPCC_NAME = "NPCC 140-bus, 48-machine system"
 NPCC_SOURCE = ("ANDES case library (andes/cases/npcc/): CURENT NPCC 48-machine testbed, converted from "
                "PST by Bin Wang, revised by Yin Lei 2013")
@@ -448,7 +451,7 @@ HEADER = """\
 #                 VRMIN, KE, TE, KF1 (KF), TF1, E1, SE1 (SE(E1)), E2, SE2.
 #   [[governor]]  type = "tgov1": PSS/E TGOV1, R, T1, VMAX, VMIN, T2, T3, Dt.
 #
-# No FACTS devices, [dispatch] or [induction_motor]: those are the 68-bus study's.
+# {facts_note}
 """
 
 
@@ -456,8 +459,25 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _facts_text(path: Path) -> str:
+    """The ``[facts.*]`` tables of a file, as its text (comments kept), checked to hold nothing else."""
+    import tomllib
+
+    _readable(path, "FACTS")
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise UserError(f"{path}: not a TOML file: {e}") from None
+    other = sorted(set(doc) - {"facts"}) + sorted(set(doc.get("facts", {})) - {"csc", "svc", "cps"})
+    if other or not doc.get("facts"):
+        raise UserError(f"{path}: a FACTS file holds [facts.csc], [facts.svc], [facts.cps] tables only"
+                        + (f", not {other[0]!r}" if other else ""))
+    return text
+
+
 def import_psse(raw: str | Path, dyr: str | Path, *, name: str | None = None, source: str | None = None,
-                progress=None) -> ImportedCase:
+                facts: str | Path | None = None, progress=None) -> ImportedCase:
     """Read a PSS/E RAW + DYR pair with ANDES and build the project's case file from it.
 
     Parameters
@@ -468,6 +488,10 @@ def import_psse(raw: str | Path, dyr: str | Path, *, name: str | None = None, so
         The case's name; default from the file names.
     source : str, optional
         Where the files come from, for the header (default: "not stated").
+    facts : str or Path, optional
+        A TOML file of ``[facts.csc]``, ``[facts.svc]``, ``[facts.cps]`` tables (the 68-bus
+        case's format): the devices appended to the case, with the file's comments. PSS/E has
+        no such devices; without it the case has none.
     progress : callable, optional
         Called with one line of text at each stage.
 
@@ -504,8 +528,12 @@ def import_psse(raw: str | Path, dyr: str | Path, *, name: str | None = None, so
         areas[a] = f"Area {a}"  # a bus's area without an area record: a name of its own
     name = name or f"{raw.stem} + {dyr.stem} (PSS/E)"
     notes_text = "".join(f"# Note: {n}.\n" for n in notes)
+    facts_text = _facts_text(Path(facts)) if facts is not None else ""
+    facts_note = (f"FACTS devices from {Path(facts).name} (appended at the end, with its comments); no "
+                  f"[dispatch] or [induction_motor]." if facts is not None else
+                  "No FACTS devices, [dispatch] or [induction_motor]: those are the 68-bus study's.")
     text = HEADER.format(name=name, raw=raw.name, dyr=dyr.name, raw_sha=_sha256(raw), dyr_sha=_sha256(dyr),
-                         source=source or "not stated", notes=notes_text) + "\n"
+                         source=source or "not stated", notes=notes_text, facts_note=facts_note) + "\n"
     head = {"format_version": CASE_FORMAT_VERSION, "name": name, "source": source or raw.name,
             "base_mva": float(system.config.mva), "frequency_hz": float(system.config.freq)}
     for k, v in head.items():
@@ -515,11 +543,21 @@ def import_psse(raw: str | Path, dyr: str | Path, *, name: str | None = None, so
                         ("exciter", exciters), ("governor", governors)):
         if rows:
             text += "\n" + toml_table(table, rows)
+    if facts_text:
+        text += f"\n# ---- from {Path(facts).name} ----\n" + facts_text
     case = case_from_toml(text, f"the case imported from {raw.name} + {dyr.name}")
     counts = {"buses": len(buses), "branches": len(branches), "machines": len(machines),
               **Counter(m["model"].upper() for m in machines), "IEEEX1": len(exciters), "TGOV1": len(governors)}
     say(", ".join(f"{v} {k}" for k, v in counts.items()) + (f"; {len(notes)} notes" if notes else ""))
     return ImportedCase(text=text, case=case, counts=counts, notes=notes)
+
+
+def source_network(case: Case) -> Case:
+    """``case`` without the FACTS devices a study appended (``--facts``): the network as the PSS/E files have it.
+
+    What ANDES, reading the same files, solves and simulates: the oracle's comparisons use it.
+    """
+    return replace(case, csc=None, svc=None, cps=None)
 
 
 def write_case(imported: ImportedCase, out: str | Path) -> Path:
@@ -544,7 +582,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, default=NPCC_CASE, help="case file to write")
     args = parser.parse_args(argv)
     raw, dyr = npcc_files()
-    imported = import_psse(raw, dyr, name=NPCC_NAME, source=NPCC_SOURCE,
+    imported = import_psse(raw, dyr, name=NPCC_NAME, source=NPCC_SOURCE, facts=NPCC_FACTS,
                            progress=lambda line: print(line, file=sys.stderr))
     write_case(imported, args.output)
     print(f"wrote {args.output}", file=sys.stderr)
