@@ -174,7 +174,7 @@ def _quiet_andes():
         log.propagate = saved[1]
 
 
-def load_npcc(*, faults: Sequence[dict] = ()):
+def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, float] | None = None):
     """ANDES' system of npcc.raw + npcc_full.dyr, set up, its power flow solved to 1e-12.
 
     ANDES' defaults are kept (``default_config=True``: no user ``andes.rc`` applies). In
@@ -188,6 +188,9 @@ def load_npcc(*, faults: Sequence[dict] = ()):
     faults : sequence of dict
         ``Fault`` devices to add before set-up (ANDES cannot add devices afterwards), each
         ``{"bus", "tf", "tc", "xf", "rf"}`` in ANDES' names (times s, impedances pu on 100 MVA).
+    genrou_saturation : (S10, S12), optional
+        Give every GENROU this saturation instead of the data's none (a variant that exercises
+        the saturation terms; ANDES fits its quadratic ``Se = B (psi - A)^2 / psi`` to the pair).
 
     Returns
     -------
@@ -206,6 +209,11 @@ def load_npcc(*, faults: Sequence[dict] = ()):
         ss = andes.load(str(raw), addfile=str(dyr), no_output=True, default_config=True, setup=False)
         for k, fault in enumerate(faults):
             ss.add("Fault", {"idx": f"oracle_fault_{k + 1}", **fault})
+        if genrou_saturation is not None:
+            s10, s12 = (float(v) for v in genrou_saturation)
+            n = len(ss.GENROU.S10.v)        # before set-up a parameter's values are a list
+            ss.GENROU.S10.v[:] = [s10] * n
+            ss.GENROU.S12.v[:] = [s12] * n
         if ss.setup() is False:
             raise RuntimeError(f"ANDES could not set up npcc.raw + npcc_full.dyr: {said.why()}")
         # What the docstring promises; ANDES' default, but a comparison rests on it.
