@@ -19,6 +19,7 @@ from interarea.core.errors import UserError
 COMMAND_MODULES = [
     "interarea.cmd_powerflow",
     "interarea.cmd_case_import",
+    "interarea.cmd_npcc",
     "interarea.cmd_analysis",
     "interarea.cmd_design",
     "interarea.cmd_fmu",
