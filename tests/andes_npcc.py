@@ -53,9 +53,7 @@ generates code under ``~/.andes``. Its log is held at ERROR while it runs.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -63,6 +61,7 @@ import numpy as np
 
 from interarea.design.grid.case import load_case
 from interarea.design.grid.psse import NPCC_CASE, npcc_files
+from interarea.design.grid.psse import quiet_andes as _quiet_andes
 
 #: ANDES' power-flow tolerance here (its default, 1e-6, is coarser than the project's comparison).
 PFLOW_TOL = 1e-12
@@ -140,38 +139,6 @@ class AndesEig:
     rotor_states: dict[int, tuple[int, int]]
 
 
-class _Collect(logging.Handler):
-    """Keeps what ANDES logs at ERROR, for the exception that says why a run failed."""
-
-    def __init__(self):
-        super().__init__(logging.ERROR)
-        self.messages: list[str] = []
-
-    def emit(self, record):
-        self.messages.append(record.getMessage())
-
-    def why(self) -> str:
-        return "; ".join(self.messages[-2:]) if self.messages else "ANDES gave no reason"
-
-
-@contextmanager
-def _quiet_andes():
-    """ANDES logs its progress at INFO, its own data corrections at WARNING and a failed run at
-    ERROR, through the root logger (it has no handler of its own outside its command line): none
-    of it is printed while it runs here, its errors are kept for our exceptions, and the logger is
-    put back as it was."""
-    log = logging.getLogger("andes")
-    saved = log.level, log.propagate, log.handlers[:]
-    grab = _Collect()
-    log.handlers = [grab]
-    log.setLevel(logging.ERROR)
-    log.propagate = False
-    try:
-        yield grab
-    finally:
-        log.handlers = saved[2]
-        log.setLevel(saved[0])
-        log.propagate = saved[1]
 
 
 def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, float] | None = None):

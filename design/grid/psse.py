@@ -116,7 +116,7 @@ class _Gen:
 # Reading through ANDES
 # ---------------------------------------------------------------------------
 
-class _Collect(logging.Handler):
+class AndesLog(logging.Handler):
     """Keeps ANDES' error messages so that a failure can say what ANDES said, in one line."""
 
     def __init__(self):
@@ -126,13 +126,19 @@ class _Collect(logging.Handler):
     def emit(self, record):
         self.messages.append(record.getMessage())
 
+    def why(self) -> str:
+        """The last two errors ANDES logged, or that it gave none."""
+        return "; ".join(self.messages[-2:]) if self.messages else "ANDES gave no reason"
+
 
 @contextmanager
-def _quiet_andes():
-    """ANDES logs to stderr as it parses; the importer speaks for it (its errors end up in ours)."""
+def quiet_andes():
+    """ANDES logs its progress at INFO and its data corrections at WARNING, through its logger: none
+    of it is printed inside this block; its errors are kept (the :class:`AndesLog` yielded) for the
+    caller's own error message, and the logger is put back as it was."""
     log = logging.getLogger("andes")
     level, propagate = log.level, log.propagate
-    grab = _Collect()
+    grab = AndesLog()
     log.addHandler(grab)
     log.setLevel(logging.ERROR)
     log.propagate = False
@@ -177,7 +183,7 @@ def read_with_andes(raw: Path, dyr: Path):
     except ImportError:
         raise UserError("importing a PSS/E case needs the andes package: pip install 'andes>=2.0,<3' "
                         "(a dependency of the project: reinstall it)") from None
-    with _quiet_andes() as said:
+    with quiet_andes() as said:
         # The system itself is ANDES' models (generated code on first use): an error there is no
         # fault of the files and keeps its traceback.
         system = andes.System(case=str(raw), addfile=str(dyr), input_format="psse", add_format="psse",
@@ -191,8 +197,7 @@ def read_with_andes(raw: Path, dyr: Path):
         if hasattr(system, "dyr_dict"):
             _check_dyr_records(system.dyr_dict, dyr.name, _gen_keys(system))
         if not parsed:
-            why = said.messages[-1] if said.messages else "no reason given"
-            raise UserError(f"ANDES could not read {raw.name} + {dyr.name}: {why}")
+            raise UserError(f"ANDES could not read {raw.name} + {dyr.name}: {said.why()}")
         try:
             ok = system.setup()
         except Exception as exc:  # noqa: BLE001 - as above: ANDES' setup checks the data it read
