@@ -148,7 +148,7 @@ def _npcc_case():
 
 
 #: One row per grid; nothing below depends on which grid it is. The IEEE 39-bus case is not here:
-#: ANDES ships its RAW file without a DYR (docs/scaling.md).
+#: ANDES ships its RAW file without a DYR, and its spreadsheet's GENROU have x''d < xl (docs/scaling.md).
 GRID_CASES = [
     GridCase("68-bus NETS-NYPS, 700 MW", load_case, _paper_operating_point, list(PAPER_SIGNALS.values()), "G13",
              ("csc.u_ss", "line_50_51.P")),
