@@ -65,6 +65,14 @@ def test_limit_violation_is_zero_inside_and_grows_outside():
     assert limit_violation(tr, out, 0.02) == pytest.approx(want, rel=1e-12)
 
 
+def test_a_diverging_response_is_an_infinite_violation_not_an_error():
+    """A search's unstable candidate leaves peaks beyond what a float can square (seen on the NPCC
+    case): the violation is inf, which the search can compare, instead of an OverflowError."""
+    tr, *_ = toy_transient()
+    huge = TransientPeaks({"csc.kc": (-1e200, 1e200), "svc.B": (0.0, 2.0), "cps.phi": (-0.1, 0.1)}, {"svc": 1e300})
+    assert limit_violation(tr, huge, 0.02) == math.inf
+
+
 def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     """The 700 MW paper fault: the deviation's angle of G1 relative to G13, plus the post-fault
     equilibrium, is the FMU's own output G1.delta (relative to G13) at the clearing, run here by fmpy

@@ -282,12 +282,16 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
 def limit_violation(tr: FaultTransient, peaks: TransientPeaks, margin: float) -> float:
     """Sum of squared violations, each relative to its range: the device outputs against their limits
     less ``margin`` of the span, the commands against ``(1 - margin)`` of their limit. 0 = within."""
+    # Squares as products: a diverging response (an unstable candidate of a search) then gives inf
+    # where ``** 2`` of a Python float raises OverflowError; the values are the same otherwise.
     v = 0.0
     for o, (lo, hi) in tr.output_limits.items():
         ymin, ymax = peaks.outputs[o]
         span = hi - lo
-        v += (max(0.0, lo + margin * span - ymin) / span) ** 2 + (max(0.0, ymax - hi + margin * span) / span) ** 2
+        below, above = max(0.0, lo + margin * span - ymin) / span, max(0.0, ymax - hi + margin * span) / span
+        v += below * below + above * above
     for d, umax in peaks.commands.items():
         lim = tr.command_limits[d]
-        v += (max(0.0, umax - (1.0 - margin) * lim) / lim) ** 2
+        over = max(0.0, umax - (1.0 - margin) * lim) / lim
+        v += over * over
     return v

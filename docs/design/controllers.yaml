@@ -3,16 +3,16 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-24T20:58:57Z'
+created: '2026-12-24T22:19:51Z'
 provenance:
   method: interarea sequential decentralized Riccati central-controller mixed-sensitivity H-infinity design (Chaudhuri et
     al. 2003, with an input-disturbance channel)
-  input_hash: 9c8a9cdb73ccbd16f18c56399beae288b3a23acba8415fe8d079639c288a99fe
+  input_hash: ea46f7e91d3bbec01401c2fac94b181ef38db52ecb633a141ab82af6c04b7bfc
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: 1249c0d00b33bd3d1ae2e126508478fba2dbffe9014c6bd7495d95ddd68eff00
   operating_point:
     nets_to_nyps_mw: 700.0
-    dispatch_scale: 1.1194842899626642
+    dispatch_scale: 1.119484289962664
     notes: []
   options:
     sequence: [csc, svc, cps]
@@ -37,12 +37,12 @@ provenance:
     W2:
       num: [0.08941125, 0.031357499999999996, 0.007966500000000001]
       den: [1.0, 0.004, 4.0e-06, 0.0]
-  gamma: {csc: 3.0102847770472687, svc: 4.756631127997955, cps: 10.488062172858893}
+  gamma: {csc: 3.010279641278492, svc: 4.75664855542227, cps: 10.487943703516265}
   orders:
     csc: {plant: 10, lmi_controller: 14, controller: 3}
     svc: {plant: 10, lmi_controller: 14, controller: 2}
     cps: {plant: 10, lmi_controller: 14, controller: 3}
-  gains: {csc: 2.811706625951745, svc: 0.3154786722400966, cps: 0.0706268772311377}
+  gains: {csc: 2.811706625951745, svc: 0.3154786722400966, cps: 0.07062687723113768}
   retune:
     options:
       zeta_target: 0.15
@@ -73,15 +73,15 @@ provenance:
       transient_horizon: 8.0
       settle_by: 13.0
     parameters:
-      csc: {gain: 1.3858286585593798, t_lead: 1.7473359265429422, t_lag: 11.773335218940652, pole_damping: 1.1685016622252176,
+      csc: {gain: 1.3820147433857073, t_lead: 1.7446445709574614, t_lag: 11.58662119163794, pole_damping: 1.1657208363499936,
         washout: 10.0}
-      svc: {gain: 44.54490729859382, t_lead: 0.020000898694249935, t_lag: 7.757945713202992, pole_damping: 2.4943060347695853,
+      svc: {gain: 44.20851260722387, t_lead: 0.020000899168810742, t_lag: 7.766302753114713, pole_damping: 2.4617182373713,
         washout: 10.0}
-      cps: {gain: 153.53633443632611, t_lead: 0.046591344579253076, t_lag: 8.189472854756435, pole_damping: 2.06256755618803,
+      cps: {gain: 157.54904283940132, t_lead: 0.05441215896014615, t_lag: 8.203075093792528, pole_damping: 1.7690196022956193,
         washout: 10.0}
-    objective: [467.1194845257072, 1.191219137784159]
-    objective_full_models: 1.191278783314518
-    evaluations: 2285
+    objective: [467.1311614205856, 1.171567884100748]
+    objective_full_models: 1.1716273817732807
+    evaluations: 2731
     converged: true
     model_set: [100 MW, 500 MW, 700 MW, 900 MW, CC, CP, motor at 41, outage 8-9, 'outage 1-2:1', outage 1-27]
   project_version: 0.1.0
@@ -90,72 +90,72 @@ controllers:
     input: line_50_51.P
     output: csc.u_ss
     A:
-    - [-1.0793928366150547, -8.626709314399275, -1.9394251589166922, 0.0, 0.0]
+    - [-1.0773680034711497, -8.626299548721963, -1.9395076163441813, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0, 0.0]
     - [0.0, 1.0, 0.0, 0.0, 0.0]
-    - [-0.6281911265313177, -0.4300749281448659, 1.4358062013717279, -0.18493769874072935, -0.008493769874072936]
+    - [-0.628611204465372, -0.4302066670496505, 1.4358750300396501, -0.18630643769744534, -0.008630643769744536]
     - [0.0, 0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
     - [0.0]
-    - [-0.21782892727669956]
+    - [-0.21783326577329998]
     - [0.0]
     C:
-    - [-0.12920467630821492, -0.08845666475116301, 0.2953127920063246, 0.07967160422655917, -0.0017469759454829706]
+    - [-0.13081120569626856, -0.08952410077259129, 0.29879923007162895, 0.08050722535688606, -0.0017959987181829862]
     D:
-    - [-0.044802473086108685]
+    - [-0.04533013718836883]
     input_bias: first
     limits: {min: -0.3, max: 0.30000000000000004}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
       3.01; plant 128 -> 10 states; controller 14 -> 3 (truncate); gain x2.812; target mode 1; then retuned over the model
-      set: gain x1.386, lead-lag (1 + 1.75 s)/(1 + 11.8 s), washout 10 s, damping of its complex poles x1.17'
+      set: gain x1.382, lead-lag (1 + 1.74 s)/(1 + 11.6 s), washout 10 s, damping of its complex poles x1.17'
   svc:
     input: line_52_68.P
     output: svc.u_ss
     A:
-    - [-1.3264486463238243, -6.819364791197674, 0.0, 0.0]
+    - [-1.3091160995953843, -6.8193594930423735, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0]
-    - [0.029706965511374594, -0.10316482890608789, -0.22890010280661455, -0.012890010280661451]
+    - [0.029968830390354837, -0.10316481960009105, -0.22876139802803144, -0.012876139802803143]
     - [0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
-    - [0.015128278832530762]
+    - [0.015128289221666313]
     - [0.0]
     C:
-    - [0.003411608009607718, -0.011847657630028114, 5.715555779481878, -0.001480314854123773]
+    - [0.003412014758314477, -0.011745533023125549, 5.666304918788355, -0.0014659757643202638]
     D:
-    - [0.001737362142117109]
+    - [0.0017223877415312144]
     input_bias: first
     limits: {min: -0.1, max: 0.1}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
       4.757; plant 131 -> 10 states; controller 14 -> 2 (matchdc); gain x0.3155; target mode 2; then retuned over the model
-      set: gain x44.54, lead-lag (1 + 0.02 s)/(1 + 7.76 s), washout 10 s, damping of its complex poles x2.49'
+      set: gain x44.21, lead-lag (1 + 0.02 s)/(1 + 7.77 s), washout 10 s, damping of its complex poles x2.46'
   cps:
     input: line_37_65.P
     output: cps.u_ss
     A:
-    - [-2.80750179449155, -1.1994400871572173, -0.280137174603143, 0.0, 0.0]
+    - [-2.7417584662769006, -1.0456420160602375, -0.2801034649038302, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0, 0.0]
     - [0.0, 1.0, 0.0, 0.0, 0.0]
-    - [0.028510299229536105, -0.0035625344288530442, -0.00032960927143282264, -0.2221079815191281, -0.01221079815191281]
+    - [0.028583447039111344, -0.0033818095751661816, -0.00032965309589271804, -0.22190550355399344, -0.012190550355399343]
     - [0.0, 0.0, 0.0, 1.0, 0.0]
     B:
     - [1.0]
     - [0.0]
     - [0.0]
-    - [0.0011766334022329517]
+    - [0.001176931461445041]
     - [0.0]
     C:
-    - [0.024903606164587755, -0.003111856303213706, -0.0002879120775925045, 18.554001658326023, -0.010666072133521434]
+    - [0.02987099172683264, -0.0035341435797889356, -0.0003445023578388638, 18.974194139083, -0.012739675110332378]
     D:
-    - [0.001027783490218569]
+    - [0.0012299464756566627]
     input_bias: first
     limits: {min: -0.6981317007977318, max: 0.3490658503988659}
     sample_time: 0.01
     made_by: 'interarea design: Riccati central-controller S/KS H-infinity (paper''s weights, input disturbance 1), gamma
       10.49; plant 133 -> 10 states; controller 14 -> 3 (matchdc); gain x0.07063; target mode 3; then retuned over the model
-      set: gain x153.5, lead-lag (1 + 0.0466 s)/(1 + 8.19 s), washout 10 s, damping of its complex poles x2.06'
+      set: gain x157.5, lead-lag (1 + 0.0544 s)/(1 + 8.2 s), washout 10 s, damping of its complex poles x1.77'
