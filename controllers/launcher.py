@@ -38,6 +38,13 @@ from interarea.wire.auth import KEY_ENV
 from interarea.wire.rosenv import apply_to_this_process, ros_env
 from interarea.wire.topics import CLOCK_TOPIC, ROOT_NAMESPACE, check_namespace, device_mask, in_namespace, node_name
 
+#: How long a node has to stop after SIGINT before the launcher escalates (SIGTERM, then SIGKILL
+#: 2 s later), s. 10, not 5: on a machine loaded beyond the suite's standard (the suite beside a
+#: two-worker design run), one node took longer than 5 + 2 s to stop and ended by SIGKILL (exit -9)
+#: in tests/test_run_lifecycle.py (not seen again in 12 runs at load 4-6; the cause is not known).
+#: A node that stops cleanly is not slowed by a longer grace.
+STOP_GRACE_S = 10.0
+
 
 @dataclass
 class NodeProcess:
@@ -237,7 +244,7 @@ class Launcher:
                 raise UserError(f"not seen in the ROS graph within {timeout:g} s: {', '.join(missing)}")
             time.sleep(0.1)
 
-    def stop(self, grace: float = 5.0) -> dict:
+    def stop(self, grace: float = STOP_GRACE_S) -> dict:
         """SIGINT every live node, then SIGTERM / SIGKILL after ``grace`` s; returns device -> status."""
         self._stopping.set()
         if self._supervisor is not None:
