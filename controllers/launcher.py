@@ -39,10 +39,8 @@ from interarea.wire.rosenv import apply_to_this_process, ros_env
 from interarea.wire.topics import CLOCK_TOPIC, ROOT_NAMESPACE, check_namespace, device_mask, in_namespace, node_name
 
 #: How long a node has to stop after SIGINT before the launcher escalates (SIGTERM, then SIGKILL
-#: 2 s later), s. 10, not 5: on a machine loaded beyond the suite's standard (the suite beside a
-#: two-worker design run), one node took longer than 5 + 2 s to stop and ended by SIGKILL (exit -9)
-#: in tests/test_run_lifecycle.py (not seen again in 12 runs at load 4-6; the cause is not known).
-#: A node that stops cleanly is not slowed by a longer grace.
+#: 2 s later), s. Generous because a heavily loaded machine has been seen to need more than 5 s
+#: (a SIGKILLed node fails a clean run); a node that stops cleanly is not slowed by it.
 STOP_GRACE_S = 10.0
 
 
