@@ -279,7 +279,9 @@ def test_a_run_is_refused_when_another_runs_commands_reach_its_bridge(tmp_path):
     from ros_helpers import ros_node
 
     dom = domain_id()
-    sc = write_scenario(tmp_path / "s.yaml", duration=1.0)
+    # 10 s simulated, about a second of lockstep: time for the bridge to discover the probe. With
+    # 1 s (0.1 s of wall time) an unloaded run once ended before it had seen a foreign command.
+    sc = write_scenario(tmp_path / "s.yaml", duration=10.0)
     with ros_node(dom) as probe:
         pub = probe.create_publisher(Float64MultiArray, "/svc/command_stamped", reliable_qos())
         run = start_interarea("run", sc, "-o", tmp_path / "s.mcap", "--domain-id", dom, "--no-progress", dom=dom)
