@@ -53,8 +53,9 @@ import scipy.sparse as sp
 
 from interarea.core.blas import single_blas_thread
 from interarea.design.grid.case import load_case
+from interarea.design.grid.ieee39 import CLASSICAL_DYR, CLASSICAL_RAW, IEEE39_CASE
 from interarea.design.grid.powerflow import FlowTargets, solve_operating_point, solve_power_flow
-from interarea.design.grid.psse import NPCC_CASE, NPCC_DYR, NPCC_RAW, source_network
+from interarea.design.grid.psse import NPCC_CASE, npcc_files, source_network
 from interarea.design.linear.band_eigs import band_eigs
 from interarea.design.linear.coloring import colored_jacobian, fmu_jacobian_pattern, linearize_fmu_colored
 from interarea.design.linear.linearize import linearize_fmu, relative_angle_model
@@ -134,7 +135,7 @@ class GridCase:
     outputs: list[str]       # the linearization's outputs
     reference: str           # the machine the relative angles refer to
     channel: tuple           # (input, output) of the reduction
-    peer: tuple | None = None          # (RAW, DYR) in ANDES' case library (andes.utils.paths.get_case)
+    peer: Callable | None = None       # () -> (RAW, DYR) paths ANDES reads (needs andes installed)
     peer_network: Callable | None = None   # (Case) -> the case as the peer's files have it
 
 
@@ -147,16 +148,25 @@ def _npcc_case():
     return load_case(NPCC_CASE).with_load_model("ci")
 
 
-#: One row per grid; nothing below depends on which grid it is. The IEEE 39-bus case is not here:
-#: ANDES ships its RAW file without a DYR, and its spreadsheet's GENROU have x''d < xl (docs/scaling.md).
+def _ieee39_case():
+    return load_case(IEEE39_CASE).with_load_model("ci")
+
+
+#: One row per grid; nothing below depends on which grid it is. The IEEE 39-bus case has classical
+#: machines (design/grid/ieee39.py: ANDES' data has no usable subtransient values, docs/scaling.md).
 GRID_CASES = [
+    # The benchmark's devices of design/grid/cases/source/ieee39_facts.toml: CSC on 16-17, SVC at
+    # bus 16, CPS on 1-39; the machine at the slack bus 39 (the RAW's tenth generator) is the reference.
+    GridCase("IEEE 39-bus, 10 classical machines, CI loads", _ieee39_case, solve_power_flow,
+             ["line_16_17.P", "line_1_39.P"], "G10", ("csc.u_ss", "line_16_17.P"),
+             peer=lambda: (CLASSICAL_RAW, CLASSICAL_DYR), peer_network=source_network),
     GridCase("68-bus NETS-NYPS, 700 MW", load_case, _paper_operating_point, list(PAPER_SIGNALS.values()), "G13",
              ("csc.u_ss", "line_50_51.P")),
     # The FACTS devices of design/grid/cases/source/npcc_facts.toml: CSC on 54-103, SVC at bus 35 (its
     # signal the tie 35-73), CPS on 29-37; the machine at the slack bus 78 is the angle reference.
     GridCase("NPCC 140-bus, 48-machine, CI loads", _npcc_case, solve_power_flow,
              ["line_54_103.P", "line_35_73.P", "line_29_37.P"], "G27", ("csc.u_ss", "line_54_103.P"),
-             peer=(NPCC_RAW, NPCC_DYR), peer_network=source_network),
+             peer=npcc_files, peer_network=source_network),
 ]
 
 
@@ -186,15 +196,14 @@ def initial_derivative(fmu: Path) -> float:
         inst.close()
 
 
-def peer_times(raw: str, dyr: str, repeat: int) -> dict:
+def peer_times(raw: Path, dyr: Path, repeat: int) -> dict:
     """ANDES on the source files: load, PFlow, EIG and a 5 s TDS, each the least of ``repeat`` fresh systems."""
     import andes
-    from andes.utils.paths import get_case
 
     andes.config_logger(stream_level=40)
 
     def system():
-        return andes.load(get_case(raw), addfile=get_case(dyr), no_output=True, default_config=True)
+        return andes.load(str(raw), addfile=str(dyr), no_output=True, default_config=True)
 
     system()                                  # the first load generates ANDES' code: not timed
     out = {k: float("inf") for k in ("load", "pf", "eig", "eig_core", "tds_init", "tds")}
@@ -272,7 +281,7 @@ def grid_row(case: GridCase, tmp: Path, repeat: int, peers: bool = True) -> dict
         tight, t = timed(lowrank_balanced_truncation, G, ORDER, tol=TIGHT_ADI_TOL)
         row["bound_tight"] = (abs(tight.error_bound - dense.error_bound) / dense.error_bound, t)
     if peers and case.peer is not None:
-        row["peer"] = peer_times(*case.peer, repeat)
+        row["peer"] = peer_times(*case.peer(), repeat)
     return row
 
 

@@ -1,0 +1,116 @@
+"""The IEEE 39-bus classical-machine case (design/grid/ieee39.py) against ANDES on the same files.
+
+ANDES is the oracle and the source: the shipped RAW + DYR pair is what the writer makes from
+ANDES' ieee39.raw and ieee39_full.xlsx, the imported case is what the importer makes of the pair,
+and ANDES reading the pair itself gives the power flow and the swing modes the project's power
+flow and plant FMU must reproduce (issue 17's bars: 1e-6 pu; 1e-3 Hz and 0.002 in damping ratio).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+from test_psse_import import andes_pflow, deviations
+
+from interarea.core.errors import UserError
+from interarea.design.grid.case import load_case
+from interarea.design.grid.ieee39 import (
+    CLASSICAL_DYR,
+    CLASSICAL_RAW,
+    IEEE39_CASE,
+    IEEE39_FACTS,
+    IEEE39_NAME,
+    IEEE39_SOURCE,
+    andes_sources,
+    check_against_spreadsheet,
+    write_classical_files,
+)
+from interarea.design.grid.powerflow import solve_power_flow
+from interarea.design.grid.psse import import_psse, source_network
+from interarea.design.linear.linearize import linearize_fmu
+from interarea.plant_fmu.builder import build_fmu
+
+FREQ_TOL_HZ = 1e-3
+ZETA_TOL = 2e-3
+BAND_HZ = (0.1, 2.0)
+
+
+@pytest.fixture(scope="module")
+def andes():
+    return pytest.importorskip("andes", reason="andes (the IEEE 39-bus source files and oracle) is not installed")
+
+
+@pytest.fixture(scope="module")
+def written(andes, tmp_path_factory):
+    """The pair written afresh from ANDES' copies, under the shipped files' names."""
+    d = tmp_path_factory.mktemp("ieee39")
+    raw, dyr = d / CLASSICAL_RAW.name, d / CLASSICAL_DYR.name
+    worst = write_classical_files(raw, dyr)
+    return raw, dyr, worst
+
+
+def test_the_shipped_files_and_case_are_what_the_writer_and_importer_make(written):
+    raw, dyr, worst = written
+    assert worst <= 1e-9
+    assert raw.read_text() == CLASSICAL_RAW.read_text(), \
+        "design/grid/cases/source/ieee39_classical.raw is stale: run python -m interarea.design.grid.ieee39"
+    assert dyr.read_text() == CLASSICAL_DYR.read_text()
+    imported = import_psse(raw, dyr, name=IEEE39_NAME, source=IEEE39_SOURCE, facts=IEEE39_FACTS)
+    assert imported.text == IEEE39_CASE.read_text(), \
+        "design/grid/cases/ieee39_classical.toml is stale: run python -m interarea.design.grid.ieee39"
+    assert imported.counts["GENCLS"] == 10 and imported.counts["TGOV1"] == 10 and imported.counts["IEEEX1"] == 0
+
+
+def test_the_pair_keeps_the_raw_network_and_takes_the_spreadsheet_loads(andes, written):
+    raw, dyr, _ = written
+    source_raw, _ = andes_sources()
+    ours, theirs = andes_pflow(andes, raw, dyr), andes.load(str(source_raw), no_output=True, default_config=True)
+    for model, keys in (("Bus", ("idx", "Vn", "area")), ("Line", ("bus1", "bus2", "r", "x", "b", "tap", "phi")),
+                        ("Shunt", ("bus", "g", "b"))):
+        a, b = getattr(ours, model), getattr(theirs, model)
+        for k in keys:
+            assert np.array_equal(np.asarray(getattr(a, k).v, dtype=float), np.asarray(getattr(b, k).v, dtype=float)), \
+                (model, k)
+    q7 = dict(zip(ours.PQ.bus.v, ours.PQ.q0.v))[7]
+    assert q7 == pytest.approx(0.84)           # the RAW's 840 Mvar at bus 7 is the spreadsheet's 84
+    assert ours.PV.n + ours.Slack.n == 10       # the RAW's four wind plants are not written
+
+
+def test_a_pair_that_differs_from_the_spreadsheet_is_refused(written, tmp_path):
+    raw, dyr, _ = written
+    _, xlsx = andes_sources()
+    edited = tmp_path / raw.name
+    text = raw.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("7,"))
+    fields = line.split(",")
+    fields[6] = str(float(fields[6]) + 1e-3)    # 1 kvar more at bus 7
+    edited.write_text(text.replace(line, ",".join(fields)))
+    with pytest.raises(UserError, match="loads at bus 7 differs"):
+        check_against_spreadsheet(edited, dyr, xlsx)
+
+
+def test_power_flow_equals_andes(andes):
+    dv, da = deviations(source_network(load_case(IEEE39_CASE)), andes_pflow(andes, CLASSICAL_RAW, CLASSICAL_DYR))
+    assert dv < 1e-6, f"|V| differs from ANDES' PFlow by {dv:.2e} pu"
+    assert da < 1e-6, f"angles differ from ANDES' PFlow by {da:.2e} rad"
+
+
+def _band(lam):
+    f = lam.imag / (2 * np.pi)
+    return lam[(f >= BAND_HZ[0]) & (f <= BAND_HZ[1])]
+
+
+def test_swing_modes_equal_andes_eig(andes, tmp_path):
+    # ANDES turns the PQ loads into impedances at EIG initialization: constant-impedance loads here.
+    case = source_network(load_case(IEEE39_CASE)).with_load_model("ci")
+    lin = linearize_fmu(build_fmu(solve_power_flow(case), tmp_path / "ieee39.fmu"), ["bus_16.V"], inputs=[])
+    ss = andes_pflow(andes, CLASSICAL_RAW, CLASSICAL_DYR)
+    assert ss.EIG.run()
+    assert lin.n_states == ss.dae.n == 40        # per machine delta, omega and TGOV1's two states
+    ref, ours = _band(np.asarray(ss.EIG.mu, dtype=complex)), _band(np.linalg.eigvals(lin.a))
+    assert len(ref) == len(ours) == 9            # one swing mode per machine but the one at rest
+    rows, cols = linear_sum_assignment(np.abs(ref[:, None] - ours[None, :]))
+    a, b = ref[rows], ours[cols]
+    assert np.max(np.abs(a.imag - b.imag)) / (2 * np.pi) < FREQ_TOL_HZ
+    assert np.max(np.abs(-a.real / np.abs(a) + b.real / np.abs(b))) < ZETA_TOL
