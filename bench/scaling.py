@@ -2,8 +2,9 @@
 
 Two parts, in one run:
 
-* **grid cases** (``GRID_CASES``, one row each: the 68-bus NETS-NYPS case and the NPCC
-  140-bus, 48-machine case imported from PSS/E by ``interarea case-import``): the plant's
+* **grid cases** (``GRID_CASES``, one row each: the IEEE 39-bus case with classical machines
+  (``design/grid/ieee39.py``), the 68-bus NETS-NYPS case and the NPCC 140-bus, 48-machine
+  case imported from PSS/E by ``interarea case-import``): the plant's
   states, the power flow and the FMU build, the FMU's wall time per simulated second
   (Co-Simulation, 10 ms communication steps), and each stage of the design path, the
   dense reference against the scalable alternative on the same model: linearization
@@ -13,7 +14,9 @@ Two parts, in one run:
   balanced truncation of one channel of the case's own devices to order 10 (SLICOT
   AB09MD through ``reduction.py``, and python-control's ``balred``, against
   ``lowrank_balanced_truncation``), with the agreement of each pair checked against the
-  tolerances of the tests on the 68-bus plant (``AGREE``). A case imported from PSS/E has
+  tolerances of the tests on the 68-bus plant (``AGREE``), and the H-infinity synthesis of
+  the reduced channel (the Riccati central controller and the LMI, the paper's weights:
+  its size is the reduced order's, whatever the grid). A case imported from PSS/E has
   ANDES (the peer) beside it, on the same RAW + DYR files: its PFlow, its EIG (state
   matrix and eigenvalues) and a 5 s TDS, with its state count. Then, per stage, the growth
   exponent ``p`` of ``time ~ n^p`` across the grid rows, and the whole design path
@@ -63,6 +66,7 @@ from interarea.design.linear.lowrank_bt import lowrank_balanced_truncation
 from interarea.design.linear.modal import eigen_decomposition
 from interarea.design.linear.plant import PAPER_SIGNALS
 from interarea.design.linear.reduction import balanced_truncation
+from interarea.design.procedure.sequential import DesignOptions, synthesize
 from interarea.plant_fmu.builder import build_fmu, capacity_defines, compile_model, state_layout
 from interarea.plant_fmu.instance import FmuInstance
 
@@ -280,6 +284,10 @@ def grid_row(case: GridCase, tmp: Path, repeat: int, peers: bool = True) -> dict
     if row["bound_agree"] > AGREE["bound"]:
         tight, t = timed(lowrank_balanced_truncation, G, ORDER, tol=TIGHT_ADI_TOL)
         row["bound_tight"] = (abs(tight.error_bound - dense.error_bound) / dense.error_bound, t)
+    # The design's H-infinity synthesis on the reduced channel (the paper's weights): its size is the
+    # reduced order, not the grid's, so its cost should not grow with the grid.
+    _, row["syn_riccati"] = timed(synthesize, dense.sys, DesignOptions(synthesis="riccati"), repeat=repeat)
+    _, row["syn_lmi"] = timed(synthesize, dense.sys, DesignOptions(synthesis="lmi"), repeat=repeat)
     if peers and case.peer is not None:
         row["peer"] = peer_times(*case.peer(), repeat)
     return row
@@ -327,6 +335,9 @@ def print_grid_rows(rows: list[dict]) -> None:
               f"largest; bounds {r['bound'][0]:.6g} / {r['bound'][1]:.6g}, {r['bound_agree']:.1e} relative; "
               f"H-inf errors {r['hinf_err'][0]:.6g} / {r['hinf_err'][1]:.6g}; reduced models differ by "
               f"{r['reduced_agree']:.1e} of the peak gain)")
+        print(f"    H-inf synthesis of the reduced channel (order {ORDER}, the paper's weights): Riccati central "
+              f"controller {r['syn_riccati']:.3f} s (the design's default), LMI with gamma bisection "
+              f"{r['syn_lmi']:.2f} s")
         bad = agreement_flags(r)
         print("    agreement with the dense reference: " + ("within the 68-bus tests' tolerances" if not bad
                                                             else "BEYOND the 68-bus tests' tolerances: "
@@ -353,7 +364,8 @@ def print_grid_rows(rows: list[dict]) -> None:
 GRID_STAGES = (("power flow", "flow"), ("FMU build", "build"), ("FMU time per simulated second", "fmu_s_per_s"),
                ("linearization, dense", "lin_dense"), ("linearization, colored", "lin_colored"),
                ("eigen-analysis, dense", "eig_dense"), ("eigen-analysis, band", "eig_band"),
-               ("balanced truncation, SLICOT", "bt_dense"), ("balanced truncation, low-rank", "bt_lowrank"))
+               ("balanced truncation, SLICOT", "bt_dense"), ("balanced truncation, low-rank", "bt_lowrank"),
+               ("H-inf synthesis, Riccati", "syn_riccati"), ("H-inf synthesis, LMI", "syn_lmi"))
 
 
 def print_grid_exponents(rows: list[dict]) -> None:
