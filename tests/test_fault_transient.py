@@ -73,6 +73,17 @@ def test_a_diverging_response_is_an_infinite_violation_not_an_error():
     assert limit_violation(tr, huge, 0.02) == math.inf
 
 
+def test_squared_excess_is_the_hinge_squared_and_inf_past_the_float_range():
+    """The hinge both search objectives square (limit_violation and the retuning's sampled-loop term):
+    0 at or below 0, the square above, inf where the square leaves float range (1e200 squared is
+    1e400; the largest float is about 1.8e308)."""
+    from interarea.design.robustness.fault_transient import squared_excess
+
+    assert squared_excess(-3.0) == 0.0 and squared_excess(0.0) == 0.0
+    assert squared_excess(0.5) == 0.25 and squared_excess(3.0) == 9.0
+    assert squared_excess(1e200) == math.inf
+
+
 def test_clearing_state_maps_onto_the_post_fault_model(tmp_path):
     """The 700 MW paper fault: the deviation's angle of G1 relative to G13, plus the post-fault
     equilibrium, is the FMU's own output G1.delta (relative to G13) at the clearing, run here by fmpy

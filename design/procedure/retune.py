@@ -117,6 +117,7 @@ from interarea.design.robustness.fault_transient import (
     FaultTransient,
     limit_violation,
     reduced_transient,
+    squared_excess,
     transient_peaks,
 )
 from interarea.design.robustness.paper_tables import ALL_ROWS, TableRow
@@ -446,7 +447,7 @@ class _PointTerm:
         loops = self.loops(x)
         fast = sampled_check(self.lin, loops, o.step_size, self.zoh).fast_abs
         return (_band_objective(_without_common_mode(close_loops(self.lin, loops).a), o)
-                + o.stability_weight * max(0.0, fast - o.sampled_fast_max) ** 2)
+                + o.stability_weight * squared_excess(fast - o.sampled_fast_max))
 
 
 def _objective_terms(loops: _LoopCache, plants: list, transients, o: RetuneOptions) -> list:

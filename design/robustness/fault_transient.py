@@ -279,19 +279,25 @@ def transient_peaks(tr: FaultTransient, controllers: dict, horizon: float = 8.0,
     return TransientPeaks(outputs=outs, commands=cmds, settling=settling)
 
 
+def squared_excess(excess: float) -> float:
+    """``max(0, excess)²``: the hinge penalty of the search objectives (here and in the retuning).
+
+    The square is a product: past the float range it is inf (a diverging response of an unstable
+    candidate), where ``** 2`` of a Python float raises OverflowError; the value is the same otherwise.
+    """
+    h = max(0.0, excess)
+    return h * h
+
+
 def limit_violation(tr: FaultTransient, peaks: TransientPeaks, margin: float) -> float:
     """Sum of squared violations, each relative to its range: the device outputs against their limits
     less ``margin`` of the span, the commands against ``(1 - margin)`` of their limit. 0 = within."""
-    # Squares as products: a diverging response (an unstable candidate of a search) then gives inf
-    # where ``** 2`` of a Python float raises OverflowError; the values are the same otherwise.
     v = 0.0
     for o, (lo, hi) in tr.output_limits.items():
         ymin, ymax = peaks.outputs[o]
         span = hi - lo
-        below, above = max(0.0, lo + margin * span - ymin) / span, max(0.0, ymax - hi + margin * span) / span
-        v += below * below + above * above
+        v += squared_excess((lo + margin * span - ymin) / span) + squared_excess((ymax - hi + margin * span) / span)
     for d, umax in peaks.commands.items():
         lim = tr.command_limits[d]
-        over = max(0.0, umax - (1.0 - margin) * lim) / lim
-        v += over * over
+        v += squared_excess((umax - (1.0 - margin) * lim) / lim)
     return v

@@ -3,13 +3,13 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-24T22:19:51Z'
+created: '2026-12-25T01:37:35Z'
 provenance:
   method: interarea sequential decentralized Riccati central-controller mixed-sensitivity H-infinity design (Chaudhuri et
     al. 2003, with an input-disturbance channel)
-  input_hash: ea46f7e91d3bbec01401c2fac94b181ef38db52ecb633a141ab82af6c04b7bfc
+  input_hash: 04c53407def3ebef7a2f5c615b15ef560328f2a83179fc8da686567261fc7d07
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
-  plant_source_hash: 1249c0d00b33bd3d1ae2e126508478fba2dbffe9014c6bd7495d95ddd68eff00
+  plant_source_hash: 022e0bea82d62c760ab2cfb7ba6a6666383566aa902a6245dca387443e8c10db
   operating_point:
     nets_to_nyps_mw: 700.0
     dispatch_scale: 1.119484289962664

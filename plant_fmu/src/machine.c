@@ -116,6 +116,19 @@ static int gencls_init(Machine *g, cplx V, cplx Inet, double *x, char *msg)
     return 0;
 }
 
+/* The six rotor states at rest from the angle, the transient EMFs and the dq currents: the
+ * subtransient fluxes follow from the leakage (psi''d = E'q - (x'd - xl) Id, psi''q = E'd + (x'q - xl) Iq). */
+static void rotor_steady_state(const Machine *g, double delta, double Eqp, double Edp, double Id, double Iq,
+                               double *x)
+{
+    x[0] = delta;
+    x[1] = 1.0;
+    x[2] = Eqp;
+    x[3] = Eqp - (g->xdp - g->xl) * Id;
+    x[4] = Edp;
+    x[5] = Edp + (g->xqp - g->xl) * Iq;
+}
+
 /* GENROU steady state with saturation (the header's closed form). */
 static void genrou_sat_init(Machine *g, cplx V, cplx Inet, double *x)
 {
@@ -128,12 +141,7 @@ static void genrou_sat_init(Machine *g, cplx V, cplx Inet, double *x)
     double efd = (1.0 + se) * Eqpp + (g->xd - g->xdpp) * Id;
     double Eqp = efd - (g->xd - g->xdp) * Id - se * Eqpp;
     double Edp = (g->xq - g->xqp) * Iq - se * g->gqd * Edpp;
-    x[0] = delta;
-    x[1] = 1.0;
-    x[2] = Eqp;
-    x[3] = Eqp - (g->xdp - g->xl) * Id;
-    x[4] = Edp;
-    x[5] = Edp + (g->xqp - g->xl) * Iq;
+    rotor_steady_state(g, delta, Eqp, Edp, Id, Iq, x);
     g->Efd0 = efd;
     g->ypp = 1.0 / (g->ra + I * g->xdpp);
     g->Pm = Edpp * Id + Eqpp * Iq;
@@ -165,19 +173,11 @@ int machine_init(Machine *g, cplx V, cplx Inet, double *x, char *msg)
     double delta = carg(EQ);
     cplx r = conj(rot(delta));
     cplx Vdq = V * r, Idq = Inet * r;
-    double Vq = cimag(Vdq), Id = creal(Idq), Iq = cimag(Idq);
-    (void)Vq;
+    double Id = creal(Idq), Iq = cimag(Idq);
     /* With ra: Vq = E'q - x'd Id - ra Iq on the d axis, Vd = E'd + x'q Iq - ra Id. */
-    double Vd = creal(Vdq);
     double Edp = (g->xq - g->xqp) * Iq;
     double Eqp = cimag(Vdq) + g->xdp * Id + g->ra * Iq;
-    x[0] = delta;
-    x[1] = 1.0;
-    x[2] = Eqp;
-    x[3] = Eqp - (g->xdp - g->xl) * Id;
-    x[4] = Edp;
-    x[5] = Edp + (g->xqp - g->xl) * Iq;
-    (void)Vd;
+    rotor_steady_state(g, delta, Eqp, Edp, Id, Iq, x);
     g->Efd0 = Eqp + (g->xd - g->xdp) * Id;
     g->ypp = 1.0 / (g->ra + I * g->xdpp);
     double Ed, Eq;
