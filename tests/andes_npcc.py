@@ -53,8 +53,9 @@ generates code under ``~/.andes``. Its log is held at ERROR while it runs.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -62,6 +63,23 @@ import numpy as np
 from interarea.design.grid.case import load_case
 from interarea.design.grid.psse import NPCC_CASE, npcc_files
 from interarea.design.grid.psse import quiet_andes as _quiet_andes
+
+
+@dataclass(frozen=True)
+class OracleGrid:
+    """Which PSS/E pair ANDES reads and which case file names its machines (default: NPCC).
+
+    ``files`` returns the (RAW, DYR) paths when called (ANDES' own copies need andes installed).
+    The functions below take ``grid=`` for another pair imported the same way, e.g. the IEEE
+    39-bus classical-machine files (tests/test_ieee39_classical.py); what the docstrings say of
+    NPCC's data holds for NPCC only.
+    """
+
+    files: Callable[[], tuple[Path, Path]]
+    case: Path
+
+
+NPCC = OracleGrid(files=npcc_files, case=NPCC_CASE)
 
 #: ANDES' power-flow tolerance here (its default, 1e-6, is coarser than the project's comparison).
 PFLOW_TOL = 1e-12
@@ -141,7 +159,8 @@ class AndesEig:
 
 
 
-def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, float] | None = None):
+def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, float] | None = None,
+              grid: OracleGrid = NPCC):
     """ANDES' system of npcc.raw + npcc_full.dyr, set up, its power flow solved to 1e-12.
 
     ANDES' defaults are kept (``default_config=True``: no user ``andes.rc`` applies). In
@@ -158,6 +177,8 @@ def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, fl
     genrou_saturation : (S10, S12), optional
         Give every GENROU this saturation instead of the data's none (a variant that exercises
         the saturation terms; ANDES fits its quadratic ``Se = B (psi - A)^2 / psi`` to the pair).
+    grid : OracleGrid
+        The files to read (default NPCC's).
 
     Returns
     -------
@@ -171,7 +192,7 @@ def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, fl
     """
     import andes
 
-    raw, dyr = npcc_files()
+    raw, dyr = grid.files()
     with _quiet_andes() as said:
         ss = andes.load(str(raw), addfile=str(dyr), no_output=True, default_config=True, setup=False)
         for k, fault in enumerate(faults):
@@ -182,7 +203,7 @@ def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, fl
             ss.GENROU.S10.v[:] = [s10] * n
             ss.GENROU.S12.v[:] = [s12] * n
         if ss.setup() is False:
-            raise RuntimeError(f"ANDES could not set up npcc.raw + npcc_full.dyr: {said.why()}")
+            raise RuntimeError(f"ANDES could not set up {Path(raw).name} + {Path(dyr).name}: {said.why()}")
         # What the docstring promises; ANDES' default, but a comparison rests on it.
         if (ss.PQ.config.p2z, ss.PQ.config.q2z) != (1.0, 1.0):
             raise RuntimeError(f"ANDES' PQ loads are not converted to constant impedance "
@@ -191,7 +212,7 @@ def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, fl
         ss.PFlow.config.max_iter = 50
         ss.PFlow.run()
     if not ss.PFlow.converged:
-        raise RuntimeError("ANDES' power flow of npcc.raw did not converge")
+        raise RuntimeError(f"ANDES' power flow of {Path(raw).name} did not converge")
     return ss
 
 
@@ -204,7 +225,7 @@ def _machine_id(value) -> str:
     return str(value).strip()
 
 
-def machine_map(system) -> dict[str, MachineKey]:
+def machine_map(system, grid: OracleGrid = NPCC) -> dict[str, MachineKey]:
     """ANDES' synchronous machines (GENROU and GENCLS devices) -> the case's ``[[machine]]`` rows.
 
     A machine device names its generator (``gen``, a PV or Slack device); the generator's
@@ -229,7 +250,7 @@ def machine_map(system) -> dict[str, MachineKey]:
     for mdl in (system.PV, system.Slack):
         for idx, bus, sub in zip(mdl.idx.v, mdl.bus.v, mdl.subidx.v):
             gens[idx] = (int(bus), _machine_id(sub))
-    rows = {(int(m["bus"]), str(m["id"])): m for m in load_case(NPCC_CASE).machines}
+    rows = {(int(m["bus"]), str(m["id"])): m for m in load_case(grid.case).machines}
     out = {}
     for mdl in _syngen_models(system):
         for idx, gen in zip(mdl.idx.v, mdl.gen.v):
@@ -256,11 +277,11 @@ def _syngen_models(system) -> list:
     return models
 
 
-def reference_machine(system) -> int:
+def reference_machine(system, grid: OracleGrid = NPCC) -> int:
     """The case machine number of the machine at the slack bus (78): machine 27, a GENCLS of
     H = 1000 s on 100 MVA, the reference of :func:`andes_fault_run`'s angles."""
     (slack_bus,) = [int(b) for b in system.Slack.bus.v]
-    at_slack = [k.machine for k in machine_map(system).values() if k.bus == slack_bus]
+    at_slack = [k.machine for k in machine_map(system, grid).values() if k.bus == slack_bus]
     if len(at_slack) != 1:
         raise ValueError(f"{len(at_slack)} machines at the slack bus {slack_bus}")
     return at_slack[0]
@@ -369,7 +390,8 @@ def andes_modes(fmin: float = 0.1, fmax: float = 2.0, *, electromechanical: bool
 
 def andes_fault_run(bus: int, t_on: float, t_clear: float, t_end: float = 5.0, rf: float = 0.0,
                     xf: float = 1e-4, step: float = TDS_STEP, *, tol: float = TDS_TOL,
-                    times: Sequence[float] | None = None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+                    times: Sequence[float] | None = None, grid: OracleGrid = NPCC,
+                    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
     """Rotor angles of ANDES' TDS of a three-phase fault, relative to the machine at the slack bus.
 
     The fault is ANDES' ``Fault``: a shunt ``1 / (rf + j xf)`` (pu on 100 MVA) at ``bus`` from
@@ -402,6 +424,8 @@ def andes_fault_run(bus: int, t_on: float, t_clear: float, t_end: float = 5.0, r
     times : sequence of float, optional
         Return the angles at these times (linear interpolation between ANDES' points, within
         0.02 deg of ANDES' own curve at the default step) instead of at ANDES' own times.
+    grid : OracleGrid
+        The files and case (default NPCC; the angles are then of its 48 machines).
 
     Returns
     -------
@@ -421,7 +445,7 @@ def andes_fault_run(bus: int, t_on: float, t_clear: float, t_end: float = 5.0, r
         non-convergence).
     """
     fault = {"bus": bus, "tf": float(t_on), "tc": float(t_clear), "rf": float(rf), "xf": float(xf)}
-    ss = load_npcc(faults=[fault])
+    ss = load_npcc(faults=[fault], grid=grid)
     cfg = ss.TDS.config
     cfg.tf, cfg.tstep, cfg.tol, cfg.no_tqdm = float(t_end), float(step), float(tol), 1
     with _quiet_andes() as said:
@@ -434,12 +458,12 @@ def andes_fault_run(bus: int, t_on: float, t_clear: float, t_end: float = 5.0, r
     x = np.asarray(ss.dae.ts.x, dtype=float)
     keep = np.append(np.diff(t) > 0, True)   # a repeated time keeps its last (converged) point
     t, x = t[keep], x[keep]
-    keys = machine_map(ss)
+    keys = machine_map(ss, grid)
     delta = {}
     for mdl in _syngen_models(ss):
         for k, idx in enumerate(mdl.idx.v):
             delta[keys[str(idx)].machine] = x[:, mdl.delta.a[k]]
-    ref = delta[reference_machine(ss)]
+    ref = delta[reference_machine(ss, grid)]
     angles = {m: np.degrees(d - ref) for m, d in sorted(delta.items())}
     if times is not None:
         tq = np.asarray(times, dtype=float)

@@ -2,8 +2,9 @@
 
 ANDES is the oracle and the source: the shipped RAW + DYR pair is what the writer makes from
 ANDES' ieee39.raw and ieee39_full.xlsx, the imported case is what the importer makes of the pair,
-and ANDES reading the pair itself gives the power flow and the swing modes the project's power
-flow and plant FMU must reproduce (issue 17's bars: 1e-6 pu; 1e-3 Hz and 0.002 in damping ratio).
+and ANDES reading the pair itself gives the power flow, the swing modes and a fault's rotor
+angles that the project's power flow and plant FMU must reproduce (issue 17's bars, as for NPCC:
+1e-6 pu; 1e-3 Hz and 0.002 in damping ratio; 1 deg for 5 s after a fault).
 """
 
 from __future__ import annotations
@@ -30,10 +31,20 @@ from interarea.design.grid.powerflow import solve_power_flow
 from interarea.design.grid.psse import import_psse, source_network
 from interarea.design.linear.linearize import linearize_fmu
 from interarea.plant_fmu.builder import build_fmu
+from interarea.plant_fmu.instance import FmuInstance
+
+import andes_npcc as oracle  # imports andes only when a function runs
 
 FREQ_TOL_HZ = 1e-3
 ZETA_TOL = 2e-3
+ANGLE_TOL_DEG = 1.0
 BAND_HZ = (0.1, 2.0)
+#: ANDES on the classical pair, the machines named by the imported case.
+IEEE39 = oracle.OracleGrid(files=lambda: (CLASSICAL_RAW, CLASSICAL_DYR), case=IEEE39_CASE)
+#: A bolted fault at bus 16 (the hub between the southern generators and the rest), 0.1-0.2 s.
+FAULT = (16, 0.1, 0.2)
+#: The FMU's communication interval of the fault run, s (its RK4 step is its default, 5 ms).
+FAULT_OUTPUT_STEP = 0.01
 
 
 @pytest.fixture(scope="module")
@@ -114,3 +125,29 @@ def test_swing_modes_equal_andes_eig(andes, tmp_path):
     a, b = ref[rows], ours[cols]
     assert np.max(np.abs(a.imag - b.imag)) / (2 * np.pi) < FREQ_TOL_HZ
     assert np.max(np.abs(-a.real / np.abs(a) + b.real / np.abs(b))) < ZETA_TOL
+
+
+def test_a_bolted_fault_swings_the_rotors_as_andes_tds_does(andes, tmp_path):
+    case = source_network(load_case(IEEE39_CASE)).with_load_model("ci")
+    fmu = build_fmu(solve_power_flow(case), tmp_path / "ieee39_fault.fmu")
+    bus, t_on, t_clear = FAULT
+    machines = [m["machine"] for m in case.machines]
+    names = [f"G{m}.delta_abs" for m in machines]
+    times, rows = [0.0], []
+    with FmuInstance(fmu, "cs", "ieee39-fault") as inst:
+        inst.initialize({"sched.fault_bus": bus, "sched.fault_start": t_on,
+                         "sched.fault_duration": t_clear - t_on, "fault.X": 1e-4})
+        rows.append(inst.get(names))
+        for k in range(round(5.0 / FAULT_OUTPUT_STEP)):
+            inst.do_step(k * FAULT_OUTPUT_STEP, FAULT_OUTPUT_STEP)
+            times.append((k + 1) * FAULT_OUTPUT_STEP)
+            rows.append(inst.get(names))
+    x = np.array(rows)
+    reference = oracle.reference_machine(oracle.load_npcc(grid=IEEE39), IEEE39)
+    ours = np.degrees(x - x[:, [machines.index(reference)]])
+    _, angles = oracle.andes_fault_run(bus, t_on, t_clear, times=times, grid=IEEE39)
+    theirs = np.column_stack([angles[m] for m in machines])
+    assert np.ptp(theirs, axis=0).max() > 20.0, "the fault is a test of the dynamics: rotors swing"
+    err = np.abs(ours - theirs)
+    k, j = np.unravel_index(np.argmax(err), err.shape)
+    assert err.max() < ANGLE_TOL_DEG, f"G{machines[j]} at {times[k]:.2f} s: {err[k, j]:.3f} deg"
