@@ -9,6 +9,8 @@ angles that the project's power flow and plant FMU must reproduce (issue 17's ba
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -61,16 +63,27 @@ def written(andes, tmp_path_factory):
     return raw, dyr, worst
 
 
-def test_the_shipped_files_and_case_are_what_the_writer_and_importer_make(written):
+def test_the_shipped_files_and_case_are_what_the_writer_and_importer_make(andes, tmp_path, capsys):
+    from interarea.design.grid.ieee39 import main
+
+    assert main(["-o", str(tmp_path / "case.toml"), "--source-dir", str(tmp_path)]) == 0
+    assert (tmp_path / CLASSICAL_RAW.name).read_text() == CLASSICAL_RAW.read_text(), \
+        "design/grid/cases/source/ieee39_classical.raw is stale: run python -m interarea.design.grid.ieee39"
+    assert (tmp_path / CLASSICAL_DYR.name).read_text() == CLASSICAL_DYR.read_text()
+    assert (tmp_path / "case.toml").read_text() == IEEE39_CASE.read_text(), \
+        "design/grid/cases/ieee39_classical.toml is stale: run python -m interarea.design.grid.ieee39"
+    err = capsys.readouterr().err
+    said = re.search(r"ANDES reads back the spreadsheet's values to (\S+)\n", err)
+    assert said and float(said.group(1)) <= 1e-9, err
+    assert "39 buses, 46 branches, 10 machines, 10 GENCLS, 0 IEEEX1, 10 TGOV1" in err
+
+
+def test_the_written_pair_imports_with_ten_classical_machines_and_governors(written):
     raw, dyr, worst = written
     assert worst <= 1e-9
-    assert raw.read_text() == CLASSICAL_RAW.read_text(), \
-        "design/grid/cases/source/ieee39_classical.raw is stale: run python -m interarea.design.grid.ieee39"
-    assert dyr.read_text() == CLASSICAL_DYR.read_text()
     imported = import_psse(raw, dyr, name=IEEE39_NAME, source=IEEE39_SOURCE, facts=IEEE39_FACTS)
-    assert imported.text == IEEE39_CASE.read_text(), \
-        "design/grid/cases/ieee39_classical.toml is stale: run python -m interarea.design.grid.ieee39"
     assert imported.counts["GENCLS"] == 10 and imported.counts["TGOV1"] == 10 and imported.counts["IEEEX1"] == 0
+    assert imported.case.csc is not None and imported.case.svc is not None and imported.case.cps is not None
 
 
 def test_the_pair_keeps_the_raw_network_and_takes_the_spreadsheet_loads(andes, written):

@@ -225,12 +225,14 @@ def main(argv: list[str] | None = None) -> int:
                     "ANDES' ieee39.raw and ieee39_full.xlsx, check them against the spreadsheet, and import "
                     "them with the benchmark's FACTS devices into design/grid/cases/ieee39_classical.toml.")
     parser.add_argument("-o", "--output", type=Path, default=IEEE39_CASE, help="case file to write")
+    parser.add_argument("--source-dir", type=Path, default=SOURCE_DIR,
+                        help="folder for ieee39_classical.raw and .dyr (default: design/grid/cases/source)")
     args = parser.parse_args(argv)
-    worst = write_classical_files()
-    print(f"wrote {CLASSICAL_RAW.name}, {CLASSICAL_DYR.name}: ANDES reads back the spreadsheet's values to "
-          f"{worst:.1e}", file=sys.stderr)
-    imported = import_psse(CLASSICAL_RAW, CLASSICAL_DYR, name=IEEE39_NAME, source=IEEE39_SOURCE,
-                           facts=IEEE39_FACTS, progress=lambda line: print(line, file=sys.stderr))
+    raw, dyr = args.source_dir / CLASSICAL_RAW.name, args.source_dir / CLASSICAL_DYR.name
+    worst = write_classical_files(raw, dyr)
+    print(f"wrote {raw}, {dyr}: ANDES reads back the spreadsheet's values to {worst:.1e}", file=sys.stderr)
+    imported = import_psse(raw, dyr, name=IEEE39_NAME, source=IEEE39_SOURCE, facts=IEEE39_FACTS,
+                           progress=lambda line: print(line, file=sys.stderr))
     write_case(imported, args.output)
     print(f"wrote {args.output}", file=sys.stderr)
     return 0
