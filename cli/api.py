@@ -137,7 +137,8 @@ def modes(point=None):
     ModalAnalysis
         ``eigenvalues``, right and left eigenvectors, participation factors, ``modes`` (each
         with ``freq_hz``, ``damping_ratio``, ``inter_area``, ``description``) and
-        ``inter_area_modes()``, lowest frequency first. Angles are relative to G13.
+        ``inter_area_modes()``, lowest frequency first. Angles are relative to the machine at the
+        slack bus (G13 in the 68-bus case).
 
     Examples
     --------

@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "modes", help="eigen-analysis of the plant FMU: inter-area modes pre- and post-fault",
         description="Build the plant FMU at the operating point, linearize it through Model "
-                    "Exchange (angles relative to G13), and list the inter-area modes (0.1-1.0 Hz, "
+                    "Exchange (angles relative to the machine at the slack bus: G13 in the 68-bus "
+                    "case), and list the inter-area modes (0.1-1.0 Hz, "
                     "electromechanical, speed shapes splitting areas) before and after the loss "
                     "of circuit 1-2:1, beside the paper's Table II open-loop columns. Writes a "
                     "mode-shape compass plot (PNG) per inter-area mode.")
@@ -76,6 +77,7 @@ def run_modes(args: argparse.Namespace) -> int:
         machine_areas,
         modes_of,
         post_fault_point,
+        reference_machine,
     )
     from interarea.design.procedure.plots import plot_mode_shape
 
@@ -89,7 +91,8 @@ def run_modes(args: argparse.Namespace) -> int:
         results[label] = (lin, modes_of(lin, op.case))
     lin_pre, ma_pre = results["pre-fault"]
     lin_post, ma_post = results["post-fault"]
-    print(f"Open-loop modes of the plant FMU: {lin_pre.n_states} states (angles relative to G13), "
+    print(f"Open-loop modes of the plant FMU: {lin_pre.n_states} states (angles relative to "
+          f"{reference_machine(pre.case)}), "
           f"NETS->NYPS {pre.nets_to_nyps_mw:.1f} MW pre-fault; post-fault = {POST_FAULT_OUTAGE} out, "
           f"same dispatch")
     print(f"{'':5}{'pre-fault':^34}{'post-fault':^18}{'paper pre':^16}{'paper post':^16}")

@@ -164,3 +164,30 @@ def test_a_bolted_fault_swings_the_rotors_as_andes_tds_does(andes, tmp_path):
     err = np.abs(ours - theirs)
     k, j = np.unravel_index(np.argmax(err), err.shape)
     assert err.max() < ANGLE_TOL_DEG, f"G{machines[j]} at {times[k]:.2f} s: {err[k, j]:.3f} deg"
+
+
+def test_the_angle_reference_is_the_machine_at_the_slack_bus():
+    from interarea.design.grid.psse import NPCC_CASE
+    from interarea.design.linear.plant import reference_machine
+
+    assert reference_machine(load_case()) == "G13"        # the paper's: the NYPS swing machine
+    assert reference_machine(load_case(NPCC_CASE)) == "G27"
+    assert reference_machine(load_case(IEEE39_CASE)) == "G10"
+
+
+def test_the_analysis_commands_take_the_imported_grid(capsys, tmp_path):
+    import json
+
+    from interarea.main import main
+
+    out = tmp_path / "modes.json"
+    assert main(["modes", "--case", str(IEEE39_CASE), "--no-plots", "--json", str(out)]) == 0
+    assert "angles relative to G10" in capsys.readouterr().out
+    rec = json.loads(out.read_text())
+    assert rec["n_states"] == 44                            # the FMU's 45 less the reference angle
+    swings = [m for m in rec["modes"] if 0.1 <= m["freq_hz"] <= 2.0 and m["mech_share"] > 0.5]
+    assert len(swings) == 9                                 # one per machine but the reference
+    # No swing of 0.1-1 Hz splits WEST from EAST here: the residue ranking says so in one line.
+    assert main(["residues", "--case", str(IEEE39_CASE)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("interarea residues: error: no inter-area mode at this operating point")

@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from interarea.core.errors import UserError
 from interarea.design.grid import opspec
 from interarea.design.grid.case import Case
 from interarea.design.grid.powerflow import PowerFlowResult
 from interarea.design.linear.linearize import DEVICE_INPUTS, LinearModel, linearize_fmu, relative_angle_model
-from interarea.design.linear.modal import ModalAnalysis, modal_analysis
+from interarea.design.linear.modal import INTER_AREA_BAND_HZ, ModalAnalysis, modal_analysis
 from interarea.design.linear.residues import best_signal, normalized, residues
 from interarea.plant_fmu.builder import build_fmu
 
@@ -63,6 +64,16 @@ def candidate_signals(case: Case) -> dict[str, list[str]]:
     return out
 
 
+def reference_machine(case: Case) -> str:
+    """The angle reference of the linear plant: the machine at the slack bus (of several there, the
+    lowest-numbered). In the 68-bus case that is G13, the NYPS swing machine, the paper's reference."""
+    at_slack = sorted(int(m["machine"]) for m in case.machines if m["bus"] == case.slack_bus().number)
+    if not at_slack:
+        raise UserError(f"{case.name}: no machine at the slack bus {case.slack_bus().number} to refer the "
+                        f"rotor angles to")
+    return f"G{at_slack[0]}"
+
+
 def post_fault_point(pre: PowerFlowResult, outage: str = POST_FAULT_OUTAGE) -> PowerFlowResult:
     """The post-fault steady state with one circuit out, by default the paper's
     (:func:`interarea.design.grid.opspec.post_fault_point`: same dispatch and device settings)."""
@@ -71,7 +82,8 @@ def post_fault_point(pre: PowerFlowResult, outage: str = POST_FAULT_OUTAGE) -> P
 
 def linear_plant(op: PowerFlowResult, outputs: list[str], *, progress=None,
                  check: bool = True) -> LinearModel:
-    """Linear model of the plant FMU at ``op`` in relative angles (reference G13).
+    """Linear model of the plant FMU at ``op`` in angles relative to :func:`reference_machine`
+    (G13 in the 68-bus case).
 
     Parameters
     ----------
@@ -89,7 +101,7 @@ def linear_plant(op: PowerFlowResult, outputs: list[str], *, progress=None,
         if progress:
             progress("linearizing the plant FMU (Model Exchange, central differences)")
         lin = linearize_fmu(fmu, outputs, check=check)
-    return relative_angle_model(lin, reference="G13")
+    return relative_angle_model(lin, reference=reference_machine(op.case))
 
 
 def modes_of(lin: LinearModel, case: Case) -> ModalAnalysis:
@@ -122,8 +134,18 @@ class ResidueTable:
 
 def residue_tables(lin: LinearModel, ma: ModalAnalysis, candidates: dict[str, list[str]]
                    ) -> dict[str, ResidueTable]:
-    """Residues of the inter-area modes from each device input to its candidate signals."""
+    """Residues of the inter-area modes from each device input to its candidate signals.
+
+    Raises
+    ------
+    UserError
+        If the operating point has no inter-area mode (a grid whose areas no swing of 0.1-1 Hz splits).
+    """
     inter = ma.inter_area_modes()
+    if not inter:
+        lo, hi = INTER_AREA_BAND_HZ
+        raise UserError(f"no inter-area mode at this operating point (electromechanical, {lo:g}-{hi:g} Hz, "
+                        f"its speed shape splitting the case's areas): no residues to rank the signals by")
     idx = [m.index for m in inter]
     dec = (ma.eigenvalues, ma.right, ma.left)
     tables = {}
