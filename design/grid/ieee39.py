@@ -23,7 +23,9 @@ have: they are left out. The result is a benchmark case of the bench's scaling r
 (``bench/scaling.py``), not a study grid: no exciters, every D is 0, and its swing modes are
 damped by the governors and the network's resistance alone.
 
-The written RAW is read back by ANDES and checked against the spreadsheet: loads, dispatch,
+The RAW is edited as text, by hand: no maintained package writes PSS/E RAW from ANDES' data, and
+the edit is two blocks of an existing file whose every other line is kept as it is. The written
+RAW is read back by ANDES and checked against the spreadsheet: loads, dispatch,
 voltage set points, bases and source impedances to 1e-9 (``CHECK_TOL``); a difference raises.
 ``python -m interarea.design.grid.ieee39`` rewrites the shipped files and the imported case
 (``design/grid/cases/ieee39_classical.toml``) from ANDES' copies.
@@ -112,6 +114,7 @@ def classical_texts(raw: Path, xlsx: Path) -> tuple[str, str]:
     missing = [g["idx"] for g in gens if g["idx"] not in genrou]
     if missing:
         raise UserError(f"{xlsx.name}: generator {missing[0]} has no GENROU to take H and x'd from")
+    mva = float(ss.config.mva)   # the spreadsheet's per unit base, the RAW's system base (100 MVA)
     lines = raw.read_text().splitlines()
     # Line 3 of a RAW is free text: say what this file is.
     lines[2] = "CLASSICAL MACHINES: LOADS AND GENERATORS FROM ANDES IEEE39_FULL.XLSX (INTERAREA)"
@@ -125,7 +128,7 @@ def classical_texts(raw: Path, xlsx: Path) -> tuple[str, str]:
         if bus not in by_bus:
             raise UserError(f"{raw.name}: the load at bus {bus} is not in {xlsx.name}")
         # PL, QL in MW and Mvar (fields 6 and 7 of a v33 load record); the rest as the RAW has it.
-        fields[5], fields[6] = _num(by_bus[bus]["p0"] * 100.0), _num(by_bus[bus]["q0"] * 100.0)
+        fields[5], fields[6] = _num(by_bus[bus]["p0"] * mva), _num(by_bus[bus]["q0"] * mva)
         loads.append(",".join(fields))
     if sorted(by_bus) != sorted(int(ln.split(",")[0]) for ln in loads):
         raise UserError(f"{raw.name} and {xlsx.name} have loads at different buses")
@@ -138,9 +141,9 @@ def classical_texts(raw: Path, xlsx: Path) -> tuple[str, str]:
         # v33: I, ID, PG, QG, QT, QB, VS, IREG, MBASE, ZR, ZX, RT, XT, GTAP, STAT, RMPCT, PT, PB, O1, F1.
         # Powers in MW/Mvar (the spreadsheet's pu on 100 MVA), ZR + j ZX = ra + j x'd on MBASE.
         records.append(",".join([
-            str(int(g["bus"])), "'1 '", _num(g["p0"] * 100), _num(g["q0"] * 100), _num(g["qmax"] * 100),
-            _num(g["qmin"] * 100), _num(g["v0"]), "0", _num(g["Sn"]), _num(m["ra"]), _num(m["xd1"]),
-            "0.0", "0.0", "1.0", "1", "100.0", _num(g["pmax"] * 100), _num(g["pmin"] * 100), "1", "1.0"]))
+            str(int(g["bus"])), "'1 '", _num(g["p0"] * mva), _num(g["q0"] * mva), _num(g["qmax"] * mva),
+            _num(g["qmin"] * mva), _num(g["v0"]), "0", _num(g["Sn"]), _num(m["ra"]), _num(m["xd1"]),
+            "0.0", "0.0", "1.0", "1", "100.0", _num(g["pmax"] * mva), _num(g["pmin"] * mva), "1", "1.0"]))
     lines[first:end] = records
 
     bus_of = {r["idx"]: int(r["bus"]) for r in _inputs(ss.GENROU)}

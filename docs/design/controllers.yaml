@@ -3,11 +3,11 @@
 # positive feedback on the supplementary input). Regenerate, do not edit.
 format: interarea-controllers
 version: 1
-created: '2026-12-25T01:37:35Z'
+created: '2026-12-25T02:28:26Z'
 provenance:
   method: interarea sequential decentralized Riccati central-controller mixed-sensitivity H-infinity design (Chaudhuri et
     al. 2003, with an input-disturbance channel)
-  input_hash: 04c53407def3ebef7a2f5c615b15ef560328f2a83179fc8da686567261fc7d07
+  input_hash: ca6b274b65142142716d950611d3389841f6b882f64781e0b14dfc50c511b449
   case_sha256: ca49ca0af181987476c1e3626eb0028fc9c46da88db82c4fb22c68a04a981ca3
   plant_source_hash: 022e0bea82d62c760ab2cfb7ba6a6666383566aa902a6245dca387443e8c10db
   operating_point:
