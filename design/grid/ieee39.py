@@ -220,7 +220,7 @@ def write_classical_files(raw_out: Path = CLASSICAL_RAW, dyr_out: Path = CLASSIC
 
 
 def main(argv: list[str] | None = None) -> int:
-    from interarea.design.grid.psse import import_psse, write_case
+    from interarea.design.grid.psse import import_to_file
 
     parser = argparse.ArgumentParser(
         prog="python -m interarea.design.grid.ieee39",
@@ -234,10 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     raw, dyr = args.source_dir / CLASSICAL_RAW.name, args.source_dir / CLASSICAL_DYR.name
     worst = write_classical_files(raw, dyr)
     print(f"wrote {raw}, {dyr}: ANDES reads back the spreadsheet's values to {worst:.1e}", file=sys.stderr)
-    imported = import_psse(raw, dyr, name=IEEE39_NAME, source=IEEE39_SOURCE, facts=IEEE39_FACTS,
-                           progress=lambda line: print(line, file=sys.stderr))
-    write_case(imported, args.output)
-    print(f"wrote {args.output}", file=sys.stderr)
+    import_to_file(raw, dyr, args.output, name=IEEE39_NAME, source=IEEE39_SOURCE, facts=IEEE39_FACTS)
     return 0
 
 

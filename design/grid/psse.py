@@ -570,6 +570,14 @@ def write_case(imported: ImportedCase, out: str | Path) -> Path:
     return write_atomic(out, imported.text)
 
 
+def import_to_file(raw: Path, dyr: Path, out: Path, *, name: str, source: str, facts: Path | None) -> None:
+    """Import a RAW + DYR pair and write the case to ``out``, with progress on stderr (the rewrite commands)."""
+    imported = import_psse(raw, dyr, name=name, source=source, facts=facts,
+                           progress=lambda line: print(line, file=sys.stderr))
+    write_case(imported, out)
+    print(f"wrote {out}", file=sys.stderr)
+
+
 def npcc_files() -> tuple[Path, Path]:
     """ANDES' own copies of the NPCC RAW and DYR files (needs andes installed)."""
     try:
@@ -587,10 +595,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, default=NPCC_CASE, help="case file to write")
     args = parser.parse_args(argv)
     raw, dyr = npcc_files()
-    imported = import_psse(raw, dyr, name=NPCC_NAME, source=NPCC_SOURCE, facts=NPCC_FACTS,
-                           progress=lambda line: print(line, file=sys.stderr))
-    write_case(imported, args.output)
-    print(f"wrote {args.output}", file=sys.stderr)
+    import_to_file(raw, dyr, args.output, name=NPCC_NAME, source=NPCC_SOURCE, facts=NPCC_FACTS)
     return 0
 
 
