@@ -64,7 +64,7 @@ from interarea.design.linear.coloring import colored_jacobian, fmu_jacobian_patt
 from interarea.design.linear.linearize import linearize_fmu, relative_angle_model
 from interarea.design.linear.lowrank_bt import lowrank_balanced_truncation
 from interarea.design.linear.modal import eigen_decomposition
-from interarea.design.linear.plant import PAPER_SIGNALS
+from interarea.design.linear.plant import PAPER_SIGNALS, reference_machine
 from interarea.design.linear.reduction import balanced_truncation
 from interarea.design.procedure.sequential import DesignOptions, synthesize
 from interarea.plant_fmu.builder import build_fmu, capacity_defines, compile_model, state_layout
@@ -137,7 +137,6 @@ class GridCase:
     load: Callable           # () -> Case
     solve: Callable          # (Case) -> PowerFlowResult: the timed power flow
     outputs: list[str]       # the linearization's outputs
-    reference: str           # the machine the relative angles refer to
     channel: tuple           # (input, output) of the reduction
     peer: Callable | None = None       # () -> (RAW, DYR) paths ANDES reads (needs andes installed)
     peer_network: Callable | None = None   # (Case) -> the case as the peer's files have it
@@ -160,16 +159,16 @@ def _ieee39_case():
 #: machines (design/grid/ieee39.py: ANDES' data has no usable subtransient values, docs/scaling.md).
 GRID_CASES = [
     # The benchmark's devices of design/grid/cases/source/ieee39_facts.toml: CSC on 16-17, SVC at
-    # bus 16, CPS on 1-39; the machine at the slack bus 39 (the RAW's tenth generator) is the reference.
+    # bus 16, CPS on 1-39.
     GridCase("IEEE 39-bus, 10 classical machines, CI loads", _ieee39_case, solve_power_flow,
-             ["line_16_17.P", "line_1_39.P"], "G10", ("csc.u_ss", "line_16_17.P"),
+             ["line_16_17.P", "line_1_39.P"], ("csc.u_ss", "line_16_17.P"),
              peer=lambda: (CLASSICAL_RAW, CLASSICAL_DYR), peer_network=source_network),
-    GridCase("68-bus NETS-NYPS, 700 MW", load_case, _paper_operating_point, list(PAPER_SIGNALS.values()), "G13",
+    GridCase("68-bus NETS-NYPS, 700 MW", load_case, _paper_operating_point, list(PAPER_SIGNALS.values()),
              ("csc.u_ss", "line_50_51.P")),
     # The FACTS devices of design/grid/cases/source/npcc_facts.toml: CSC on 54-103, SVC at bus 35 (its
-    # signal the tie 35-73), CPS on 29-37; the machine at the slack bus 78 is the angle reference.
+    # signal the tie 35-73), CPS on 29-37.
     GridCase("NPCC 140-bus, 48-machine, CI loads", _npcc_case, solve_power_flow,
-             ["line_54_103.P", "line_35_73.P", "line_29_37.P"], "G27", ("csc.u_ss", "line_54_103.P"),
+             ["line_54_103.P", "line_35_73.P", "line_29_37.P"], ("csc.u_ss", "line_54_103.P"),
              peer=npcc_files, peer_network=source_network),
 ]
 
@@ -260,7 +259,7 @@ def grid_row(case: GridCase, tmp: Path, repeat: int, peers: bool = True) -> dict
     row["evals"] = (4 * (dense_lin.n_states + m), 2 * cj.evaluations + 4 * m)   # both step sizes
     row["lin_agree"] = max(float(np.max(np.abs(getattr(col_lin, k) - getattr(dense_lin, k)))
                                  / max(np.max(np.abs(getattr(dense_lin, k))), 1e-300)) for k in "abcd")
-    lin = relative_angle_model(dense_lin, reference=case.reference)
+    lin = relative_angle_model(dense_lin, reference=reference_machine(grid))
     row["states_rel"] = lin.n_states
     (lam, _, _), row["eig_dense"] = timed(eigen_decomposition, lin.a, repeat=repeat)
     row["max_re"] = float(lam.real.max())
@@ -387,7 +386,7 @@ def pipeline(case: GridCase, tmp: Path, cold_compile: bool) -> dict:
     fmu = build_fmu(op, tmp / "pipeline.fmu")
     t2 = time.perf_counter()
     absolute = linearize_fmu(fmu, case.outputs)
-    lin = relative_angle_model(absolute, reference=case.reference)
+    lin = relative_angle_model(absolute, reference=reference_machine(grid))
     t3 = time.perf_counter()
     eigen_decomposition(lin.a)
     t4 = time.perf_counter()

@@ -161,7 +161,8 @@ class AndesEig:
 
 def load_npcc(*, faults: Sequence[dict] = (), genrou_saturation: tuple[float, float] | None = None,
               grid: OracleGrid = NPCC):
-    """ANDES' system of npcc.raw + npcc_full.dyr, set up, its power flow solved to 1e-12.
+    """ANDES' system of the grid's RAW + DYR (default npcc.raw + npcc_full.dyr), set up, its power
+    flow solved to 1e-12.
 
     ANDES' defaults are kept (``default_config=True``: no user ``andes.rc`` applies). In
     particular the PQ loads are constant power in the power flow and become constant impedances
@@ -287,7 +288,7 @@ def reference_machine(system, grid: OracleGrid = NPCC) -> int:
     return at_slack[0]
 
 
-def andes_eig(system=None) -> AndesEig:
+def andes_eig(system=None, grid: OracleGrid = NPCC) -> AndesEig:
     """Run ANDES' EIG and return its state matrix.
 
     How ANDES forms it (``andes/routines/eig.py``): EIG first initializes TDS (the loads become
@@ -307,15 +308,17 @@ def andes_eig(system=None) -> AndesEig:
     ----------
     system : andes.system.System, optional
         From :func:`load_npcc` (not yet simulated); default a fresh one.
+    grid : OracleGrid
+        The files and case the system is of (default NPCC).
     """
-    ss = system if system is not None else load_npcc()
+    ss = system if system is not None else load_npcc(grid=grid)
     with _quiet_andes() as said:
         if not ss.EIG.run():
             raise RuntimeError(f"ANDES' EIG failed: {said.why()}")
     names = [str(n) for n in ss.EIG.x_name]
     pos = {n: k for k, n in enumerate(names)}
     dae_names = [str(n) for n in ss.dae.x_name]
-    keys = machine_map(ss)
+    keys = machine_map(ss, grid)
     rotor = {}
     for mdl in _syngen_models(ss):
         for k, idx in enumerate(mdl.idx.v):

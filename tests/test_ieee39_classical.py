@@ -14,7 +14,7 @@ import re
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
-from test_psse_import import andes_pflow, deviations
+from test_psse_import import deviations
 
 from interarea.core.errors import UserError
 from interarea.design.grid.case import load_case
@@ -32,7 +32,7 @@ from interarea.design.grid.ieee39 import (
 from interarea.design.grid.powerflow import solve_power_flow
 from interarea.design.grid.psse import import_psse, source_network
 from interarea.design.linear.linearize import linearize_fmu
-from interarea.plant_fmu.builder import build_fmu
+from interarea.plant_fmu.builder import build_fmu, state_layout
 from interarea.plant_fmu.instance import FmuInstance
 
 import andes_npcc as oracle  # imports andes only when a function runs
@@ -89,7 +89,9 @@ def test_the_written_pair_imports_with_ten_classical_machines_and_governors(writ
 def test_the_pair_keeps_the_raw_network_and_takes_the_spreadsheet_loads(andes, written):
     raw, dyr, _ = written
     source_raw, _ = andes_sources()
-    ours, theirs = andes_pflow(andes, raw, dyr), andes.load(str(source_raw), no_output=True, default_config=True)
+    written_grid = oracle.OracleGrid(files=lambda: (raw, dyr), case=IEEE39_CASE)
+    ours = oracle.load_npcc(grid=written_grid)
+    theirs = andes.load(str(source_raw), no_output=True, default_config=True)
     for model, keys in (("Bus", ("idx", "Vn", "area")), ("Line", ("bus1", "bus2", "r", "x", "b", "tap", "phi")),
                         ("Shunt", ("bus", "g", "b"))):
         a, b = getattr(ours, model), getattr(theirs, model)
@@ -115,7 +117,7 @@ def test_a_pair_that_differs_from_the_spreadsheet_is_refused(written, tmp_path):
 
 
 def test_power_flow_equals_andes(andes):
-    dv, da = deviations(source_network(load_case(IEEE39_CASE)), andes_pflow(andes, CLASSICAL_RAW, CLASSICAL_DYR))
+    dv, da = deviations(source_network(load_case(IEEE39_CASE)), oracle.load_npcc(grid=IEEE39))
     assert dv < 1e-6, f"|V| differs from ANDES' PFlow by {dv:.2e} pu"
     assert da < 1e-6, f"angles differ from ANDES' PFlow by {da:.2e} rad"
 
@@ -129,10 +131,9 @@ def test_swing_modes_equal_andes_eig(andes, tmp_path):
     # ANDES turns the PQ loads into impedances at EIG initialization: constant-impedance loads here.
     case = source_network(load_case(IEEE39_CASE)).with_load_model("ci")
     lin = linearize_fmu(build_fmu(solve_power_flow(case), tmp_path / "ieee39.fmu"), ["bus_16.V"], inputs=[])
-    ss = andes_pflow(andes, CLASSICAL_RAW, CLASSICAL_DYR)
-    assert ss.EIG.run()
-    assert lin.n_states == ss.dae.n == 40        # per machine delta, omega and TGOV1's two states
-    ref, ours = _band(np.asarray(ss.EIG.mu, dtype=complex)), _band(np.linalg.eigvals(lin.a))
+    eig = oracle.andes_eig(grid=IEEE39)
+    assert lin.n_states == eig.n_dae_states == 40   # per machine delta, omega and TGOV1's two states
+    ref, ours = _band(eig.eigenvalues), _band(np.linalg.eigvals(lin.a))
     assert len(ref) == len(ours) == 9            # one swing mode per machine but the one at rest
     rows, cols = linear_sum_assignment(np.abs(ref[:, None] - ours[None, :]))
     a, b = ref[rows], ours[cols]
@@ -184,7 +185,8 @@ def test_the_analysis_commands_take_the_imported_grid(capsys, tmp_path):
     assert main(["modes", "--case", str(IEEE39_CASE), "--no-plots", "--json", str(out)]) == 0
     assert "angles relative to G10" in capsys.readouterr().out
     rec = json.loads(out.read_text())
-    assert rec["n_states"] == 44                            # the FMU's 45 less the reference angle
+    fmu_states = len(state_layout(solve_power_flow(load_case(IEEE39_CASE))))
+    assert rec["n_states"] == fmu_states - 1                # less the reference machine's angle
     swings = [m for m in rec["modes"] if 0.1 <= m["freq_hz"] <= 2.0 and m["mech_share"] > 0.5]
     assert len(swings) == 9                                 # one per machine but the reference
     # No swing of 0.1-1 Hz splits WEST from EAST here: the residue ranking says so in one line.

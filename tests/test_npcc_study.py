@@ -26,6 +26,7 @@ from interarea.core.lti import damping_ratio
 from interarea.design.grid.case import load_case
 from interarea.design.grid.powerflow import solve_power_flow
 from interarea.design.grid.psse import NPCC_CASE
+from interarea.design.linear.plant import linear_plant
 from interarea.design.procedure import npcc_study
 from interarea.design.robustness.evaluate import closed_loop_modes, loop_controllers, sampled_check
 
@@ -35,7 +36,7 @@ COMMITTED = REPO / "docs" / "npcc" / "controllers.yaml"
 
 
 def _largest_real(case) -> float:
-    lin = npcc_study.linear_model(solve_power_flow(case), ["line_54_103.P"])
+    lin = linear_plant(solve_power_flow(case), ["line_54_103.P"])
     return float(np.linalg.eigvals(lin.a).real.max())
 
 
@@ -62,7 +63,7 @@ def test_committed_controllers_stabilize_and_damp_the_study_plant(committed, fac
     if factor != 1.0:
         case = npcc_study.scaled_loading(case, factor)
     signals = [committed.spec(d).input for d in committed.controllers]
-    lin = npcc_study.linear_model(solve_power_flow(case), signals)
+    lin = linear_plant(solve_power_flow(case), signals)
     loops = loop_controllers(committed, step=npcc_study.STEP)
     lm = closed_loop_modes(lin, case, loops)
     assert lm.stable and lm.max_real < 0

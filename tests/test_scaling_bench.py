@@ -34,6 +34,7 @@ def test_every_grid_case_names_variables_of_its_fmu(scaling, tmp_path):
     from fmpy import read_model_description
 
     from interarea.design.linear.linearize import DEVICE_INPUTS
+    from interarea.design.linear.plant import reference_machine
 
     for k, case in enumerate(scaling.GRID_CASES):
         op = case.solve(case.load())
@@ -44,7 +45,7 @@ def test_every_grid_case_names_variables_of_its_fmu(scaling, tmp_path):
             assert names.get(out) == "output", (case.name, out)
         assert names.get(case.channel[0]) == "input" and case.channel[0] in DEVICE_INPUTS, case.name
         assert case.channel[1] in case.outputs, case.name
-        assert f"{case.reference}.delta_abs" in names, case.name
+        assert f"{reference_machine(op.case)}.delta_abs" in names, case.name
         assert scaling.initial_derivative(fmu) < 1e-8, case.name
 
 

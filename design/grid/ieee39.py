@@ -86,6 +86,16 @@ def _inputs(model) -> list[dict]:
     return model.as_df(vin=True).to_dict("records")
 
 
+def _governors(system, governor: str, machine: str, keys: tuple[str, ...]) -> dict[int, list[float]]:
+    """A governor model's input values ``keys`` by the bus of the ``machine``-model device each drives."""
+    bus_of = {r["idx"]: int(r["bus"]) for r in _inputs(getattr(system, machine))}
+    return {bus_of[r["syn"]]: [float(r[k]) for k in keys] for r in _inputs(getattr(system, governor))}
+
+
+#: TGOV1's DYR parameters in PSS/E's order (ANDES' TGOV1N has the same names).
+TGOV1_DYR = ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt")
+
+
 def _num(x: float) -> str:
     """A number as the RAW and DYR take it: 12 significant digits (read back within ``CHECK_TOL``)."""
     return format(float(x), ".12g")
@@ -130,8 +140,6 @@ def classical_texts(raw: Path, xlsx: Path) -> tuple[str, str]:
         # PL, QL in MW and Mvar (fields 6 and 7 of a v33 load record); the rest as the RAW has it.
         fields[5], fields[6] = _num(by_bus[bus]["p0"] * mva), _num(by_bus[bus]["q0"] * mva)
         loads.append(",".join(fields))
-    if sorted(by_bus) != sorted(int(ln.split(",")[0]) for ln in loads):
-        raise UserError(f"{raw.name} and {xlsx.name} have loads at different buses")
     lines[first:end] = loads
 
     first, end = _block(lines, _GEN_BLOCK)
@@ -146,14 +154,12 @@ def classical_texts(raw: Path, xlsx: Path) -> tuple[str, str]:
             "0.0", "0.0", "1.0", "1", "100.0", _num(g["pmax"] * mva), _num(g["pmin"] * mva), "1", "1.0"]))
     lines[first:end] = records
 
-    bus_of = {r["idx"]: int(r["bus"]) for r in _inputs(ss.GENROU)}
     dyr = [f"/ {IEEE39_NAME}: GENCLS (H = M/2, D of ieee39_full.xlsx's GENROU) and TGOV1 (its TGOV1N)"]
     for g in gens:
         m = genrou[g["idx"]]
         dyr.append(f"{int(g['bus'])} 'GENCLS' 1 {_num(m['M'] / 2)} {_num(m['D'])} /")
-    for t in _inputs(ss.TGOV1N):
-        dyr.append(f"{bus_of[t['syn']]} 'TGOV1' 1 " + " ".join(_num(t[k]) for k in
-                                                           ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt")) + " /")
+    for bus, values in _governors(ss, "TGOV1N", "GENROU", TGOV1_DYR).items():
+        dyr.append(f"{bus} 'TGOV1' 1 " + " ".join(_num(v) for v in values) + " /")
     return "\n".join(lines) + "\n", "\n".join(dyr) + "\n"
 
 
@@ -197,17 +203,8 @@ def check_against_spreadsheet(raw: Path, dyr: Path, xlsx: Path) -> float:
     mine = {**by_bus(ours, "PV", ("ra", "xs")), **by_bus(ours, "Slack", ("ra", "xs"))}
     compare("source impedances (ra, x'd)", mine, by_bus(ref, "GENROU", ("ra", "xd1")))
     compare("GENCLS M, D", by_bus(ours, "GENCLS", ("M", "D")), by_bus(ref, "GENROU", ("M", "D")))
-    tgov = ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt")
-    syn_bus = {r["idx"]: int(r["bus"]) for r in _inputs(ref.GENROU)}
-    compare("TGOV1", _governors(ours, "TGOV1", tgov),
-            {syn_bus[r["syn"]]: [float(r[k]) for k in tgov] for r in _inputs(ref.TGOV1N)})
+    compare("TGOV1", _governors(ours, "TGOV1", "GENCLS", TGOV1_DYR), _governors(ref, "TGOV1N", "GENROU", TGOV1_DYR))
     return worst
-
-
-def _governors(system, model: str, keys: tuple[str, ...]) -> dict[int, list[float]]:
-    """A governor model's input values by the bus of the machine each drives."""
-    bus_of = {r["idx"]: int(r["bus"]) for r in _inputs(system.GENCLS)}
-    return {bus_of[r["syn"]]: [float(r[k]) for k in keys] for r in _inputs(getattr(system, model))}
 
 
 def write_classical_files(raw_out: Path = CLASSICAL_RAW, dyr_out: Path = CLASSICAL_DYR) -> float:

@@ -39,7 +39,6 @@ from __future__ import annotations
 import copy
 import datetime as _dt
 import json
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,8 +51,13 @@ from interarea.design.grid.case import Case, load_case
 from interarea.design.grid.opspec import post_fault_point
 from interarea.design.grid.powerflow import PowerFlowResult, solve_power_flow
 from interarea.design.grid.psse import NPCC_CASE
-from interarea.design.linear.linearize import LinearModel, linearize_fmu, relative_angle_model
-from interarea.design.linear.plant import candidate_signals, modes_of, residue_tables
+from interarea.design.linear.plant import (
+    candidate_signals,
+    linear_plant,
+    modes_of,
+    reference_machine,
+    residue_tables,
+)
 from interarea.design.procedure.report import controller_file_dict, write_controller_file
 from interarea.design.procedure.sequential import DesignOptions, DesignResult, sequential_design
 from interarea.design.robustness.evaluate import LoopController, closed_loop_modes, sampled_check
@@ -61,8 +65,6 @@ from interarea.plant_fmu.builder import build_fmu
 
 #: The study's changes to the exciter data: machine -> KE (see the module docstring).
 EXCITER_KE = {3: 0.2, 4: 0.2}
-#: The machine at the slack bus 78 (a GENCLS of H = 1000 s on 100 MVA): the angle reference.
-REFERENCE_MACHINE = "G27"
 #: The design's post-fault outage: 54-102, the twin of the CSC's line 54-103 (same reactance, both from
 #: bus 54 in NYISO into IESO).
 POST_FAULT_OUTAGE = "54-102:1"
@@ -90,14 +92,6 @@ def study_case(case_path: str | Path = NPCC_CASE) -> Case:
                         "(interarea case-import --facts)")
     case.notes.append("NPCC study: KE = 0.2 for the exciters of machines 3 and 4 (bus 23)")
     return case
-
-
-def linear_model(op: PowerFlowResult, outputs: list[str]) -> LinearModel:
-    """The plant FMU at ``op`` linearized (step-halving checked), angles relative to G27."""
-    with tempfile.TemporaryDirectory(prefix="interarea-npcc-") as tmp:
-        fmu = build_fmu(op, Path(tmp) / "plant.fmu")
-        lin = linearize_fmu(fmu, outputs)
-    return relative_angle_model(lin, reference=REFERENCE_MACHINE)
 
 
 def scaled_loading(case: Case, factor: float) -> Case:
@@ -182,7 +176,7 @@ def evaluate_point(name: str, solve, case: Case, controllers: dict, outputs: lis
     point = SamplePoint(name)
     try:
         op = solve()
-        lin = linear_model(op, outputs)
+        lin = linear_plant(op, outputs)
     except UserError as exc:
         point.left_out = str(exc).splitlines()[0]
         return point
@@ -224,9 +218,9 @@ def run_study(case: Case | None = None, progress=None, sample: bool = True) -> S
     cands = candidate_signals(case)
     outputs = sorted({n for names in cands.values() for n in names})
     say(f"linearizing the NPCC plant ({len(case.buses)} buses, {len(case.machines)} machines) pre-fault")
-    pre = linear_model(op, outputs)
+    pre = linear_plant(op, outputs)
     say(f"linearizing post-fault (circuit {POST_FAULT_OUTAGE} out)")
-    post = linear_model(post_fault_point(op, [POST_FAULT_OUTAGE]), outputs)
+    post = linear_plant(post_fault_point(op, [POST_FAULT_OUTAGE]), outputs)
     tables = residue_tables(pre, modes_of(pre, case), cands)
     signals = {dev: tab.best for dev, tab in tables.items()}
     say("signals by the residue rule: " + ", ".join(f"{d.upper()} {s}" for d, s in signals.items()))
@@ -254,7 +248,7 @@ def study_provenance(result: StudyResult) -> dict:
         "method": "interarea NPCC study: sequential decentralized Riccati central-controller mixed-sensitivity "
                   "H-infinity design (Chaudhuri et al. 2003, with an input-disturbance channel), no retuning",
         "case": case.name, "case_sha256": case.sha256, "case_notes": case.notes,
-        "post_fault_outage": POST_FAULT_OUTAGE, "reference_machine": REFERENCE_MACHINE,
+        "post_fault_outage": POST_FAULT_OUTAGE, "reference_machine": reference_machine(case),
         "options": result.design.options.to_json(),
         "gamma": {s.device: s.hinf_norm for s in result.design.stages},
         "orders": {s.device: {"plant": s.plant_order, "lmi_controller": s.controller_order_lmi,
