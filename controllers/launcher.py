@@ -33,15 +33,18 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from interarea.controllers.stopsignals import PARENT_PID_ENV
+from interarea.controllers.teardown import TEARDOWN_CUT_STATUS, TEARDOWN_LIMIT_S, stopped_on_request
 from interarea.core.errors import UserError
 from interarea.wire.auth import KEY_ENV
 from interarea.wire.rosenv import apply_to_this_process, ros_env
 from interarea.wire.topics import CLOCK_TOPIC, ROOT_NAMESPACE, check_namespace, device_mask, in_namespace, node_name
 
 #: How long a node has to stop after SIGINT before the launcher escalates (SIGTERM, then SIGKILL
-#: 2 s later), s. Generous because a heavily loaded machine has been seen to need more than 5 s
+#: ESCALATION_S later), s. Generous because a heavily loaded machine has been seen to need more than 5 s
 #: (a SIGKILLed node fails a clean run); a node that stops cleanly is not slowed by it.
 STOP_GRACE_S = 10.0
+#: After SIGTERM, how long before SIGKILL, s.
+ESCALATION_S = 2.0
 
 
 @dataclass
@@ -254,6 +257,7 @@ class Launcher:
                 except ProcessLookupError:
                     pass
         t_end = time.monotonic() + grace
+        waited = grace
         for sig in (signal.SIGTERM, signal.SIGKILL):
             for n in self.nodes:
                 try:
@@ -264,12 +268,13 @@ class Launcher:
             if not alive:
                 break
             for n in alive:
-                self.log(f"[launch] {n.name} did not stop in {grace:g} s: sending {sig.name}")
+                self.log(f"[launch] {n.name} did not stop in {waited:g} s: sending {sig.name}")
                 try:
                     os.kill(n.proc.pid, sig)
                 except ProcessLookupError:
                     pass
-            t_end = time.monotonic() + 2.0
+            t_end = time.monotonic() + ESCALATION_S
+            waited += ESCALATION_S
         for n in self.nodes:                 # reap what the last signal stopped, so its status is known
             try:
                 n.proc.wait(timeout=max(0.0, t_end - time.monotonic()))
@@ -278,6 +283,10 @@ class Launcher:
         for n in self.nodes:
             for th in n.threads:
                 th.join(timeout=2)
+            if n.proc.returncode == TEARDOWN_CUT_STATUS:
+                self.log(f"[launch] {n.name} stopped, but its middleware teardown did not finish in "
+                         f"{TEARDOWN_LIMIT_S:g} s and was cut (exit status {TEARDOWN_CUT_STATUS}; "
+                         f"see interarea.controllers.teardown)")
         return {n.device: n.proc.returncode for n in self.nodes}
 
 
@@ -365,11 +374,12 @@ def launch_and_wait(devices, domain_id: int, controllers=None, step_size=None, l
             time.sleep(0.2)
     except KeyboardInterrupt:
         codes = launcher.stop()
-        bad = {d: c for d, c in codes.items() if c not in (0, None)}
+        bad = {d: c for d, c in codes.items() if c is not None and not stopped_on_request(c)}
         if bad:
             log(f"[launch] stopped; not clean: {', '.join(f'{node_name(d)} status {c}' for d, c in bad.items())}")
             return 1
-        log("[launch] stopped all nodes cleanly")
+        cut = [node_name(d) for d, c in codes.items() if c == TEARDOWN_CUT_STATUS]
+        log("[launch] stopped all nodes " + (f"(teardown cut: {', '.join(cut)})" if cut else "cleanly"))
         return 0
     except BaseException:
         launcher.stop()

@@ -428,7 +428,9 @@ def main(argv: list[str] | None = None, device: str | None = None) -> int:
     Returns
     -------
     int
-        0 after a clean shutdown, 2 when the node refused to start.
+        0 after a clean shutdown, 2 when the node refused to start. A process whose middleware
+        teardown deadlocks ends with status 14 instead
+        (:data:`interarea.controllers.teardown.TEARDOWN_CUT_STATUS`).
     """
     # First of all, before the slow imports: stop signals and the tie to the launcher's process.
     from interarea.controllers.stopsignals import StopSignals, tie_to_parent
@@ -457,6 +459,11 @@ def main(argv: list[str] | None = None, device: str | None = None) -> int:
             print(f"{prog}: error: {line}", file=sys.stderr)
         return 2
     finally:
+        # The middleware's teardown can deadlock (interarea.controllers.teardown): bounded, so a
+        # node that has stopped serving cannot hang until the launcher kills it.
+        from interarea.controllers.teardown import bound_teardown
+
+        bound_teardown()
         if node is not None:
             node.destroy()
         if rclpy.ok():

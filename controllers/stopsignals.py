@@ -28,6 +28,7 @@ POSIX system.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import threading
@@ -35,6 +36,9 @@ import threading
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: Set by the launcher in each node's environment: the pid of the process that started it.
 PARENT_PID_ENV = "INTERAREA_PARENT_PID"
+#: After a stop request, how long a node may take before it prints every thread's stack (s): below
+#: the launcher's STOP_GRACE_S, so that a hang is on record before the escalation kills the node.
+STOP_DUMP_S = 7.0
 #: How often a tied node checks that its parent is alive, s.
 PARENT_POLL_S = 0.2
 
@@ -58,6 +62,10 @@ class StopSignals:
     def request(self) -> None:
         """Ask the node to stop, as a stop signal does."""
         with self._lock:
+            if not self._event.is_set():
+                # A node that has not stopped STOP_DUMP_S after the request says where it hangs (every
+                # thread's stack on stderr) before the launcher's escalation ends it without a word.
+                faulthandler.dump_traceback_later(STOP_DUMP_S, exit=False)
             self._event.set()
             for g in self._guards:
                 g.trigger()

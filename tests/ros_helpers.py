@@ -21,6 +21,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from interarea.controllers.teardown import stopped_on_request
+
 REPO = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable
 
@@ -34,6 +36,12 @@ _tmp = None
 def domain_id() -> int:
     """A fresh ROS domain id for one test (1..101, distinct within this pytest run)."""
     return 1 + (_BASE + next(_counter) * 7) % 101
+
+
+def nodes_stopped_on_request(statuses: dict) -> bool:
+    """The three nodes of a run, each stopped when asked (exit 0, or its deadlocked teardown cut)."""
+    return (set(statuses) == {"csc_controller", "svc_controller", "cps_controller"}
+            and all(stopped_on_request(s) for s in statuses.values()))
 
 
 def ros_env(dom: int, **extra) -> dict:

@@ -11,7 +11,7 @@ import numpy as np
 
 from interarea.bridge.recording import read_recording
 
-from ros_helpers import domain_id, pid_alive, start_interarea, write_scenario
+from ros_helpers import domain_id, nodes_stopped_on_request, pid_alive, start_interarea, write_scenario
 
 
 def test_node_killed_mid_run_is_a_recorded_fault(tmp_path):
@@ -141,7 +141,7 @@ def test_sigterm_closes_the_recording_and_stops_the_nodes(tmp_path):
     assert rec.truncated is None
     res = rec.metadata["run_result"]
     assert res["status"] == "interrupted"
-    assert json.loads(res["node_exit_status"]) == {"csc_controller": 0, "svc_controller": 0, "cps_controller": 0}
+    assert nodes_stopped_on_request(json.loads(res["node_exit_status"]))
 
 
 def test_a_late_command_is_stale_and_never_applied(tmp_path):

@@ -12,7 +12,7 @@ from interarea.controllers.spec import placeholder_controller_file
 from interarea.wire import cdr
 from interarea.wire.topics import FLAG_NONFINITE, FLAG_PING, MEASUREMENT_LABEL, reliable_qos
 
-from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node
+from ros_helpers import PYTHON, domain_id, ros_env, ros_node, start_node, stopped_on_request
 
 
 def test_malformed_controller_file_refuses_to_start(tmp_path):
@@ -97,7 +97,7 @@ def test_answers_each_step_and_holds_on_nonfinite():
             waiter.destroy()
     finally:
         node_proc.p.send_signal(2)
-        assert node_proc.wait(timeout=20) == 0
+        assert stopped_on_request(node_proc.wait(timeout=20))
     assert "command held" in node_proc.text()
 
 
@@ -131,7 +131,7 @@ def test_plain_input_mode_for_other_adapters():
             waiter.destroy()
     finally:
         node_proc.p.send_signal(2)
-        assert node_proc.wait(timeout=20) == 0
+        assert stopped_on_request(node_proc.wait(timeout=20))
 
 
 def test_stop_signals_in_quick_succession_stop_cleanly():
@@ -154,6 +154,6 @@ def test_stop_signals_in_quick_succession_stop_cleanly():
                 time.sleep(gap)
                 p.p.send_signal(second)
             rc = p.wait(timeout=20)
-            assert rc == 0, (first, second, gap, p.text()[-2000:])
+            assert stopped_on_request(rc), (first, second, gap, rc, p.text()[-2000:])
         finally:
             p.kill_all()

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from ros_helpers import call_service, domain_id, parameter_value, ros_node, start_node
+from ros_helpers import call_service, domain_id, parameter_value, ros_node, start_node, stopped_on_request
 
 #: Every start-up parameter the node declares, with a new value of the declared type (so that only
 #: read-onlyness can make the change fail).
@@ -47,7 +47,7 @@ def test_start_up_parameters_refuse_a_change_at_runtime():
         assert node_proc.p.poll() is None, node_proc.text()   # still serving
     finally:
         node_proc.p.send_signal(2)
-        assert node_proc.wait(timeout=20) == 0
+        assert stopped_on_request(node_proc.wait(timeout=20))
 
 
 def _diagnostics_times(probe, name: str, count: int, timeout: float) -> list[float]:
@@ -104,4 +104,4 @@ def test_the_diagnostics_period_changes_at_run_time_and_bad_values_are_refused()
         assert node_proc.p.poll() is None, node_proc.text()
     finally:
         node_proc.p.send_signal(2)
-        assert node_proc.wait(timeout=20) == 0
+        assert stopped_on_request(node_proc.wait(timeout=20))

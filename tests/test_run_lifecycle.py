@@ -18,7 +18,7 @@ import pytest
 
 from interarea.bridge.recording import read_recording
 
-from ros_helpers import domain_id, interarea, pid_alive, start_interarea, write_scenario
+from ros_helpers import domain_id, interarea, nodes_stopped_on_request, pid_alive, start_interarea, write_scenario
 
 #: How long after its parent died a node may still be alive (issue 11: "no node survives 5 s later").
 ORPHAN_GRACE_S = 5.0
@@ -313,5 +313,4 @@ def test_the_recording_names_the_run_id_and_every_message_carries_it(tmp_path):
         assert np.all(m[:, 4] == run_id) and np.all(c[:, 4] == run_id)
     labels = {rec.of(t)[0][1].layout.dim[0].label for t in ("/csc/measurement", "/csc/command_stamped")}
     assert labels == {"k,t,h,y,run", "k,t,u,flags,run"}
-    assert json.loads(rec.metadata["run_result"]["node_exit_status"]) == {
-        "csc_controller": 0, "svc_controller": 0, "cps_controller": 0}
+    assert nodes_stopped_on_request(json.loads(rec.metadata["run_result"]["node_exit_status"]))
