@@ -41,6 +41,7 @@ from interarea.bridge.core import Answer, LinkNote
 from interarea.core.errors import UserError
 from interarea.wire import auth, cdr
 from interarea.wire.msgdefs import DIAGNOSTIC_ARRAY
+from interarea.wire.rosenv import DISCOVERY_GUARD
 from interarea.wire.topics import (
     BRIDGE_FAULTS_TOPIC,
     CLOCK_TOPIC,
@@ -74,14 +75,6 @@ BUSY_PATIENCE = 2.5
 #: seconds before discovery carries its node's name).
 UNNAMED_CHECKS = 3
 UNNAMED_CHECKS_RESPAWN = 15
-#: How long a bridge listens in the domain, from the creation of its topics, before a run may start,
-#: wall s. Discovery is asynchronous: another run's bridge, or its nodes' answers, can become visible
-#: after this run's own nodes have answered the ping (a node answers within milliseconds), so the
-#: checks of :meth:`RosLink._refuse_if_shared` need a window of their own. On a quiet machine
-#: discovery takes well under 0.5 s (Fast DDS announces a new participant five times at 0.1 s);
-#: with two busy loops on two cores it took more than 1 s (a test saw it). ``interarea run`` makes
-#: the topics before it starts its nodes, so their start-up (seconds) counts towards it too.
-DISCOVERY_GUARD = 2.0
 
 
 class RosLink:
@@ -107,10 +100,14 @@ class RosLink:
         The run's key (:mod:`interarea.wire.auth`): measurements go out tagged, and a command of
         this run without a valid tag is refused and reported. None: no tags (nodes not started by
         this run do not have the key).
+    discovery_guard : float
+        Wall seconds from the creation of the topics before :meth:`wait_ready` may return
+        (:data:`interarea.wire.rosenv.DISCOVERY_GUARD`).
     """
 
     def __init__(self, node, devices, signals, command_timeout: float, lockstep: bool = True,
                  on_timeout: str = "hold", run_id: int = 0, accept_unstamped: bool = False,
+                 discovery_guard: float = DISCOVERY_GUARD,
                  key: bytes | None = None):
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
@@ -126,6 +123,7 @@ class RosLink:
         self.on_timeout = on_timeout
         self.run_id = int(run_id)
         self.accept_unstamped = bool(accept_unstamped)
+        self.discovery_guard = float(discovery_guard)
         self.key = key
         self._meas_label = MEASUREMENT_LABEL_SIGNED if key else MEASUREMENT_LABEL
         self.forged: dict = {}                 # device -> commands with this run's id but no valid tag
@@ -363,7 +361,7 @@ class RosLink:
             if lone:
                 raise UserError(f"{', '.join(node_name(d) for d in lone)} answer(s) the ping without this run's "
                                 f"id (a controller of another tool?): refused; --accept-unstamped admits it")
-            if self.ping_ok >= set(self.devices) and now - self._created >= DISCOVERY_GUARD:
+            if self.ping_ok >= set(self.devices) and now - self._created >= self.discovery_guard:
                 self._notes = [n for n in self._notes if n.kind in ("crosstalk", "intruder")]
                 self.trust_current_publishers()
                 return

@@ -26,7 +26,7 @@ from interarea.controllers.spec import load_controller_file
 from interarea.core.errors import UserError
 from interarea.core.version import __version__
 from interarea.wire import auth
-from interarea.wire.rosenv import apply_to_this_process, choose_domain_id
+from interarea.wire.rosenv import DISCOVERY_GUARD, apply_to_this_process, choose_domain_id
 from interarea.wire.topics import (
     ROOT_NAMESPACE,
     check_namespace,
@@ -115,7 +115,8 @@ def topic_units(scenario, cfile, model_description) -> dict[str, str]:
 def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None, domain_id=None,
                  launch: bool = True, progress: bool = False, log=None, on_started=None,
                  wait_subscribers=(), netns: bool = False, accept_unstamped: bool = False,
-                 respawn: bool = False, rt_priority: int | None = None, namespace: str = "/"):
+                 respawn: bool = False, rt_priority: int | None = None, namespace: str = "/",
+                 discovery_guard: float = DISCOVERY_GUARD):
     """Run a scenario and record it.
 
     Parameters
@@ -164,6 +165,10 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
         run is under it (``/grid1/csc/measurement``, ``/grid1/clock``), so runs in different
         namespaces share a ROS domain without meeting (:func:`interarea.wire.topics.ros_name`). The
         recording names the topics as in the root namespace and keeps the namespace in ``run``.
+    discovery_guard : float
+        Wall seconds the bridge listens in the domain, from the creation of its topics, before the
+        first step: the window in which another run sharing the domain is refused
+        (:data:`interarea.wire.rosenv.DISCOVERY_GUARD`).
 
     Returns
     -------
@@ -239,7 +244,7 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
                 bias = {d: float(v) for d, v in zip(scenario.devices, y0) if specs[d].input_bias is None}
             lk, launcher, rclpy_ctx, domain_id = _start_ros(scenario, cfile, domain_id, launch, log,
                                                             wait_subscribers, run_id, netns, accept_unstamped,
-                                                            bias, namespace)
+                                                            bias, namespace, discovery_guard)
             if on_started is not None:
                 on_started(launcher)
         sim = CoSimulation(scenario, plant, specs, lk, None, progress)
@@ -344,7 +349,7 @@ _ROS_STARTED = False
 
 
 def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id, netns=False,
-               accept_unstamped=False, respawn_bias=None, namespace="/"):
+               accept_unstamped=False, respawn_bias=None, namespace="/", discovery_guard=DISCOVERY_GUARD):
     """rclpy in this process, the nodes, the bridge's link; returns (link, launcher, closer, domain).
 
     Everything that starts is inside one ``try``: an error or a Ctrl-C at any
@@ -400,7 +405,8 @@ def _start_ros(scenario, cfile, domain_id, launch, log, wait_subscribers, run_id
         # A run that starts its nodes gives them a key: every message is tagged (wire/auth.py).
         key = auth.new_key() if launch else None
         lk = RosLink(node, sc.devices, signals, sc.command_timeout, lockstep=(sc.mode == "lockstep"),
-                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped, key=key)
+                     on_timeout=sc.on_timeout, run_id=run_id, accept_unstamped=accept_unstamped, key=key,
+                     discovery_guard=discovery_guard)
         if launch:
             # The run's time is the simulated time the bridge publishes on /clock: the nodes' clocks
             # (their diagnostics' stamps) follow it. The bridge itself is the clock's source and stamps

@@ -7,6 +7,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from interarea.wire.rosenv import DISCOVERY_GUARD
+
     p = sub.add_parser(
         "run", help="co-simulate a scenario: controller nodes + FMU bridge, recorded to MCAP",
         description="Start one ROS 2 node per device, step the plant FMU through the bridge (lockstep or "
@@ -54,6 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--accept-unstamped", action="store_true",
                    help="also apply commands without this run's id (a controller of another tool that does not "
                         "echo it); by default they are refused and listed in the run's faults")
+    p.add_argument("--discovery-guard", type=float, default=DISCOVERY_GUARD, metavar="S",
+                   help=f"listen in the ROS domain at least S wall seconds (from the bridge's topics, before "
+                        f"the nodes start) before the first step, so that another run sharing the domain is "
+                        f"refused; Fast DDS re-announces participants every 3 s (default {DISCOVERY_GUARD:g})")
     p.add_argument("--netns", action="store_true",
                    help="separate hosts: the bridge and each node in a network namespace of its own on a "
                         "private subnet (10.213.0.0/24, DDS over UDP to those addresses only), removed when "
@@ -118,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
     from interarea.bridge.scenario import load_scenario
     from interarea.core.errors import UserError
 
+    if not 0 <= args.discovery_guard < float("inf"):
+        raise UserError(f"--discovery-guard {args.discovery_guard} must be a finite number of seconds >= 0")
     wait_topics = [t.strip() for t in args.wait_for_subscribers.split(",") if t.strip()]
     if wait_topics and args.no_ros:
         raise UserError("--wait-for-subscribers needs ROS 2 (not with --no-ros)")
@@ -132,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
                                launch=not args.no_launch, progress=not args.no_progress,
                                wait_subscribers=wait_topics, netns=args.netns,
                                accept_unstamped=args.accept_unstamped, respawn=args.respawn,
-                               rt_priority=args.rt_priority, namespace=args.namespace)
+                               rt_priority=args.rt_priority, namespace=args.namespace,
+                               discovery_guard=args.discovery_guard)
     print(report_line(result, out), file=sys.stderr)
     for f in result.faults:
         if f["kind"] in ("timeout", "lost", "invalid"):

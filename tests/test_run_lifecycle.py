@@ -284,7 +284,11 @@ def test_a_run_is_refused_when_another_runs_commands_reach_its_bridge(tmp_path):
     sc = write_scenario(tmp_path / "s.yaml", duration=10.0)
     with ros_node(dom) as probe:
         pub = probe.create_publisher(Float64MultiArray, "/svc/command_stamped", reliable_qos())
-        run = start_interarea("run", sc, "-o", tmp_path / "s.mcap", "--domain-id", dom, "--no-progress", dom=dom)
+        # A guard of several Fast DDS announcement periods (3 s), so the probe is discovered before the
+        # first step even when its first announcements led to no match (in a CI run of the suite the
+        # default guard once ended before the bridge had seen the probe's commands: exit 0, not 2).
+        run = start_interarea("run", sc, "-o", tmp_path / "s.mcap", "--domain-id", dom, "--no-progress",
+                              "--discovery-guard", "10", dom=dom)
         try:
             k, t_end = 0, time.monotonic() + 120.0
             while run.p.poll() is None and time.monotonic() < t_end:   # a live run's node: a command per 10 ms
@@ -314,3 +318,12 @@ def test_the_recording_names_the_run_id_and_every_message_carries_it(tmp_path):
     labels = {rec.of(t)[0][1].layout.dim[0].label for t in ("/csc/measurement", "/csc/command_stamped")}
     assert labels == {"k,t,h,y,run", "k,t,u,flags,run"}
     assert nodes_stopped_on_request(json.loads(rec.metadata["run_result"]["node_exit_status"]))
+
+
+def test_run_refuses_a_discovery_guard_that_is_not_a_duration(capsys):
+    """``interarea run --discovery-guard``: a negative or infinite window is bad input (exit 2)."""
+    from interarea.main import main
+
+    for bad in ("-1", "inf", "nan"):
+        assert main(["run", "--discovery-guard", bad, "--no-progress"]) == 2
+        assert "--discovery-guard" in capsys.readouterr().err

@@ -71,3 +71,4 @@ def test_the_launcher_names_a_cut_teardown_and_returns_its_status():
     finally:
         child.kill()
         child.wait()
+

@@ -13,6 +13,17 @@ from interarea.core.errors import UserError
 
 #: Domain ids usable with Fast DDS's default port mapping.
 VALID_DOMAINS = set(range(0, 102)) | set(range(215, 233))
+#: How long a bridge listens in the domain, from the creation of its topics, before a run may start,
+#: wall s (default of ``interarea run --discovery-guard``). Discovery is asynchronous: another run's
+#: bridge, or its nodes' answers, can become visible after this run's own nodes have answered the
+#: ping (a node answers within milliseconds), so the checks of
+#: :meth:`interarea.bridge.rosio.RosLink._refuse_if_shared` need a window of their own. Fast DDS
+#: announces a new participant five times at 0.1 s, but when those announcements do not lead to a
+#: match, two participants find each other only at the next periodic announcement, every 3 s: a
+#: window shorter than that period misses such a peer even on a quiet machine, so the guard is one
+#: period with a margin. ``interarea run`` makes the topics
+#: before it starts its nodes, so their start-up (seconds) counts towards it too.
+DISCOVERY_GUARD = 3.5
 
 
 def choose_domain_id(explicit: int | None = None) -> int:
