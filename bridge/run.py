@@ -175,6 +175,8 @@ def run_scenario(scenario, *, out_path=None, link: str = "ros", controllers=None
     (RunResult, Path)
     """
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    if not 0 <= discovery_guard < float("inf"):
+        raise UserError(f"--discovery-guard {discovery_guard} must be a finite number of seconds >= 0")
     try:
         namespace = check_namespace(namespace)
     except ValueError as exc:

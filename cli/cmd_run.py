@@ -124,8 +124,6 @@ def run(args: argparse.Namespace) -> int:
     from interarea.bridge.scenario import load_scenario
     from interarea.core.errors import UserError
 
-    if not 0 <= args.discovery_guard < float("inf"):
-        raise UserError(f"--discovery-guard {args.discovery_guard} must be a finite number of seconds >= 0")
     wait_topics = [t.strip() for t in args.wait_for_subscribers.split(",") if t.strip()]
     if wait_topics and args.no_ros:
         raise UserError("--wait-for-subscribers needs ROS 2 (not with --no-ros)")

@@ -67,13 +67,13 @@ def bound_teardown(limit_s: float = TEARDOWN_LIMIT_S) -> bool:
     if not hasattr(signal, "setitimer"):
         return False
     try:
-        libc = ctypes.CDLL(None, use_errno=True)
+        libc = ctypes.CDLL(None)
         exit_now = ctypes.cast(libc._exit, ctypes.c_void_p)
         libc.signal.argtypes = [ctypes.c_int, ctypes.c_void_p]
         libc.signal.restype = ctypes.c_void_p
     except (OSError, AttributeError):
         return False
-    sys.stdout.flush()
+    sys.stdout.flush()          # a cut skips the interpreter's own flush: what was printed so far gets out
     sys.stderr.flush()
     faulthandler.dump_traceback_later(limit_s, exit=False)
     if libc.signal(int(signal.SIGALRM), exit_now) == ctypes.c_void_p(-1).value:   # SIG_ERR

@@ -58,7 +58,7 @@ def test_the_launcher_names_a_cut_teardown_and_returns_its_status():
     from interarea.controllers.launcher import Launcher, NodeProcess
 
     child = subprocess.Popen([PYTHON, "-c", "import os, signal, sys, time\n"
-                              "signal.signal(signal.SIGINT, lambda *a: os._exit(14))\n"
+                              f"signal.signal(signal.SIGINT, lambda *a: os._exit({TEARDOWN_CUT_STATUS}))\n"
                               "print('ready', flush=True)\n"
                               "time.sleep(30)\n"], stdout=subprocess.PIPE, text=True)
     try:
@@ -71,4 +71,3 @@ def test_the_launcher_names_a_cut_teardown_and_returns_its_status():
     finally:
         child.kill()
         child.wait()
-

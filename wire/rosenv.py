@@ -21,8 +21,8 @@ VALID_DOMAINS = set(range(0, 102)) | set(range(215, 233))
 #: announces a new participant five times at 0.1 s, but when those announcements do not lead to a
 #: match, two participants find each other only at the next periodic announcement, every 3 s: a
 #: window shorter than that period misses such a peer even on a quiet machine, so the guard is one
-#: period with a margin. ``interarea run`` makes the topics
-#: before it starts its nodes, so their start-up (seconds) counts towards it too.
+#: period with a margin. ``interarea run`` makes the topics before it starts its nodes, so their
+#: start-up (seconds) counts towards it too.
 DISCOVERY_GUARD = 3.5
 
 
